@@ -1,0 +1,740 @@
+"""Robots as chains of moving line segments, on Pinocchio.
+
+Section III-A of Lacevic & Rocco (IROS 2010) approximates a manipulator by the
+polyline through its joints: each link is a segment whose endpoints' positions
+and linear velocities come from direct kinematics. :class:`Robot` computes that
+polyline from a :class:`pinocchio.Model` and feeds it to the closed-form field
+of :mod:`dangerfield.field`; it also gives the closest point of every link to
+every obstacle and the Jacobian of that material point, the ``J(q, j, k)`` of
+eq. (19).
+
+As in Pinocchio, the model (what the robot is) is separate from the data (the
+per-call workspace): a :class:`Robot` owns one ``pinocchio.Data`` and a few
+preallocated buffers and reuses them on every call, so use one ``Robot`` per
+thread or controller. Returned arrays are always fresh (never views of the
+workspace).
+
+Built-in robots (:func:`load`)
+------------------------------
+``"puma560"``
+    The paper's 6-DOF arm (Section VI): the Robotics Toolbox Puma 560
+    (``rtb.models.DH.Puma560()``, including its 0.672 m pedestal), standard DH
+    parameters, Corke & Armstrong-Helouvry's link masses, centres of mass and
+    inertias, and the motor inertias as armature ``Jm·G²``; no friction. Frames
+    ``"link0"`` (base) to ``"link6"`` are the DH frames. Tip frame ``"link6"``,
+    whose origin is the wrist centre; default tool offset ``(0, 0, 0.2)`` m
+    along z6, so that holding the tool point still leaves a null-space motion
+    that moves a link (at the wrist centre it would not). ``q_home`` is the
+    toolbox's nominal non-singular pose ``qn = (0, 45°, -180°, 0, 45°, 0)``.
+``"panda"``
+    Franka Emika Panda from example-robot-data's ``panda.urdf``, finger joints
+    locked (7 DOF). Tip frame ``"panda_hand"`` (on the flange), default tool
+    offset ``(0, 0, 0.1034)`` m, which puts the tool point at the fingertip
+    centre (the URDF's ``panda_hand_tcp``). ``q_home`` is the SRDF's
+    ``default`` pose ``(0, -π/4, 0, -3π/4, 0, π/2, π/4)``.
+``"ur5"``
+    Universal Robots UR5 from example-robot-data's ``ur5_robot.urdf``
+    (6 DOF). Tip frame ``"tool0"``, zero tool offset.
+    ``q_home = (0, -π/2, π/2, -π/2, -π/2, 0)``.
+
+The segments
+------------
+The chain is the path of joints from the universe to the tip frame's parent
+joint (``model.supports``), so branched models work: joints off that path
+move no segment. Its points are the universe origin (the base), the origin of
+every joint on the path, and the tool point (tip frame origin + tool offset,
+the offset expressed in the tip frame). Consecutive points that coincide
+(closer than 1e-9 m; for these joints the distance between consecutive
+points does not depend on q) are merged at construction, so the number of
+segments ``L`` is fixed and no segment has zero length. Segment ``k`` is
+rigidly attached to the body of joint ``segment_joints[k]`` (0, the
+universe, for a segment fixed to the base). Only joints whose origin is fixed
+in their parent body (revolute, spherical, universal) may lie on the path.
+Units: metres, metres per second, radians.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import os
+from pathlib import Path
+from typing import Optional, Tuple, Union
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+try:  # the field needs the Rust core; the kinematics do not
+    from . import field as _field
+except ImportError as _exc:  # pragma: no cover - only before the core is built
+    _field = None
+    _FIELD_IMPORT_ERROR: Optional[ImportError] = _exc
+else:
+    _FIELD_IMPORT_ERROR = None
+
+__all__ = ["KNOWN_ROBOTS", "Robot", "load"]
+
+#: Names accepted by :func:`load` besides URDF paths.
+KNOWN_ROBOTS = ("puma560", "panda", "ur5")
+
+#: Consecutive chain points closer than this (metres) are merged.
+MERGE_TOLERANCE = 1e-9
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+# Joint types whose origin stays fixed in the parent body, so that a segment
+# between two joint origins is rigidly attached to one body.
+_FIXED_ORIGIN_JOINTS = (
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+    "JointModelSpherical",
+    "JointModelSphericalZYX",
+    "JointModelUniversal",
+)
+
+
+# --------------------------------------------------------------------------
+# argument checking
+
+
+def _real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise ValueError(f"{name} must be an array of real numbers: {exc}") from None
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_
+    ):
+        raise ValueError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(
+            f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
+        )
+    return arr
+
+
+def _vector(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
+    arr = _real_array(value, name)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
+    return arr
+
+
+def _points(points: ArrayLike) -> Tuple[NDArray[np.float64], bool]:
+    arr = _real_array(points, "points")
+    if arr.ndim == 1 and arr.shape == (3,):
+        return arr.reshape(1, 3), True
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3) or (3,), got {arr.shape}")
+    return arr, False
+
+
+def _require_field():
+    if _field is None:
+        raise ImportError(
+            "the danger field needs dangerfield's Rust core (dangerfield._core), which "
+            f"could not be imported: {_FIELD_IMPORT_ERROR}"
+        )
+    return _field
+
+
+# --------------------------------------------------------------------------
+# the robot
+
+
+class Robot:
+    """A manipulator seen as a chain of moving line segments (Section III-A).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot. Kept as is (not copied); do not change it afterwards.
+    tip_frame : str or int, optional
+        Name or id of the frame that carries the tool. Default: the last frame
+        attached to the deepest joint of the model (for a serial URDF, its last
+        link).
+    tool_offset : (3,) array_like, optional
+        The tool point in the tip frame, metres. Default zeros.
+    name : str, optional
+        Default ``model.name``.
+    q_home : (nq,) array_like, optional
+        A default configuration. Default ``pinocchio.neutral(model)``, which
+        may be singular.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+        The model and its workspace, reused by every call.
+    name : str
+    nq, nv : int
+    tip_frame : int
+        Frame id of the tip frame (``tip_frame_name`` is its name).
+    tool_offset : (3,) ndarray
+        Tool point in the tip frame.
+    q_home : (nq,) ndarray
+    n_segments : int
+        ``L``, the number of segments (fixed for a robot).
+    segment_joints : (L,) ndarray of int
+        Joint whose body carries each segment (0: fixed to the base).
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        tip_frame: Union[str, int, None] = None,
+        *,
+        tool_offset: Optional[ArrayLike] = None,
+        name: Optional[str] = None,
+        q_home: Optional[ArrayLike] = None,
+    ) -> None:
+        if not isinstance(model, pin.Model):
+            raise TypeError(f"model must be a pinocchio.Model, got {type(model).__name__}")
+        self.model = model
+        self.data = model.createData()
+        self.name = str(name) if name is not None else str(model.name)
+        self.nq = int(model.nq)
+        self.nv = int(model.nv)
+        self.tip_frame = _frame_id(model, tip_frame)
+        self.tip_frame_name = str(model.frames[self.tip_frame].name)
+        self.tool_offset = (
+            np.zeros(3) if tool_offset is None else _vector(tool_offset, "tool_offset", 3).copy()
+        )
+        if q_home is None:
+            self.q_home = pin.neutral(model).copy()
+        else:
+            self.q_home = _vector(q_home, "q_home", self.nq).copy()
+        self.q_home.setflags(write=False)
+        self.tool_offset.setflags(write=False)
+
+        frame = model.frames[self.tip_frame]
+        self._tip_joint = int(frame.parentJoint)
+        # The tool point in its joint's frame.
+        self._tool_local = np.array(frame.placement.act(self.tool_offset), dtype=float)
+
+        chain = [int(j) for j in model.supports[self._tip_joint]][1:]
+        for j in chain:
+            kind = model.joints[j].shortname()
+            if kind not in _FIXED_ORIGIN_JOINTS:
+                raise ValueError(
+                    f"joint {model.names[j]!r} ({kind}) moves its origin relative to its "
+                    "parent body; a Robot's chain may hold only revolute, spherical and "
+                    "universal joints"
+                )
+
+        # Chain points: (joint, local offset), each fixed in the body of its
+        # joint, and the distance to the previous point (constant in q).
+        full = [(0, np.zeros(3), math.inf)]
+        for j in chain:
+            step = float(np.linalg.norm(model.jointPlacements[j].translation))
+            full.append((j, np.zeros(3), step))
+        full.append((self._tip_joint, self._tool_local, float(np.linalg.norm(self._tool_local))))
+
+        kept = [0]
+        for i in range(1, len(full)):
+            if full[i][2] >= MERGE_TOLERANCE:
+                kept.append(i)
+        # If the tool point merges, the last kept point coincides with it.
+        self._point_joints = [full[i][0] for i in kept]
+        self._point_local = np.array([full[i][1] for i in kept], dtype=float).reshape(-1, 3)
+        self._point_is_origin = [not np.any(full[i][1]) for i in kept]
+        self.segment_joints = np.array([full[i - 1][0] for i in kept[1:]], dtype=np.intp)
+        self.segment_joints.setflags(write=False)
+        self.n_segments = len(self.segment_joints)
+
+        # Workspace.
+        n_points = len(kept)
+        self._pos = np.zeros((n_points, 3))
+        self._vel = np.zeros((n_points, 3))
+        self._origins = np.zeros((self.n_segments, 3))
+        self._jv = np.zeros((self.n_segments, 3, self.nv))
+        self._jw = np.zeros((self.n_segments, 3, self.nv))
+
+    def __repr__(self) -> str:
+        return (
+            f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tip_frame={self.tip_frame_name!r}, "
+            f"tool_offset={self.tool_offset.tolist()}, segments={self.n_segments})"
+        )
+
+    # ---- checks
+
+    def _q(self, q: ArrayLike) -> NDArray[np.float64]:
+        return _vector(q, "q", self.nq)
+
+    def _dq(self, dq: ArrayLike) -> NDArray[np.float64]:
+        return _vector(dq, "dq", self.nv)
+
+    # ---- kinematics
+
+    def _fill_positions(self) -> None:
+        """Chain points into ``_pos`` from ``data.oMi`` (kinematics already run)."""
+        oMi = self.data.oMi
+        pos = self._pos
+        for i, j in enumerate(self._point_joints):
+            M = oMi[j]
+            if self._point_is_origin[i]:
+                pos[i] = M.translation
+            else:
+                pos[i] = M.rotation @ self._point_local[i] + M.translation
+
+    def segments(
+        self, q: ArrayLike, dq: ArrayLike
+    ) -> Tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The chain's segments and their endpoint velocities in the world frame.
+
+        Parameters
+        ----------
+        q : (nq,) array_like
+            Configuration.
+        dq : (nv,) array_like
+            Joint velocity.
+
+        Returns
+        -------
+        r_a, v_a, r_b, v_b : (L, 3) ndarrays
+            Segment k runs from ``r_a[k]`` to ``r_b[k]`` (``r_b[k] == r_a[k+1]``),
+            from the base to the tool point; ``v_a``, ``v_b`` are the linear
+            velocities of those endpoints. The arguments of
+            :func:`dangerfield.cumulative_field`.
+        """
+        q = self._q(q)
+        dq = self._dq(dq)
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, dq)
+        oMi, vel_local = data.oMi, data.v
+        pos, vel = self._pos, self._vel
+        for i, j in enumerate(self._point_joints):
+            M = oMi[j]
+            R = M.rotation
+            v = vel_local[j]
+            if self._point_is_origin[i]:
+                pos[i] = M.translation
+                vel[i] = R @ v.linear
+            else:
+                p = self._point_local[i]
+                w = v.angular
+                lin = v.linear
+                pos[i] = R @ p + M.translation
+                vel[i] = R @ (
+                    lin
+                    + (
+                        w[1] * p[2] - w[2] * p[1],
+                        w[2] * p[0] - w[0] * p[2],
+                        w[0] * p[1] - w[1] * p[0],
+                    )
+                )
+        p_out = pos.copy()
+        v_out = vel.copy()
+        return p_out[:-1], v_out[:-1], p_out[1:], v_out[1:]
+
+    def segment_points(self, q: ArrayLike) -> NDArray[np.float64]:
+        """The L + 1 chain points (base, distinct joint origins, tool point), (L+1, 3)."""
+        q = self._q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        self._fill_positions()
+        return self._pos.copy()
+
+    def tool_point(self, q: ArrayLike) -> NDArray[np.float64]:
+        """World position of the tool point (tip frame origin + tool offset), (3,)."""
+        q = self._q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMi[self._tip_joint].act(self._tool_local), dtype=float)
+
+    def tool_jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Translational Jacobian of the tool point, world-aligned, (3, nv).
+
+        ``tool_jacobian(q) @ dq`` is the tool point's linear velocity in the
+        world frame.
+        """
+        q = self._q(q)
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        j = self._tip_joint
+        if j == 0:
+            return np.zeros((3, self.nv))
+        J = pin.getJointJacobian(model, data, j, _LWA)
+        M = data.oMi[j]
+        r = M.rotation @ self._tool_local  # from the joint origin to the tool point
+        return J[:3] + np.cross(J[3:].T, r).T
+
+    def closest_points(
+        self, q: ArrayLike, points: ArrayLike
+    ) -> Tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """For every point and segment, the point of the segment closest to it.
+
+        Parameters
+        ----------
+        q : (nq,) array_like
+        points : (N, 3) or (3,) array_like
+            Obstacle points, world frame, metres.
+
+        Returns
+        -------
+        closest : (N, L, 3) ndarray
+            ``closest[j, k]`` is the point of segment k closest to ``points[j]``.
+        t : (N, L) ndarray
+            Its parameter along the segment, in [0, 1] (0 at ``r_a[k]``).
+        distances : (N, L) ndarray
+            ``|points[j] - closest[j, k]|``.
+
+        The leading axis is dropped for a single (3,) point.
+        """
+        q = self._q(q)
+        pts, single = _points(points)
+        pin.forwardKinematics(self.model, self.data, q)
+        self._fill_positions()
+        closest, t, dist = self._closest(pts)
+        if single:
+            return closest[0], t[0], dist[0]
+        return closest, t, dist
+
+    def _closest(self, pts: NDArray[np.float64]):
+        a = self._pos[:-1]
+        e = self._pos[1:] - a  # (L, 3), never zero
+        w = pts[:, None, :] - a[None, :, :]  # (N, L, 3)
+        t = np.einsum("nlk,lk->nl", w, e) / np.einsum("lk,lk->l", e, e)
+        np.clip(t, 0.0, 1.0, out=t)
+        closest = a[None, :, :] + t[:, :, None] * e[None, :, :]
+        dist = np.linalg.norm(pts[:, None, :] - closest, axis=2)
+        return closest, t, dist
+
+    def closest_point_jacobians(self, q: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
+        """Jacobians ``J(q, j, k)`` of eq. (19), (N, L, 3, nv).
+
+        ``J[j, k]`` is the translational Jacobian (world-aligned) of the
+        material point of segment k's body that is, at ``q``, the point of
+        segment k closest to ``points[j]``: ``J_v − [c − o]× J_ω`` with
+        ``J_v``, ``J_ω`` the body joint's Jacobian (``LOCAL_WORLD_ALIGNED``)
+        and ``c − o`` the offset of the closest point from the joint origin.
+        The point is held fixed on the body, not re-projected as q moves.
+        Zero for a segment fixed to the base. The leading axis is dropped for
+        a single (3,) point.
+        """
+        q = self._q(q)
+        pts, single = _points(points)
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)  # also runs the kinematics
+        self._fill_positions()
+        closest, _, _ = self._closest(pts)
+        jv, jw, origins = self._jv, self._jw, self._origins
+        for k, j in enumerate(self.segment_joints):
+            if j == 0:
+                jv[k] = 0.0
+                jw[k] = 0.0
+                origins[k] = 0.0
+                continue
+            J = pin.getJointJacobian(model, data, int(j), _LWA)
+            jv[k] = J[:3]
+            jw[k] = J[3:]
+            origins[k] = data.oMi[int(j)].translation
+        r = closest - origins[None, :, :]  # (N, L, 3)
+        # column c of the point Jacobian: Jv[:, c] + Jw[:, c] × r
+        cross = np.cross(jw.transpose(0, 2, 1)[None, :, :, :], r[:, :, None, :])  # (N, L, nv, 3)
+        jac = jv[None, :, :, :] + cross.transpose(0, 1, 3, 2)
+        return jac[0] if single else jac
+
+    # ---- the danger field of the robot
+
+    def field(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        points: ArrayLike,
+        *,
+        k1: float = 1.0,
+        k2: float = 1.0,
+        gamma: float = 1.0,
+        weighting: str = "parameter",
+    ) -> NDArray[np.float64]:
+        """CDF at the points, :func:`dangerfield.cumulative_field` on :meth:`segments`."""
+        f = _require_field()
+        return f.cumulative_field(
+            points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
+        )
+
+    def field_gradient(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        points: ArrayLike,
+        *,
+        k1: float = 1.0,
+        k2: float = 1.0,
+        gamma: float = 1.0,
+        weighting: str = "parameter",
+    ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(CDF, ∇CDF) at the points, :func:`dangerfield.cumulative_field_gradient`."""
+        f = _require_field()
+        return f.cumulative_field_gradient(
+            points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
+        )
+
+    def danger_vector(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        points: ArrayLike,
+        *,
+        k1: float = 1.0,
+        k2: float = 1.0,
+        gamma: float = 1.0,
+        weighting: str = "parameter",
+    ) -> NDArray[np.float64]:
+        """The danger vector of eq. (10) at the points, :func:`dangerfield.danger_vector`."""
+        f = _require_field()
+        return f.danger_vector(
+            points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
+        )
+
+
+def _frame_id(model: pin.Model, tip_frame: Union[str, int, None]) -> int:
+    names = [str(f.name) for f in model.frames]
+    if tip_frame is None:
+        return _default_tip(model)
+    if isinstance(tip_frame, (int, np.integer)) and not isinstance(tip_frame, bool):
+        if 0 <= int(tip_frame) < len(names):
+            return int(tip_frame)
+        raise ValueError(
+            f"tip frame id {int(tip_frame)} is out of range (0..{len(names) - 1}); "
+            f"available frames: {', '.join(names)}"
+        )
+    if isinstance(tip_frame, str):
+        if model.existFrame(tip_frame):
+            return int(model.getFrameId(tip_frame))
+        raise ValueError(f"unknown tip frame {tip_frame!r}; available frames: {', '.join(names)}")
+    raise TypeError(f"tip_frame must be a frame name or id, got {type(tip_frame).__name__}")
+
+
+def _default_tip(model: pin.Model) -> int:
+    """The last frame attached to the deepest joint (for a serial URDF: its last link)."""
+    depth = [len(model.supports[j]) for j in range(model.njoints)]
+    best, best_depth = 0, -1
+    for i, frame in enumerate(model.frames):
+        d = depth[frame.parentJoint]
+        if d >= best_depth:
+            best, best_depth = i, d
+    return best
+
+
+# --------------------------------------------------------------------------
+# built-in robots
+
+_INCH = 0.0254
+
+# Puma 560, standard DH (theta offsets zero): (d, a, alpha) per link, metres and
+# radians. Transcribed from roboticstoolbox-python 1.5, models/DH/Puma560.py;
+# d1 includes the 26.45 in pedestal.
+_PUMA560_DH = (
+    (26.45 * _INCH, 0.0, math.pi / 2),
+    (0.0, 0.4318, 0.0),
+    (0.15005, 0.0203, -math.pi / 2),
+    (0.4318, 0.0, math.pi / 2),
+    (0.0, 0.0, -math.pi / 2),
+    (0.0, 0.0, 0.0),
+)
+# Per link: mass (kg), centre of mass in DH frame i (m), inertia about the COM
+# in frame i (Ixx, Iyy, Izz; products zero; kg m²), motor inertia Jm (kg m²),
+# gear ratio G. Corke & Armstrong-Helouvry (ICRA 1994), as in the toolbox.
+_PUMA560_DYN = (
+    (0.0, (0.0, 0.0, 0.0), (0.0, 0.35, 0.0), 200e-6, -62.6111),
+    (17.4, (-0.3638, 0.006, 0.2275), (0.13, 0.524, 0.539), 200e-6, 107.815),
+    (4.8, (-0.0203, -0.0141, 0.070), (0.066, 0.086, 0.0125), 200e-6, -53.7063),
+    (0.82, (0.0, 0.019, 0.0), (1.8e-3, 1.3e-3, 1.8e-3), 33e-6, 76.0364),
+    (0.34, (0.0, 0.0, 0.0), (0.3e-3, 0.4e-3, 0.3e-3), 33e-6, 71.923),
+    (0.09, (0.0, 0.0, 0.032), (0.15e-3, 0.15e-3, 0.04e-3), 33e-6, 76.686),
+)
+_PUMA560_QLIM_DEG = ((-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266))
+_PUMA560_QN = (0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0)
+_PUMA560_TOOL = (0.0, 0.0, 0.2)
+
+
+def _dh_transform(d: float, a: float, alpha: float) -> pin.SE3:
+    """Tz(d)·Tx(a)·Rx(alpha): the fixed part of a standard DH link transform."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
+    return pin.SE3(rot, np.array([a, 0.0, d]))
+
+
+def puma560_model() -> pin.Model:
+    """The Puma 560 as a pinocchio.Model (see the module docstring).
+
+    Joint i rotates about z of DH frame i-1; DH frame i (``"link<i>"``) is
+    ``Tz(d_i)·Tx(a_i)·Rx(alpha_i)`` from joint i's frame, and link i's inertia,
+    given in frame i, is attached to joint i. Joint i+1 sits at frame i.
+    """
+    model = pin.Model()
+    model.name = "puma560"
+    model.addFrame(pin.Frame("link0", 0, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    parent, placement = 0, pin.SE3.Identity()
+    lower, upper, armature = [], [], []
+    for i, ((d, a, alpha), (m, com, inertia, jm, g)) in enumerate(
+        zip(_PUMA560_DH, _PUMA560_DYN), start=1
+    ):
+        jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i}")
+        X = _dh_transform(d, a, alpha)
+        body = pin.Inertia(m, np.array(com), np.diag(inertia))
+        model.appendBodyToJoint(jid, X.act(body), pin.SE3.Identity())
+        model.addFrame(pin.Frame(f"link{i}", jid, X, pin.FrameType.OP_FRAME))
+        lo, hi = _PUMA560_QLIM_DEG[i - 1]
+        lower.append(math.radians(lo))
+        upper.append(math.radians(hi))
+        armature.append(jm * g * g)
+        parent, placement = jid, X
+    model.lowerPositionLimit = np.array(lower)
+    model.upperPositionLimit = np.array(upper)
+    model.armature = np.array(armature)
+    return model
+
+
+def _example_robot_data_dir() -> Path:
+    """example-robot-data's ``robots`` directory.
+
+    ``$EXAMPLE_ROBOT_DATA_MODEL_DIR`` if set, else the installed
+    distribution's files, else the cmeel prefix Pinocchio is installed in.
+    """
+    candidates = []
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_MODEL_DIR")
+    if env:
+        candidates.append(Path(env))
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        dist = None
+    if dist is not None:
+        marker = "share/example-robot-data/robots/"
+        for f in dist.files or ():
+            s = str(f).replace(os.sep, "/")
+            if marker in s:
+                candidates.append(
+                    Path(str(dist.locate_file(s[: s.index(marker) + len(marker) - 1])))
+                )
+                break
+    pin_file = Path(pin.__file__).resolve()
+    for parent in pin_file.parents:
+        if parent.name == "cmeel.prefix":
+            candidates.append(parent / "share" / "example-robot-data" / "robots")
+            break
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise FileNotFoundError(
+        "example-robot-data's robots directory was not found (tried "
+        + ", ".join(str(c) for c in candidates)
+        + "); install it with `pip install example-robot-data` or set EXAMPLE_ROBOT_DATA_MODEL_DIR"
+    )
+
+
+def _urdf_model(path: Path) -> pin.Model:
+    if not path.is_file():
+        raise FileNotFoundError(f"URDF file not found: {path}")
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except Exception as exc:
+        raise ValueError(f"could not build a model from the URDF file {path}: {exc}") from None
+
+
+def _panda() -> Tuple[pin.Model, dict]:
+    path = _example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+    full = _urdf_model(path)
+    locked = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    model.name = "panda"
+    defaults = dict(
+        tip_frame="panda_hand",
+        tool_offset=(0.0, 0.0, 0.1034),
+        q_home=(0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4),
+    )
+    return model, defaults
+
+
+def _ur5() -> Tuple[pin.Model, dict]:
+    path = _example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    model = _urdf_model(path)
+    model.name = "ur5"
+    defaults = dict(
+        tip_frame="tool0",
+        tool_offset=(0.0, 0.0, 0.0),
+        q_home=(0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0),
+    )
+    return model, defaults
+
+
+def _puma560() -> Tuple[pin.Model, dict]:
+    return puma560_model(), dict(tip_frame="link6", tool_offset=_PUMA560_TOOL, q_home=_PUMA560_QN)
+
+
+_BUILTINS = {"puma560": _puma560, "panda": _panda, "ur5": _ur5}
+
+
+def load(
+    name_or_urdf: Union[str, "os.PathLike[str]"],
+    *,
+    tip_frame: Union[str, int, None] = None,
+    tool_offset: Optional[ArrayLike] = None,
+) -> Robot:
+    """A built-in robot by name, or a robot from a URDF file.
+
+    Parameters
+    ----------
+    name_or_urdf : str or path-like
+        One of ``"puma560"``, ``"panda"``, ``"ur5"`` (any case; see the module
+        docstring), or the path of a URDF file (a ``Path``, or a string that
+        ends in ``.urdf`` or contains a path separator). Only the kinematic and
+        dynamic model is built; meshes are not loaded.
+    tip_frame : str or int, optional
+        Frame carrying the tool. Default: the robot's documented tip for a
+        built-in robot; for a URDF, the last frame attached to the deepest
+        joint, i.e. the last link of a serial chain.
+    tool_offset : (3,) array_like, optional
+        Tool point in the tip frame, metres. Default: the built-in robot's
+        documented offset, zeros for a URDF.
+
+    Raises
+    ------
+    ValueError
+        Unknown robot name (the message lists the known names), a file that is
+        not a valid URDF (the message names it), an unknown tip frame (the
+        message lists the available frames), a bad ``tool_offset``.
+    FileNotFoundError
+        The URDF file does not exist.
+    """
+    key = name_or_urdf.lower() if isinstance(name_or_urdf, str) else None
+    if key in _BUILTINS:
+        model, defaults = _BUILTINS[key]()
+        return Robot(
+            model,
+            defaults["tip_frame"] if tip_frame is None else tip_frame,
+            tool_offset=defaults["tool_offset"] if tool_offset is None else tool_offset,
+            name=key,
+            q_home=defaults["q_home"],
+        )
+    if isinstance(name_or_urdf, os.PathLike) or (
+        isinstance(name_or_urdf, str)
+        and (
+            name_or_urdf.lower().endswith(".urdf")
+            or os.sep in name_or_urdf
+            or "/" in name_or_urdf
+            or os.path.exists(name_or_urdf)
+        )
+    ):
+        path = Path(os.fspath(name_or_urdf)).expanduser()
+        model = _urdf_model(path)
+        return Robot(model, tip_frame, tool_offset=tool_offset, name=model.name or path.stem)
+    if isinstance(name_or_urdf, str):
+        raise ValueError(
+            f"unknown robot {name_or_urdf!r}; known robots: {', '.join(KNOWN_ROBOTS)} "
+            "(or give the path of a URDF file)"
+        )
+    raise TypeError(
+        f"name_or_urdf must be a robot name or a URDF path, got {type(name_or_urdf).__name__}"
+    )

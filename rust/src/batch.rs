@@ -1,0 +1,96 @@
+//! The cumulative field over batches of points (eq. 9).
+//!
+//! Each point's sum runs over the links in their given order, and a batch is
+//! cut into fixed chunks of points before it is spread over threads, so the
+//! result for a point does not depend on the thread count or on the batch it
+//! came in: bit-identical whatever the schedule.
+
+use rayon::prelude::*;
+
+use crate::kernel::{link_field, Link, Params};
+use crate::real::Dual3;
+
+/// Points per task; batches smaller than a few chunks stay on the calling thread.
+const CHUNK: usize = 256;
+/// Below this many point-link pairs, threading costs more than it saves.
+const PARALLEL_WORK: usize = 1 << 15;
+
+/// The field at one point: Σ over links (eq. 9); +inf if the point is on a link.
+#[inline]
+pub fn field_at(r: &[f64; 3], links: &[Link], p: &Params) -> f64 {
+    let mut acc = 0.0;
+    for link in links {
+        acc += link_field::<f64>(link, r, p);
+    }
+    acc
+}
+
+/// The field and its gradient at one point. On a link: (+inf, 0).
+#[inline]
+pub fn field_gradient_at(r: &[f64; 3], links: &[Link], p: &Params) -> (f64, [f64; 3]) {
+    let mut v = 0.0;
+    let mut g = [0.0; 3];
+    for link in links {
+        let d = link_field::<Dual3>(link, r, p);
+        v += d.v;
+        if d.v.is_finite() {
+            g[0] += d.g[0];
+            g[1] += d.g[1];
+            g[2] += d.g[2];
+        }
+    }
+    if v == f64::INFINITY {
+        g = [0.0; 3];
+    }
+    (v, g)
+}
+
+/// Danger vector of eq. (10): CDF ∇CDF/|∇CDF|; zero where the direction is
+/// undefined (vanishing gradient, or a point on a link).
+#[inline]
+pub fn danger_vector_at(r: &[f64; 3], links: &[Link], p: &Params) -> [f64; 3] {
+    let (v, g) = field_gradient_at(r, links, p);
+    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if !v.is_finite() || n == 0.0 {
+        return [0.0; 3];
+    }
+    [v * g[0] / n, v * g[1] / n, v * g[2] / n]
+}
+
+fn run<O: Send>(
+    points: &[[f64; 3]],
+    links: &[Link],
+    out: &mut [O],
+    f: impl Fn(&[f64; 3]) -> O + Sync + Send,
+) {
+    assert_eq!(points.len(), out.len());
+    let work = points.len().saturating_mul(links.len().max(1));
+    if work < PARALLEL_WORK {
+        for (o, r) in out.iter_mut().zip(points) {
+            *o = f(r);
+        }
+    } else {
+        out.par_chunks_mut(CHUNK).zip(points.par_chunks(CHUNK)).for_each(|(oc, pc)| {
+            for (o, r) in oc.iter_mut().zip(pc) {
+                *o = f(r);
+            }
+        });
+    }
+}
+
+pub fn field(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [f64]) {
+    run(points, links, out, |r| field_at(r, links, p));
+}
+
+pub fn field_gradient(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [(f64, [f64; 3])],
+) {
+    run(points, links, out, |r| field_gradient_at(r, links, p));
+}
+
+pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [[f64; 3]]) {
+    run(points, links, out, |r| danger_vector_at(r, links, p));
+}

@@ -1,0 +1,433 @@
+//! Closed-form integrals of eq. (12) for one link and one field point.
+//!
+//! Notation (docs/derivation.md has the derivation): the link runs from r_a to
+//! r_b, e = r_b − r_a, L = |e|, û = e/L. The field point r has its foot on the
+//! line through the link at arc coordinate ξ0 = (r − r_a)·û and lies at the
+//! perpendicular distance h. In the arc coordinate s = ξ − ξ0 measured from
+//! the foot, |x|² = s² + h² on s ∈ [s0, s1], s0 = −ξ0, s1 = L − ξ0, and the
+//! speed is σ(s) = √(Ω²(s − s_v)² + κ²) with Ω = |v_b − v_a|/L, κ the least
+//! speed on the line through the link and s_v where it is reached. Then
+//!
+//!   I1 = (1/L) ∫ ds/√(s²+h²),  I2 = (1/L) ∫ σ/(s²+h²) ds,
+//!   I3 = (1/L) ∫ (α + β s + γ s²)/(s²+h²)^{3/2} ds.
+//!
+//! Every function is generic over [`Real`]: with `f64` it gives values, with
+//! [`Dual3`] the exact gradient with respect to r.
+
+use crate::dd;
+use crate::real::{Cx, Dual3, Real};
+
+/// Per-link quantities that do not depend on the field point.
+#[derive(Clone, Copy, Debug)]
+pub struct Link {
+    pub ra: [f64; 3],
+    pub rb: [f64; 3],
+    pub va: [f64; 3],
+    pub vb: [f64; 3],
+    /// r_b − r_a exactly, as double-double.
+    e_dd: [dd::DD; 3],
+    e: [f64; 3],
+    pub len: f64,
+    u: [f64; 3],
+    /// Velocity gradient along the link, (v_b − v_a)/L (zero for L = 0).
+    omega_vec: [f64; 3],
+    omega: f64,
+    /// Arc coordinate (from r_a) of the least speed on the line through the link.
+    xi_v: f64,
+    kappa: f64,
+    /// σ ± a at both ends, a = Ω(s − s_v): r-independent, computed without cancellation.
+    sp0: f64,
+    sm0: f64,
+    sp1: f64,
+    sm1: f64,
+    /// Ω² ∫ ds/σ over the link (the first term of L·I2).
+    omega2_j0: f64,
+    /// ∫₀¹ |v| dt, for zero-length links.
+    mean_speed: f64,
+    at_rest: bool,
+}
+
+#[inline(always)]
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline(always)]
+fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline(always)]
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+#[inline(always)]
+fn norm(a: &[f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// ρ0 + ρ1 − L for a point at distances ρ0, ρ1 from the ends of a segment of
+/// length L, whose foot has arc coordinates s0, s1 relative to the ends and
+/// whose perpendicular distance squared is h2. Each term is non-negative, so
+/// nothing cancels: ρ − |s| = h²/(ρ + |s|) and |s0| + |s1| − L = 2 max(s0, 0)
+/// + 2 max(−s1, 0).
+#[inline(always)]
+fn triangle_gap<T: Real>(rho0: T, rho1: T, s0: T, s1: T, h2: T) -> T {
+    h2 / (rho0 + s0.abs()) + h2 / (rho1 + s1.abs()) + (s0.max0() + (-s1).max0()) * 2.0
+}
+
+/// ∫ ds/√(s²+h²) over the segment: ln((ρ0+ρ1+L)/(ρ0+ρ1−L)) = ln1p(2L/gap).
+#[inline(always)]
+fn potential<T: Real>(len: f64, gap: T) -> T {
+    (gap.recip() * (2.0 * len)).ln_1p()
+}
+
+/// ln(m1/m0) for positive m0, m1 given their difference m1 − m0, accurate
+/// both when the ratio is near 1 and when it is far from it.
+#[inline(always)]
+fn ln_ratio<T: Real>(m0: T, m1: T, diff: T) -> T {
+    if m1.val() >= m0.val() {
+        (diff / m0).ln_1p()
+    } else {
+        -((-diff) / m1).ln_1p()
+    }
+}
+
+/// √(a² + k²) ± a without cancellation: the small one as k²/(the large one).
+#[inline(always)]
+fn hyp_pm(a: f64, k: f64) -> (f64, f64) {
+    let s = (a * a + k * k).sqrt();
+    if a >= 0.0 {
+        let p = s + a;
+        (p, if p > 0.0 { k * k / p } else { 0.0 })
+    } else {
+        let m = s - a;
+        (if m > 0.0 { k * k / m } else { 0.0 }, m)
+    }
+}
+
+impl Link {
+    pub fn new(ra: [f64; 3], va: [f64; 3], rb: [f64; 3], vb: [f64; 3]) -> Link {
+        let e_dd = dd::diff3(&rb, &ra);
+        let e = [e_dd[0].hi + e_dd[0].lo, e_dd[1].hi + e_dd[1].lo, e_dd[2].hi + e_dd[2].lo];
+        let len = norm(&e);
+        let u = if len > 0.0 { [e[0] / len, e[1] / len, e[2] / len] } else { [0.0; 3] };
+        let w = sub(&vb, &va);
+        let wn = norm(&w);
+        let (na, nb) = (norm(&va), norm(&vb));
+        let at_rest = na == 0.0 && nb == 0.0;
+
+        // The velocity along the line, v(ξ) = v_a + ξ ω: least speed κ at ξ_v.
+        // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
+        // a κ far below every length scale of the problem leaves the integral
+        // unchanged to double precision and keeps one closed form valid.
+        let wh = if wn > 0.0 { [w[0] / wn, w[1] / wn, w[2] / wn] } else { [0.0; 3] };
+        let (omega_vec, omega, xi_v, kappa) = if wn > 0.0 && len > 0.0 {
+            let kappa = norm(&cross(&va, &wh)).max(1e-60 * wn);
+            let xi_v = -dot(&va, &wh) / wn * len;
+            ([w[0] / len, w[1] / len, w[2] / len], wn / len, xi_v, kappa)
+        } else {
+            ([0.0; 3], 0.0, 0.0, na)
+        };
+        // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
+        let (sp0, sm0) = hyp_pm(dot(&va, &wh), kappa);
+        let (sp1, sm1) = hyp_pm(dot(&vb, &wh), kappa);
+
+        // ∫₀¹ dt/|v| is the potential of the "velocity segment" v_a → v_b
+        // seen from the origin: same closed form as I1.
+        let omega2_j0 = if wn > 0.0 && len > 0.0 {
+            // End speeds consistent with the regularised κ (an end at rest
+            // then has speed κ, not 0, and the closed form stays finite).
+            let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
+            let (sa, sb) = ((a0 * a0 + kappa * kappa).sqrt(), (a1 * a1 + kappa * kappa).sqrt());
+            let gap = triangle_gap(sa, sb, a0, a1, kappa * kappa);
+            wn / len * potential(wn, gap)
+        } else {
+            0.0
+        };
+        let mean_speed = if wn == 0.0 {
+            na
+        } else {
+            // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
+            let kap = norm(&cross(&va, &wh));
+            let gap = triangle_gap(na, nb, dot(&va, &wh), dot(&vb, &wh), kap * kap);
+            0.5 * na + dot(&wh, &vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
+                / (2.0 * (na + nb))
+                + if kap > 0.0 { 0.5 * kap * kap * potential(wn, gap) / wn } else { 0.0 }
+        };
+        Link {
+            ra,
+            rb,
+            va,
+            vb,
+            e_dd,
+            e,
+            len,
+            u,
+            omega_vec,
+            omega,
+            xi_v,
+            kappa,
+            sp0,
+            sm0,
+            sp1,
+            sm1,
+            omega2_j0,
+            mean_speed,
+            at_rest,
+        }
+    }
+}
+
+/// What the closed forms need of the field point, each with its gradient.
+struct Geometry<T> {
+    s0: T,
+    s1: T,
+    h: T,
+    rho0: T,
+    rho1: T,
+    /// Perpendicular vector from the line to the point, |n| = h.
+    n: [T; 3],
+}
+
+/// Seeds a value and its gradient into the generic number type.
+pub trait Seed: Real {
+    fn seed(v: f64, g: [f64; 3]) -> Self;
+}
+impl Seed for f64 {
+    #[inline(always)]
+    fn seed(v: f64, _g: [f64; 3]) -> Self {
+        v
+    }
+}
+impl Seed for Dual3 {
+    #[inline(always)]
+    fn seed(v: f64, g: [f64; 3]) -> Self {
+        Dual3::new(v, g)
+    }
+}
+
+#[inline(always)]
+fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
+    let d = dd::diff3(r, &link.ra);
+    let d1 = dd::diff3(r, &link.rb);
+    let dv = [d[0].hi + d[0].lo, d[1].hi + d[1].lo, d[2].hi + d[2].lo];
+    let d1v = [d1[0].hi + d1[0].lo, d1[1].hi + d1[1].lo, d1[2].hi + d1[2].lo];
+    let u = link.u;
+    // |d × e| = h L, accurate even when h ≪ |d| (see dd.rs).
+    let c = dd::cross(&d, &link.e_dd);
+    let l2 = link.len * link.len;
+    let nvec = {
+        let t = cross(&link.e, &c);
+        [t[0] / l2, t[1] / l2, t[2] / l2]
+    };
+    let h = norm(&c) / link.len;
+    let hg = if h > 0.0 { [nvec[0] / h, nvec[1] / h, nvec[2] / h] } else { [0.0; 3] };
+    let rho0 = norm(&dv);
+    let rho1 = norm(&d1v);
+    let g0 = if rho0 > 0.0 { [dv[0] / rho0, dv[1] / rho0, dv[2] / rho0] } else { [0.0; 3] };
+    let g1 = if rho1 > 0.0 { [d1v[0] / rho1, d1v[1] / rho1, d1v[2] / rho1] } else { [0.0; 3] };
+    let mu = [-u[0], -u[1], -u[2]];
+    // ∂n/∂r = I − ûûᵀ.
+    let proj = |i: usize| {
+        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
+        g[i] += 1.0;
+        g
+    };
+    Geometry {
+        s0: T::seed(-dot(&dv, &u), mu),
+        s1: T::seed(-dot(&d1v, &u), mu),
+        h: T::seed(h, hg),
+        rho0: T::seed(rho0, g0),
+        rho1: T::seed(rho1, g1),
+        n: [T::seed(nvec[0], proj(0)), T::seed(nvec[1], proj(1)), T::seed(nvec[2], proj(2))],
+    }
+}
+
+#[inline(always)]
+fn dot_t<T: Real>(a: &[T; 3], b: &[f64; 3]) -> T {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The three integrals of eq. (12), (I1, I2, I3), for one link and one point.
+///
+/// A point on the link (h = 0 with the foot inside, or at an end) is a
+/// singular point: I1 = +inf, I2 = +inf if the link moves (0 at rest), and
+/// I3, whose sign is undefined there, is reported as 0.
+#[inline]
+pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
+    if link.len == 0.0 {
+        return point_source(link, r);
+    }
+    let g = geometry::<T>(link, r);
+    let len = link.len;
+    let (s0, s1, rho0, rho1) = (g.s0, g.s1, g.rho0, g.rho1);
+    let foot_inside = s0.val() <= 0.0 && s1.val() >= 0.0;
+    if rho0.val() == 0.0 || rho1.val() == 0.0 || (g.h.val() == 0.0 && foot_inside) {
+        let inf = T::cst(f64::INFINITY);
+        let i2 = if link.at_rest { T::cst(0.0) } else { inf };
+        return [inf, i2, T::cst(0.0)];
+    }
+    let h2 = g.h * g.h;
+    let gap = triangle_gap(rho0, rho1, s0, s1, h2);
+    let pot = potential(len, gap);
+    let i1 = pot / len;
+    if link.at_rest {
+        return [i1, T::cst(0.0), T::cst(0.0)];
+    }
+
+    // I3: (α + βs + γs²)/ρ³ = γ/ρ + βs/ρ³ + (α − γh²)/ρ³.
+    let om = link.omega_vec;
+    let gam = -dot(&link.u, &om);
+    let n_om = dot_t(&g.n, &om);
+    let n_va = dot_t(&g.n, &link.va);
+    let alpha = n_va - s0 * n_om;
+    let beta = n_om - s0 * gam - dot(&link.u, &link.va);
+    // 1/ρ0 − 1/ρ1 = (s1² − s0²)/(ρ0 ρ1 (ρ0 + ρ1)), s1 − s0 = L.
+    let inv_rho_diff = (s0 + s1) * len / (rho0 * rho1 * (rho0 + rho1));
+    // ∫ ds/ρ³ = [s/(h²ρ)]: divided by h² only where the two ends do not cancel.
+    let inv_rho3 = if foot_inside {
+        (s1 / rho1 - s0 / rho0) / h2
+    } else {
+        (s0 + s1) * len / ((s1 * rho0 + s0 * rho1) * rho0 * rho1)
+    };
+    let i3 = (pot * gam + beta * inv_rho_diff + (alpha - h2 * gam) * inv_rho3) / len;
+
+    let i2 = speed_integral(link, &g) / len;
+    [i1, i2, i3]
+}
+
+/// L·I2 = ∫ σ(s)/(s² + h²) ds over [s0, s1].
+///
+/// With z = ih, 1/(s²+h²) = Im[1/(s − z)]/h, and since σ² is a quadratic Q,
+/// ∫ σ/(s − z) ds = σ + (Ω² z + p) J0 + Q(z) ∫ ds/((s − z) σ). The last
+/// integral is −ln N(s)/λ with λ = √Q(z) and N(s) = P₊(s) P₋(s)/(s − z),
+/// P± = σ ± Ω(s − z) + λ. Hence
+///
+///   L·I2 = Ω² J0 − Im[λ (ln N(s1) − ln N(s0))]/h.
+///
+/// Each P± is evaluated as (σ ± a) + (λ ∓ β), a = Ω(s − s_v),
+/// β = Ω(z − s_v), both sums of terms with non-negative real parts; the small
+/// one of σ ± a (and of λ ± β) is the squared least speed over the large one.
+/// The imaginary part of P± does not depend on s, so arg(P±(s1)/P±(s0)) and
+/// ln|P±(s1)/P±(s0)| follow from the real difference ΔP± without
+/// cancellation, and every imaginary part is a multiple of h, which is how
+/// the division by h stays exact as h → 0 (a point on the line through the
+/// link, outside it).
+#[inline(always)]
+fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
+    let (s0, s1) = (g.s0, g.s1);
+    // Exactly h = 0 outside the link: every imaginary part below is a
+    // multiple of h, so any tiny h gives the limit.
+    let h = if g.h.val() > 0.0 { g.h } else { T::cst(1e-100 * link.len) };
+    let om = link.omega;
+    let kap = link.kappa;
+    let kap2 = T::cst(kap * kap);
+    // β = Ω(z − s_v), s_v = ξ_v + s0.
+    let beta = Cx::new(-(s0 + link.xi_v) * om, h * om);
+    let q = beta.mul(beta).add(Cx::new(kap2, T::cst(0.0)));
+    let lam = q.sqrt();
+    let (lam_p, lam_m) = if beta.re.val() >= 0.0 {
+        let p = lam.add(beta);
+        (p, kap_over(kap2, p))
+    } else {
+        let m = lam.sub(beta);
+        (kap_over(kap2, m), m)
+    };
+    // P₊ = (σ + a) + (λ − β), P₋ = (σ − a) + (λ + β).
+    let term = |sa0: f64, sa1: f64, c: Cx<T>| -> (T, T) {
+        let dp = T::cst(sa1 - sa0);
+        let r0 = c.re + sa0;
+        let r1 = c.re + sa1;
+        let im = c.im;
+        let m0 = r0 * r0 + im * im;
+        let m1 = r1 * r1 + im * im;
+        let ln_mod = ln_ratio(m0, m1, dp * (r0 + r1)) * 0.5;
+        let arg = (-(im * dp)).atan2(r0 * r1 + im * im);
+        (ln_mod, arg)
+    };
+    let (lp, ap) = term(link.sp0, link.sp1, lam_m);
+    let (lm, am) = term(link.sm0, link.sm1, lam_p);
+    // ln((s1 − z)/(s0 − z)).
+    let h2 = h * h;
+    let m0 = s0 * s0 + h2;
+    let m1 = s1 * s1 + h2;
+    let ls = ln_ratio(m0, m1, (s0 + s1) * link.len) * 0.5;
+    let theta = (h * link.len).atan2(s0 * s1 + h2);
+    let re_ln = lp + lm - ls;
+    // arg(s − ih) rises by θ from s0 to s1.
+    let im_ln = ap + am - theta;
+    let t = -(lam.re * im_ln + lam.im * re_ln);
+    T::cst(link.omega2_j0) + t / h
+}
+
+#[inline(always)]
+fn kap_over<T: Real>(kap2: T, c: Cx<T>) -> Cx<T> {
+    c.real_over(kap2)
+}
+
+/// A zero-length link is a point source with the velocities of its ends.
+#[inline(always)]
+fn point_source<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
+    let d = sub(r, &link.ra);
+    let x = [
+        T::seed(d[0], [1.0, 0.0, 0.0]),
+        T::seed(d[1], [0.0, 1.0, 0.0]),
+        T::seed(d[2], [0.0, 0.0, 1.0]),
+    ];
+    let rho2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+    if rho2.val() == 0.0 {
+        let inf = T::cst(f64::INFINITY);
+        return [inf, if link.at_rest { T::cst(0.0) } else { inf }, T::cst(0.0)];
+    }
+    let rho = rho2.sqrt();
+    let vm = [
+        0.5 * (link.va[0] + link.vb[0]),
+        0.5 * (link.va[1] + link.vb[1]),
+        0.5 * (link.va[2] + link.vb[2]),
+    ];
+    [rho.recip(), rho2.recip() * link.mean_speed, dot_t(&x, &vm) / (rho2 * rho)]
+}
+
+/// Field parameters of eq. (11)/(12).
+#[derive(Clone, Copy, Debug)]
+pub struct Params {
+    pub k1: f64,
+    pub k2: f64,
+    pub gamma: f64,
+    /// Multiply each link's contribution by its length (eq. 2) instead of
+    /// integrating over the normalised parameter (eq. 12).
+    pub length_weighted: bool,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params { k1: 1.0, k2: 1.0, gamma: 1.0, length_weighted: false }
+    }
+}
+
+/// One link's contribution k1 I1 + k2 γ I2 + k2 I3 (eq. 12), weighted.
+#[inline(always)]
+pub fn link_field<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> T {
+    let w = if p.length_weighted { link.len } else { 1.0 };
+    if w == 0.0 {
+        return T::cst(0.0);
+    }
+    let [i1, i2, i3] = link_integrals::<T>(link, r);
+    if i1.val() == f64::INFINITY {
+        // The singular point: I3 carries no sign there (see link_integrals).
+        return T::cst(f64::INFINITY);
+    }
+    (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w
+}
+
+/// The elementary field of eq. (11) of a point r_t moving with v_t.
+#[inline]
+pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) -> f64 {
+    let x = sub(r, rt);
+    let rho2 = dot(&x, &x);
+    if rho2 == 0.0 {
+        return f64::INFINITY;
+    }
+    let rho = rho2.sqrt();
+    // |v|(γ + cos φ) = γ|v| + x·v/ρ.
+    p.k1 / rho + p.k2 * (p.gamma * norm(vt) + dot(&x, vt) / rho) / rho2
+}

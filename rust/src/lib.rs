@@ -1,0 +1,15 @@
+//! dangerfield: the cumulative kinetostatic danger field of Lacevic & Rocco
+//! (IROS 2010) in closed form.
+//!
+//! The numerical kernel (`kernel`, `batch`) is plain Rust over plain data;
+//! `python` is the one binding layer, compiled only with the `python` feature.
+
+pub mod batch;
+pub mod dd;
+pub mod kernel;
+pub mod real;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use kernel::{elementary_field, link_integrals, Link, Params};

@@ -1,0 +1,203 @@
+//! The one binding layer: converts numpy arrays, validates, releases the GIL
+//! and calls the kernel. The public, documented API is python/dangerfield/field.py,
+//! which validates and converts array-likes first; the checks here keep the
+//! extension safe when it is called directly.
+
+use numpy::ndarray::ArrayView2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::batch;
+use crate::kernel::{self, Link, Params};
+
+fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
+    if a.ncols() != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (N, 3), got ({}, {})",
+            a.nrows(),
+            a.ncols()
+        )));
+    }
+    let mut out = Vec::with_capacity(a.nrows());
+    for (i, row) in a.rows().into_iter().enumerate() {
+        let v = [row[0], row[1], row[2]];
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(PyValueError::new_err(format!("{name} must be finite, got {v:?} in row {i}")));
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
+    let a = a.as_array();
+    if a.len() != 3 || !a.iter().all(|x| x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name} must be a finite 3-vector")));
+    }
+    Ok([a[0], a[1], a[2]])
+}
+
+fn links(
+    ra: PyReadonlyArray2<'_, f64>,
+    va: PyReadonlyArray2<'_, f64>,
+    rb: PyReadonlyArray2<'_, f64>,
+    vb: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<Link>> {
+    let ra = rows3(ra.as_array(), "r_a")?;
+    let va = rows3(va.as_array(), "v_a")?;
+    let rb = rows3(rb.as_array(), "r_b")?;
+    let vb = rows3(vb.as_array(), "v_b")?;
+    for (name, n) in [("v_a", va.len()), ("r_b", rb.len()), ("v_b", vb.len())] {
+        if n != ra.len() {
+            return Err(PyValueError::new_err(format!(
+                "{name} must have the same number of links as r_a ({}), got {n}",
+                ra.len()
+            )));
+        }
+    }
+    Ok((0..ra.len()).map(|i| Link::new(ra[i], va[i], rb[i], vb[i])).collect())
+}
+
+fn params(k1: f64, k2: f64, gamma: f64, weighting: u8) -> PyResult<Params> {
+    if !(k1.is_finite() && k1 >= 0.0) {
+        return Err(PyValueError::new_err(format!("k1 must be finite and >= 0, got {k1}")));
+    }
+    if !(k2.is_finite() && k2 >= 0.0) {
+        return Err(PyValueError::new_err(format!("k2 must be finite and >= 0, got {k2}")));
+    }
+    if !(gamma.is_finite() && gamma >= 1.0) {
+        return Err(PyValueError::new_err(format!("gamma must be finite and >= 1, got {gamma}")));
+    }
+    if weighting > 1 {
+        return Err(PyValueError::new_err(format!(
+            "weighting must be 0 (parameter) or 1 (length), got {weighting}"
+        )));
+    }
+    Ok(Params { k1, k2, gamma, length_weighted: weighting == 1 })
+}
+
+#[pyfunction]
+fn link_integrals(
+    point: PyReadonlyArray1<'_, f64>,
+    r_a: PyReadonlyArray1<'_, f64>,
+    v_a: PyReadonlyArray1<'_, f64>,
+    r_b: PyReadonlyArray1<'_, f64>,
+    v_b: PyReadonlyArray1<'_, f64>,
+) -> PyResult<(f64, f64, f64)> {
+    let r = vec3(&point, "point")?;
+    let link = Link::new(vec3(&r_a, "r_a")?, vec3(&v_a, "v_a")?, vec3(&r_b, "r_b")?, vec3(&v_b, "v_b")?);
+    let [i1, i2, i3] = kernel::link_integrals::<f64>(&link, &r);
+    Ok((i1, i2, i3))
+}
+
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn cumulative_field<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    r_a: PyReadonlyArray2<'py, f64>,
+    v_a: PyReadonlyArray2<'py, f64>,
+    r_b: PyReadonlyArray2<'py, f64>,
+    v_b: PyReadonlyArray2<'py, f64>,
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+    weighting: u8,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let pts = rows3(points.as_array(), "points")?;
+    let links = links(r_a, v_a, r_b, v_b)?;
+    let p = params(k1, k2, gamma, weighting)?;
+    let out = py.detach(|| {
+        let mut out = vec![0.0; pts.len()];
+        batch::field(&pts, &links, &p, &mut out);
+        out
+    });
+    Ok(out.into_pyarray(py))
+}
+
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn cumulative_field_gradient<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    r_a: PyReadonlyArray2<'py, f64>,
+    v_a: PyReadonlyArray2<'py, f64>,
+    r_b: PyReadonlyArray2<'py, f64>,
+    v_b: PyReadonlyArray2<'py, f64>,
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+    weighting: u8,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let pts = rows3(points.as_array(), "points")?;
+    let links = links(r_a, v_a, r_b, v_b)?;
+    let p = params(k1, k2, gamma, weighting)?;
+    let (vals, grads) = py.detach(|| {
+        let mut out = vec![(0.0, [0.0; 3]); pts.len()];
+        batch::field_gradient(&pts, &links, &p, &mut out);
+        let vals: Vec<f64> = out.iter().map(|o| o.0).collect();
+        let grads: Vec<f64> = out.iter().flat_map(|o| o.1).collect();
+        (vals, grads)
+    });
+    let n = vals.len();
+    let grads = numpy::ndarray::Array2::from_shape_vec((n, 3), grads)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok((vals.into_pyarray(py), grads.into_pyarray(py)))
+}
+
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn danger_vector<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    r_a: PyReadonlyArray2<'py, f64>,
+    v_a: PyReadonlyArray2<'py, f64>,
+    r_b: PyReadonlyArray2<'py, f64>,
+    v_b: PyReadonlyArray2<'py, f64>,
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+    weighting: u8,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pts = rows3(points.as_array(), "points")?;
+    let links = links(r_a, v_a, r_b, v_b)?;
+    let p = params(k1, k2, gamma, weighting)?;
+    let flat = py.detach(|| {
+        let mut out = vec![[0.0; 3]; pts.len()];
+        batch::danger_vector(&pts, &links, &p, &mut out);
+        out.into_iter().flatten().collect::<Vec<f64>>()
+    });
+    let n = pts.len();
+    let arr = numpy::ndarray::Array2::from_shape_vec((n, 3), flat)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(arr.into_pyarray(py))
+}
+
+#[pyfunction]
+fn elementary_field<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    r_t: PyReadonlyArray1<'py, f64>,
+    v_t: PyReadonlyArray1<'py, f64>,
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let pts = rows3(points.as_array(), "points")?;
+    let rt = vec3(&r_t, "r_t")?;
+    let vt = vec3(&v_t, "v_t")?;
+    let p = params(k1, k2, gamma, 0)?;
+    let out: Vec<f64> = pts.iter().map(|r| kernel::elementary_field(r, &rt, &vt, &p)).collect();
+    Ok(out.into_pyarray(py))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(link_integrals, m)?)?;
+    m.add_function(wrap_pyfunction!(cumulative_field, m)?)?;
+    m.add_function(wrap_pyfunction!(cumulative_field_gradient, m)?)?;
+    m.add_function(wrap_pyfunction!(danger_vector, m)?)?;
+    m.add_function(wrap_pyfunction!(elementary_field, m)?)?;
+    Ok(())
+}
