@@ -23,6 +23,107 @@ pub fn two_diff(a: f64, b: f64) -> DD {
     DD { hi: s, lo: err }
 }
 
+/// a + b exactly, as hi + lo (Knuth's TwoSum).
+#[inline(always)]
+pub fn two_sum(a: f64, b: f64) -> DD {
+    let s = a + b;
+    let bb = s - a;
+    let err = (a - (s - bb)) + (b - bb);
+    DD { hi: s, lo: err }
+}
+
+impl DD {
+    #[inline(always)]
+    pub fn from(x: f64) -> DD {
+        DD { hi: x, lo: 0.0 }
+    }
+    #[inline(always)]
+    pub fn to_f64(self) -> f64 {
+        self.hi + self.lo
+    }
+    #[inline(always)]
+    fn renorm(hi: f64, lo: f64) -> DD {
+        let s = hi + lo;
+        DD { hi: s, lo: lo - (s - hi) }
+    }
+    #[inline(always)]
+    pub fn add(self, o: DD) -> DD {
+        let s = two_sum(self.hi, o.hi);
+        DD::renorm(s.hi, s.lo + self.lo + o.lo)
+    }
+    #[inline(always)]
+    pub fn neg(self) -> DD {
+        DD { hi: -self.hi, lo: -self.lo }
+    }
+    #[inline(always)]
+    pub fn sub(self, o: DD) -> DD {
+        self.add(o.neg())
+    }
+    #[inline(always)]
+    pub fn mul(self, o: DD) -> DD {
+        let p = two_prod(self.hi, o.hi);
+        DD::renorm(p.hi, p.lo + self.hi * o.lo + self.lo * o.hi)
+    }
+    #[inline(always)]
+    pub fn mul_f(self, o: f64) -> DD {
+        let p = two_prod(self.hi, o);
+        DD::renorm(p.hi, p.lo + self.lo * o)
+    }
+    #[inline(always)]
+    pub fn div(self, o: DD) -> DD {
+        let q1 = self.hi / o.hi;
+        let r = self.sub(o.mul_f(q1));
+        let q2 = r.hi / o.hi;
+        let r2 = r.sub(o.mul_f(q2));
+        let q3 = r2.hi / o.hi;
+        DD::renorm(q1, q2).add(DD::from(q3))
+    }
+    pub fn sqrt(self) -> DD {
+        if self.hi <= 0.0 {
+            return DD::from(0.0);
+        }
+        let x = self.hi.sqrt();
+        // One Newton step in double-double: x + (a − x²)/(2x).
+        let r = self.sub(two_prod(x, x));
+        DD::renorm(x, r.hi / (2.0 * x))
+    }
+    /// Natural logarithm: one Newton step on exp from the f64 logarithm.
+    pub fn ln(self) -> DD {
+        let y = self.hi.ln();
+        // ln a = y + a·exp(−y) − 1 to double-double accuracy.
+        let e = exp_dd(-y);
+        self.mul(e).sub(DD::from(1.0)).add(DD::from(y))
+    }
+}
+
+/// exp(x) for f64 x, to double-double accuracy (argument reduction by
+/// ln 2 and a Taylor series).
+fn exp_dd(x: f64) -> DD {
+    const LN2: DD = DD { hi: std::f64::consts::LN_2, lo: 2.319_046_813_846_299_6e-17 };
+    let k = (x / LN2.hi).round();
+    // r = x − k ln2, |r| ≤ ln2/2, in double-double.
+    let r = DD::from(x).sub(LN2.mul_f(k));
+    // Taylor series of exp(r/2^8), then square 8 times.
+    let r = DD { hi: r.hi / 256.0, lo: r.lo / 256.0 };
+    let mut term = DD::from(1.0);
+    let mut sum = DD::from(1.0);
+    for n in 1..=14 {
+        term = term.mul(r).div(DD::from(n as f64));
+        sum = sum.add(term);
+    }
+    for _ in 0..8 {
+        sum = sum.mul(sum);
+    }
+    let scale = 2f64.powi(k as i32);
+    DD { hi: sum.hi * scale, lo: sum.lo * scale }
+}
+
+/// Dot product of double-double 3-vectors.
+#[inline(always)]
+pub fn dot3(u: &[DD; 3], w: &[DD; 3]) -> DD {
+    u[0].mul(w[0]).add(u[1].mul(w[1])).add(u[2].mul(w[2]))
+}
+
 #[inline(always)]
 fn split(a: f64) -> (f64, f64) {
     const SPLITTER: f64 = 134_217_729.0; // 2^27 + 1
@@ -84,6 +185,22 @@ mod tests {
         let d = DD { hi: 1.0 - 2f64.powi(-30), lo: 0.0 };
         let one = DD { hi: 1.0, lo: 0.0 };
         assert_eq!(det2(a, d, one, one), -(2f64.powi(-60)));
+    }
+
+    #[test]
+    fn dd_ln_and_sqrt_are_double_double_accurate() {
+        // ln 2 to 32 digits: 0.69314718055994530941723212145818
+        let l = DD::from(2.0).ln();
+        assert_eq!(l.hi, std::f64::consts::LN_2);
+        assert!((l.lo - 2.319_046_813_846_299_6e-17).abs() < 1e-31);
+        // sqrt(2) = 1.4142135623730950488016887242097
+        let s = DD::from(2.0).sqrt();
+        assert_eq!(s.hi, std::f64::consts::SQRT_2);
+        assert!((s.lo - (-9.667_293_313_452_913e-17)).abs() < 1e-31);
+        // (1/3)·3 = 1 to double-double accuracy
+        let third = DD::from(1.0).div(DD::from(3.0));
+        let one = third.mul_f(3.0);
+        assert!((one.hi - 1.0 + one.lo).abs() < 1e-31);
     }
 
     #[test]

@@ -31,9 +31,11 @@ pub struct Link {
     u: [f64; 3],
     /// Velocity gradient along the link, (v_b − v_a)/L (zero for L = 0).
     omega_vec: [f64; 3],
+    /// v_b − v_a exactly, its direction, and |v_a| + |v_b|.
+    w_dd: [dd::DD; 3],
+    w_hat: [f64; 3],
+    speed_scale: f64,
     omega: f64,
-    /// Arc coordinate (from r_a) of the least speed on the line through the link.
-    xi_v: f64,
     kappa: f64,
     /// σ ± a at both ends, a = Ω(s − s_v): r-independent, computed without cancellation.
     sp0: f64,
@@ -120,12 +122,11 @@ impl Link {
         // a κ far below every length scale of the problem leaves the integral
         // unchanged to double precision and keeps one closed form valid.
         let wh = if wn > 0.0 { [w[0] / wn, w[1] / wn, w[2] / wn] } else { [0.0; 3] };
-        let (omega_vec, omega, xi_v, kappa) = if wn > 0.0 && len > 0.0 {
-            let kappa = norm(&cross(&va, &wh)).max(1e-60 * wn);
-            let xi_v = -dot(&va, &wh) / wn * len;
-            ([w[0] / len, w[1] / len, w[2] / len], wn / len, xi_v, kappa)
+        let (omega_vec, omega, kappa) = if wn > 0.0 && len > 0.0 {
+            let kappa = norm(&cross(&va, &wh)).max(1e-20 * wn);
+            ([w[0] / len, w[1] / len, w[2] / len], wn / len, kappa)
         } else {
-            ([0.0; 3], 0.0, 0.0, na)
+            ([0.0; 3], 0.0, na)
         };
         // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
         let (sp0, sm0) = hyp_pm(dot(&va, &wh), kappa);
@@ -163,8 +164,10 @@ impl Link {
             len,
             u,
             omega_vec,
+            w_dd: dd::diff3(&vb, &va),
+            w_hat: wh,
+            speed_scale: na + nb,
             omega,
-            xi_v,
             kappa,
             sp0,
             sm0,
@@ -186,6 +189,9 @@ struct Geometry<T> {
     rho1: T,
     /// Perpendicular vector from the line to the point, |n| = h.
     n: [T; 3],
+    /// n·v_f and v_f·ŵ, v_f the velocity at the foot of the perpendicular.
+    alpha: T,
+    beta_re: T,
 }
 
 /// Seeds a value and its gradient into the generic number type.
@@ -232,7 +238,31 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         g[i] += 1.0;
         g
     };
+    // The velocity at the foot, v_f = v_a + t0 (v_b − v_a). Next to the
+    // point where the link's velocity vanishes it is the small difference
+    // of large numbers, and I2, I3 depend on it divided by h: recompute it
+    // from the exact differences in double-double there.
+    let t0 = dot(&dv, &link.e) / l2;
+    let w = sub(&link.vb, &link.va);
+    let mut vf = [link.va[0] + t0 * w[0], link.va[1] + t0 * w[1], link.va[2] + t0 * w[2]];
+    if norm(&vf) < 1e-3 * link.speed_scale {
+        let t0dd = dd::dot3(&d, &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
+        for i in 0..3 {
+            vf[i] = t0dd.mul(link.w_dd[i]).add(dd::DD::from(link.va[i])).to_f64();
+        }
+    }
+    // ∇(n·v_f) = (I − ûûᵀ) v_f + (n·ω) û, ∇(v_f·ŵ) = Ω û.
+    let n_om = dot(&nvec, &link.omega_vec);
+    let uvf = dot(&u, &vf);
+    let alpha_g = [
+        vf[0] - u[0] * uvf + n_om * u[0],
+        vf[1] - u[1] * uvf + n_om * u[1],
+        vf[2] - u[2] * uvf + n_om * u[2],
+    ];
+    let om = link.omega;
     Geometry {
+        alpha: T::seed(dot(&nvec, &vf), alpha_g),
+        beta_re: T::seed(dot(&vf, &link.w_hat), [om * u[0], om * u[1], om * u[2]]),
         s0: T::seed(-dot(&dv, &u), mu),
         s1: T::seed(-dot(&d1v, &u), mu),
         h: T::seed(h, hg),
@@ -278,8 +308,7 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
     let om = link.omega_vec;
     let gam = -dot(&link.u, &om);
     let n_om = dot_t(&g.n, &om);
-    let n_va = dot_t(&g.n, &link.va);
-    let alpha = n_va - s0 * n_om;
+    let alpha = g.alpha;
     let beta = n_om - s0 * gam - dot(&link.u, &link.va);
     // 1/ρ0 − 1/ρ1 = (s1² − s0²)/(ρ0 ρ1 (ρ0 + ρ1)), s1 − s0 = L.
     let inv_rho_diff = (s0 + s1) * len / (rho0 * rho1 * (rho0 + rho1));
@@ -320,9 +349,20 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
     let h = if g.h.val() > 0.0 { g.h } else { T::cst(1e-100 * link.len) };
     let om = link.omega;
     let kap = link.kappa;
+    if om > 0.0 {
+        // A speed that vanishes on the line through the link (parallel end
+        // velocities, an end at rest, a link turning about an axis that
+        // crosses it): if the least speed κ is negligible at the point's
+        // distance from where the speed vanishes, σ = Ω|s − s_v| exactly.
+        let sv = -g.beta_re / om;
+        let dist2 = g.h.val() * g.h.val() + sv.val() * sv.val();
+        if kap * kap <= 1e-17 * om * om * dist2 {
+            return abs_linear_integral(link.len, s0, s1, g.h, sv) * om;
+        }
+    }
     let kap2 = T::cst(kap * kap);
-    // β = Ω(z − s_v), s_v = ξ_v + s0.
-    let beta = Cx::new(-(s0 + link.xi_v) * om, h * om);
+    // β = Ω(z − s_v); its real part −Ω s_v is the foot velocity along ŵ.
+    let beta = Cx::new(g.beta_re, h * om);
     let q = beta.mul(beta).add(Cx::new(kap2, T::cst(0.0)));
     let lam = q.sqrt();
     let (lam_p, lam_m) = if beta.re.val() >= 0.0 {
@@ -357,6 +397,30 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
     let im_ln = ap + am - theta;
     let t = -(lam.re * im_ln + lam.im * re_ln);
     T::cst(link.omega2_j0) + t / h
+}
+
+/// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.
+#[inline(always)]
+fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, sv: T) -> T {
+    // ∫_a^b (s − s_v)/(s² + h²) ds = ½ ln((b²+h²)/(a²+h²)) − s_v θ(a, b)/h.
+    let piece = |a: T, b: T, width: T| -> T {
+        let h2 = h * h;
+        let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
+        let theta_over_h = if h.val() > 0.0 {
+            (h * width).atan2(h2 + a * b) / h
+        } else {
+            width / (a * b)
+        };
+        half_ln - sv * theta_over_h
+    };
+    let whole = T::cst(len);
+    if sv.val() <= s0.val() {
+        piece(s0, s1, whole)
+    } else if sv.val() >= s1.val() {
+        -piece(s0, s1, whole)
+    } else {
+        piece(sv, s1, s1 - sv) - piece(s0, sv, sv - s0)
+    }
 }
 
 #[inline(always)]
