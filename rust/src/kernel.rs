@@ -14,11 +14,19 @@
 //! Every function is generic over [`Real`]: with `f64` it gives values, with
 //! [`Dual3`] the exact gradient with respect to r.
 
+use std::sync::OnceLock;
+
 use crate::dd;
 use crate::real::{Cx, Dual3, Real};
 
+/// Points farther than this many link lengths from the link's midpoint use
+/// the far-field series for I2 and I3.
+const FAR_RATIO: f64 = 8.0;
+/// Terms of the far-field series: at FAR_RATIO each term is ≤ 16⁻ᵏ of the first.
+pub const FAR_TERMS: usize = 16;
+
 /// Per-link quantities that do not depend on the field point.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Link {
     pub ra: [f64; 3],
     pub rb: [f64; 3],
@@ -47,6 +55,8 @@ pub struct Link {
     /// ∫₀¹ |v| dt, for zero-length links.
     mean_speed: f64,
     at_rest: bool,
+    /// Speed moments for the far-field series, computed on first use.
+    moments: OnceLock<[f64; FAR_TERMS + 1]>,
 }
 
 #[inline(always)]
@@ -176,6 +186,7 @@ impl Link {
             omega2_j0,
             mean_speed,
             at_rest,
+            moments: OnceLock::new(),
         }
     }
 }
@@ -303,6 +314,17 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
     if link.at_rest {
         return [i1, T::cst(0.0), T::cst(0.0)];
     }
+    let m = mid(&link.ra, &link.rb);
+    let dc = [r[0] - m[0], r[1] - m[1], r[2] - m[2]];
+    if dot(&dc, &dc) >= (FAR_RATIO * len) * (FAR_RATIO * len) {
+        let dc = [
+            T::seed(dc[0], [1.0, 0.0, 0.0]),
+            T::seed(dc[1], [0.0, 1.0, 0.0]),
+            T::seed(dc[2], [0.0, 0.0, 1.0]),
+        ];
+        let (i2, i3) = far_field(link, &dc);
+        return [i1, i2, i3];
+    }
 
     // I3: (α + βs + γs²)/ρ³ = γ/ρ + βs/ρ³ + (α − γh²)/ρ³.
     let om = link.omega_vec;
@@ -322,6 +344,173 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
 
     let i2 = speed_integral(link, &g) / len;
     [i1, i2, i3]
+}
+
+/// I2 and I3 far from the link, where the closed forms are differences of
+/// terms larger than the result by (distance/L)²: with τ = t − ½ and d the
+/// point relative to the link's midpoint, |x|² = ρ²(1 + p1 τ + p2 τ²), so
+/// |x|^(−2α) = ρ^(−2α) Σ y_k τ^k, and
+///
+///   I2 = ρ⁻² Σ y_k(α=1) ∫ τ^k |v| dτ,
+///   I3 = ρ⁻³ Σ y_k(α=3/2) ∫ τ^k (P0 + P1 τ + P2 τ²) dτ.
+///
+/// The speed moments ∫ τ^k |v| dτ belong to the link (see `speed_moments`).
+#[inline(always)]
+fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
+    let mu = link.moments.get_or_init(|| speed_moments(link));
+    let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
+    let rho = rho2.sqrt();
+    let inv = rho2.recip();
+    let p1 = dot_t(dc, &link.e) * inv * (-2.0);
+    let p2 = inv * (link.len * link.len);
+    let vm = mid(&link.va, &link.vb);
+    let w = sub(&link.vb, &link.va);
+    let c0 = dot_t(dc, &vm);
+    let c1 = dot_t(dc, &w) - dot(&link.e, &vm);
+    let c2 = -dot(&link.e, &w);
+    // y_{k+1} = [(−α − k) p1 y_k + (−2α − k + 1) p2 y_{k−1}]/(k + 1) for (1+p)^(−α).
+    let (mut a_prev, mut a) = (T::cst(0.0), T::cst(1.0));
+    let (mut b_prev, mut b) = (T::cst(0.0), T::cst(1.0));
+    let mut s2 = T::cst(0.0);
+    let mut s3 = T::cst(0.0);
+    for k in 0..=FAR_TERMS {
+        s2 = s2 + a * mu[k];
+        s3 = s3 + b * (c0 * TAU_MOMENT[k] + c1 * TAU_MOMENT[k + 1] + c2 * TAU_MOMENT[k + 2]);
+        let kf = k as f64;
+        let a_next = (p1 * a * (-1.0 - kf) + p2 * a_prev * (-1.0 - kf)) / (kf + 1.0);
+        let b_next = (p1 * b * (-1.5 - kf) + p2 * b_prev * (-2.0 - kf)) / (kf + 1.0);
+        a_prev = a;
+        a = a_next;
+        b_prev = b;
+        b = b_next;
+    }
+    (s2 * inv, s3 * inv / rho)
+}
+
+/// ∫_{−½}^{½} τ^n dτ.
+const TAU_MOMENT: [f64; FAR_TERMS + 3] = {
+    let mut m = [0.0; FAR_TERMS + 3];
+    let mut n = 0;
+    while n < FAR_TERMS + 3 {
+        if n % 2 == 0 {
+            let mut p = 1.0;
+            let mut i = 0;
+            while i < n {
+                p *= 0.5;
+                i += 1;
+            }
+            m[n] = p / (n as f64 + 1.0);
+        }
+        n += 1;
+    }
+    m
+};
+
+#[inline(always)]
+fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
+}
+
+/// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS.
+///
+/// With A = |w|², B = v_m·w, C = |v_m|²: when the speed cannot vanish
+/// within a unit of τ (|v_m| ≥ |w|) the Taylor series of |v| about τ = 0
+/// converges at least like 2⁻ʲ on the link and is summed term by term.
+/// Otherwise the moments follow from μ_0 by the recurrence
+/// (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} − (k−1) C μ_{k−2},
+/// which amplifies rounding by at most (2|v_m|/|w|)^k ≤ 2^k and is therefore
+/// run in double-double.
+fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
+    let vm = mid(&link.va, &link.vb);
+    let w = sub(&link.vb, &link.va);
+    let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
+    let mut mu = [0.0; FAR_TERMS + 1];
+    if c >= a {
+        const J: usize = 64;
+        let mut t = [0.0; J];
+        t[0] = c.sqrt();
+        if t[0] > 0.0 {
+            t[1] = b / t[0];
+            t[2] = (a - t[1] * t[1]) / (2.0 * t[0]);
+            for j in 3..J {
+                let mut acc = 0.0;
+                for i in 1..j {
+                    acc += t[i] * t[j - i];
+                }
+                t[j] = -acc / (2.0 * t[0]);
+            }
+        }
+        for (k, m) in mu.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            // ∫ τ^n dτ vanishes for odd n; sum from the small terms up.
+            for j in (0..J).rev() {
+                let n = j + k;
+                if n % 2 == 0 {
+                    acc += t[j] * 2f64.powi(-(n as i32)) / (n as f64 + 1.0);
+                }
+            }
+            *m = acc;
+        }
+        return mu;
+    }
+    use dd::DD;
+    let half = |x: DD| DD { hi: 0.5 * x.hi, lo: 0.5 * x.lo };
+    let vm_dd: Vec<DD> = (0..3).map(|i| half(dd::two_sum(link.va[i], link.vb[i]))).collect();
+    let vm_dd = [vm_dd[0], vm_dd[1], vm_dd[2]];
+    let w_dd = link.w_dd;
+    let a_dd = dd::dot3(&w_dd, &w_dd);
+    let b_dd = dd::dot3(&vm_dd, &w_dd);
+    let c_dd = dd::dot3(&vm_dd, &vm_dd);
+    // AC − B² = |v_m × w|², from the cross product so that it does not cancel.
+    let cr = [
+        vm_dd[1].mul(w_dd[2]).sub(vm_dd[2].mul(w_dd[1])),
+        vm_dd[2].mul(w_dd[0]).sub(vm_dd[0].mul(w_dd[2])),
+        vm_dd[0].mul(w_dd[1]).sub(vm_dd[1].mul(w_dd[0])),
+    ];
+    let k2 = dd::dot3(&cr, &cr);
+    let wn = a_dd.sqrt();
+    let sig = |v: &[f64; 3]| {
+        let vv = [DD::from(v[0]), DD::from(v[1]), DD::from(v[2])];
+        dd::dot3(&vv, &vv).sqrt()
+    };
+    let (s_lo, s_hi) = (sig(&link.va), sig(&link.vb));
+    // ∫ dτ/|v| = (1/W) ln[(Wσ + Aτ + B)] at τ = ±½, each bracket in the form
+    // that does not cancel: Wσ + q = (AC − B²)/(Wσ − q) when q < 0.
+    let bracket = |sg: DD, tau: f64| {
+        let q = a_dd.mul_f(tau).add(b_dd);
+        let ws = wn.mul(sg);
+        if q.hi >= 0.0 {
+            ws.add(q)
+        } else {
+            k2.div(ws.sub(q))
+        }
+    };
+    let j0 = if k2.hi > 0.0 {
+        bracket(s_hi, 0.5).div(bracket(s_lo, -0.5)).ln().div(wn)
+    } else {
+        DD::from(0.0)
+    };
+    let two_a = a_dd.mul_f(2.0);
+    // μ_0 = [(Aτ + B)σ]/(2A) + (AC − B²)/(2A) ∫ dτ/σ.
+    let edge = a_dd.mul_f(0.5).add(b_dd).mul(s_hi).sub(b_dd.sub(a_dd.mul_f(0.5)).mul(s_lo));
+    let mut m = [DD::from(0.0); FAR_TERMS + 1];
+    m[0] = edge.div(two_a).add(k2.mul(j0).div(two_a));
+    let cube_hi = s_hi.mul(s_hi).mul(s_hi);
+    let cube_lo = s_lo.mul(s_lo).mul(s_lo);
+    for k in 1..=FAR_TERMS {
+        let p = 2f64.powi(1 - k as i32); // (½)^(k−1)
+        let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
+        let bnd = cube_hi.mul_f(p).sub(cube_lo.mul_f(p * sign));
+        let mut rhs = bnd.sub(b_dd.mul_f((2 * k + 1) as f64).mul(m[k - 1]));
+        if k >= 2 {
+            rhs = rhs.sub(c_dd.mul_f((k - 1) as f64).mul(m[k - 2]));
+        }
+        m[k] = rhs.div(a_dd.mul_f((k + 2) as f64));
+    }
+    for k in 0..=FAR_TERMS {
+        mu[k] = m[k].to_f64();
+    }
+    mu
 }
 
 /// L·I2 = ∫ σ(s)/(s² + h²) ds over [s0, s1].
