@@ -260,7 +260,9 @@ def field_reference(
 
 
 def rel_err(computed: float, ref: mpf, scale: mpf | None = None) -> float:
-    """|computed - ref| / scale (scale defaults to |ref|), as a float; inf if scale is 0 and they differ."""
+    """|computed - ref| / scale (scale defaults to |ref|) as a float.
+
+    With a zero scale: 0 if they agree exactly, inf otherwise."""
     with mp.workdps(40):
         s = abs(ref) if scale is None else abs(scale)
         d = abs(mpf(float(computed)) - ref)

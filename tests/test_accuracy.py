@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from mpmath import mp, mpf
 import mpmath
+from mpmath import mp, mpf
 
 import dangerfield as df
 from reference import (
@@ -265,7 +265,8 @@ def field_instance(family, index):
         elif family == "zero_length" and j == LINKS_PER_FIELD - 1:
             # one finite link, so that the length-weighted field is not identically 0
             ra, rb = geo_general(rng, p)
-            links.append((ra, *motion_general(rng, ra, rb)[:1], rb, _vel(rng)))
+            va, vb = motion_general(rng, ra, rb)
+            links.append((ra, va, rb, vb))
         else:
             links.append(FAMILIES[family](rng, p, index * LINKS_PER_FIELD + j))
     r_a, v_a, r_b, v_b = (np.array([lk[i] for lk in links]) for i in range(4))
@@ -474,7 +475,7 @@ def test_reference_on_axis_closed_form_1e_25(side, dist):
         I2 = aV / den
         I3 = mpf(-0.8) * sg / den
         g1 = [-sg / den, mpf(0), mpf(0)]
-        # ∫|v| x/|x|⁴ = |V| sg ∫ dt/|P − tL|³ ê_x; ∫ dt/|P−tL|³ = (1/(2L))[1/(P−L)² − 1/P²]·sg
+        # ∫|v| x/|x|⁴ = |V| sg ∫ dt/|P − tL|³ ê_x = |V| sg J3 ê_x
         J3 = sg * (1 / (Pm - Lm) ** 2 - 1 / Pm**2) / (2 * Lm)
         g2 = [-2 * aV * sg * J3, mpf(0), mpf(0)]
         # ∇I3 = ∫ v/|x|³ − 3(x·v)x/|x|⁵: x-component Vx(1 − 3)J3, y-component Vy·J3

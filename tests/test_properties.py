@@ -153,14 +153,16 @@ def test_def22_ii_static_field_radial_and_decreasing(seed, rho, k1, k2, gamma, p
         point = r_t + rho * (math.cos(ph) * u + math.sin(ph) * w)
         got = float(df.elementary_field(point, r_t, np.zeros(3), k1=k1, k2=k2, gamma=gamma))
         with mp.workdps(40):
-            r = mpmath.sqrt(mpmath.fsum((mpf(float(a)) - mpf(float(b))) ** 2 for a, b in zip(point, r_t)))
+            x = [mpf(float(a)) - mpf(float(b)) for a, b in zip(point, r_t)]
+            r = mpmath.sqrt(mpmath.fsum(c * c for c in x))
             assert rel_err(got, mpf(k1) / r) <= TOL_VALUE  # k1/ρ whatever the direction
         vals.append(got)
     assert _f(seed, rho * (1 + 1e-6), 0.0, phi1, k1, k2, gamma) < vals[0]
     # and its gradient (a point source at rest through the link kernel) is radial, inwards
     r_t, u, w = _frame(seed)
     point = r_t + rho * (math.cos(phi1) * u + math.sin(phi1) * w)
-    _, g = df.cumulative_field_gradient(point, [r_t], [np.zeros(3)], [r_t], [np.zeros(3)], k1=k1, k2=k2, gamma=gamma)
+    zero = [np.zeros(3)]
+    _, g = df.cumulative_field_gradient(point, [r_t], zero, [r_t], zero, k1=k1, k2=k2, gamma=gamma)
     x = point - r_t
     assert np.linalg.norm(np.cross(g, x)) <= 1e-13 * np.linalg.norm(g) * np.linalg.norm(x)
     assert g @ x < 0
@@ -283,7 +285,9 @@ def _pieces(ra, va, rb, vb, ts):
     knots = [0.0, *ts, 1.0]
     r = [ra if t == 0 else rb if t == 1 else ra + t * (rb - ra) for t in knots]
     v = [va if t == 0 else vb if t == 1 else va + t * (vb - va) for t in knots]
-    return [(r[i], v[i], r[i + 1], v[i + 1], knots[i + 1] - knots[i]) for i in range(len(knots) - 1)]
+    return [
+        (r[i], v[i], r[i + 1], v[i + 1], knots[i + 1] - knots[i]) for i in range(len(knots) - 1)
+    ]
 
 
 def _grad1(p, ra, va, rb, vb, **kw):
@@ -309,7 +313,8 @@ def test_length_weighting_split_invariant_1e_12(seed, npieces):
 def test_parameter_weighting_split_relation_1e_12(seed, npieces):
     """weighting="parameter" (eq. 12) is eq. (2) divided by the link length, so a
     piece covering the parameter fraction τ_i of its link satisfies
-    Σ τ_i · CDF_par(piece_i) = CDF_par(link) (halves: CDF_par(h1)+CDF_par(h2) = 2 CDF_par(link))."""
+    Σ τ_i · CDF_par(piece_i) = CDF_par(link); for halves
+    CDF_par(h1) + CDF_par(h2) = 2 CDF_par(link)."""
     p, ra, va, rb, vb, kw, cuts = _weighting_instance(seed)
     ts = cuts if npieces == 3 else cuts[:1]
     whole, gwhole = _grad1(p, ra, va, rb, vb, weighting="parameter", **kw)
@@ -327,7 +332,9 @@ def test_parameter_weighting_halves_double_1e_12(seed):
     p, ra, va, rb, vb, kw, _ = _weighting_instance(seed)
     whole = df.cumulative_field(p, [ra], [va], [rb], [vb], weighting="parameter", **kw)
     (r0, v0, r1, v1, _), (s0, w0, s1, w1, _) = _pieces(ra, va, rb, vb, [0.5])
-    halves = df.cumulative_field(p, [r0, s0], [v0, w0], [r1, s1], [v1, w1], weighting="parameter", **kw)
+    halves = df.cumulative_field(
+        p, [r0, s0], [v0, w0], [r1, s1], [v1, w1], weighting="parameter", **kw
+    )
     assert abs(halves - 2 * whole) <= TOL_VALUE * 2 * whole
 
 

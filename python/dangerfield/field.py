@@ -3,9 +3,11 @@
 Every function here validates and converts its arguments, then hands plain
 float64 arrays to the Rust kernel (``dangerfield._core``), which evaluates the
 closed-form antiderivatives of eq. (12) of Lacevic & Rocco (IROS 2010). Units:
-positions in metres, velocities in metres per second; the field then has units
-of k1/m + k2·s⁻¹ (with k1 in m² and k2 in m·s when the field is read as
-dimensionless). Nothing is integrated numerically.
+positions in metres, velocities in metres per second. With eq. (12) as
+printed (``weighting="parameter"``) I1 is in 1/m and I2, I3 in 1/(m·s), so
+the field has units k1·m⁻¹ + k2·m⁻¹·s⁻¹; with ``weighting="length"`` each
+contribution is multiplied by the link length (k1 + k2·s⁻¹). Nothing is
+integrated numerically.
 
 A field point exactly on a link (its interior or an end) is a singular point
 of the field: the value there is ``+inf``, never NaN, and the gradient and the
@@ -110,9 +112,10 @@ def link_integrals(
         I1 = ∫ 1/|x| dt,   I2 = ∫ |v|/|x|² dt,   I3 = ∫ (x·v)/|x|³ dt.
 
     Parameters are 3-vectors: the field point, the link's first end and its
-    velocity, the second end and its velocity. I1 is in 1/m, I2 and I3 in 1/s.
-    A point on the link gives ``(inf, inf, inf)`` when the link moves there
-    and ``(inf, 0, 0)`` when it is at rest.
+    velocity, the second end and its velocity. I1 is in 1/m, I2 and I3 in
+    1/(m·s). A point on the link is a singular point: I1 = +inf, I2 = +inf
+    when the link moves (0 at rest), and I3, whose sign has no limit there,
+    is reported as 0, so that the field of eq. (12) is +inf and never NaN.
     """
     pts, _ = _points(point)
     if pts.shape[0] != 1:

@@ -17,7 +17,7 @@
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::real::{Cx, Dual3, Real};
+use crate::real::{Dual3, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
@@ -532,10 +532,7 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
 /// link, outside it).
 #[inline(always)]
 fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
-    let (s0, s1) = (g.s0, g.s1);
-    // Exactly h = 0 outside the link: every imaginary part below is a
-    // multiple of h, so any tiny h gives the limit.
-    let h = if g.h.val() > 0.0 { g.h } else { T::cst(1e-100 * link.len) };
+    let (s0, s1, h) = (g.s0, g.s1, g.h);
     let om = link.omega;
     let kap = link.kappa;
     if om > 0.0 {
@@ -544,48 +541,84 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
         // crosses it): if the least speed κ is negligible at the point's
         // distance from where the speed vanishes, σ = Ω|s − s_v| exactly.
         let sv = -g.beta_re / om;
-        let dist2 = g.h.val() * g.h.val() + sv.val() * sv.val();
+        let dist2 = h.val() * h.val() + sv.val() * sv.val();
         if kap * kap <= 1e-17 * om * om * dist2 {
-            return abs_linear_integral(link.len, s0, s1, g.h, sv) * om;
+            return abs_linear_integral(link.len, s0, s1, h, sv) * om;
         }
     }
-    let kap2 = T::cst(kap * kap);
-    // β = Ω(z − s_v); its real part −Ω s_v is the foot velocity along ŵ.
-    let beta = Cx::new(g.beta_re, h * om);
-    let q = beta.mul(beta).add(Cx::new(kap2, T::cst(0.0)));
-    let lam = q.sqrt();
-    let (lam_p, lam_m) = if beta.re.val() >= 0.0 {
-        let p = lam.add(beta);
-        (p, kap_over(kap2, p))
-    } else {
-        let m = lam.sub(beta);
-        (kap_over(kap2, m), m)
-    };
-    // P₊ = (σ + a) + (λ − β), P₋ = (σ − a) + (λ + β).
-    let term = |sa0: f64, sa1: f64, c: Cx<T>| -> (T, T) {
-        let dp = T::cst(sa1 - sa0);
-        let r0 = c.re + sa0;
-        let r1 = c.re + sa1;
-        let im = c.im;
-        let m0 = r0 * r0 + im * im;
-        let m1 = r1 * r1 + im * im;
-        let ln_mod = ln_ratio(m0, m1, dp * (r0 + r1)) * 0.5;
-        let arg = (-(im * dp)).atan2(r0 * r1 + im * im);
-        (ln_mod, arg)
-    };
-    let (lp, ap) = term(link.sp0, link.sp1, lam_m);
-    let (lm, am) = term(link.sm0, link.sm1, lam_p);
-    // ln((s1 − z)/(s0 − z)).
+    let kap2 = kap * kap;
     let h2 = h * h;
-    let m0 = s0 * s0 + h2;
-    let m1 = s1 * s1 + h2;
-    let ls = ln_ratio(m0, m1, (s0 + s1) * link.len) * 0.5;
-    let theta = (h * link.len).atan2(s0 * s1 + h2);
-    let re_ln = lp + lm - ls;
-    // arg(s − ih) rises by θ from s0 to s1.
-    let im_ln = ap + am - theta;
-    let t = -(lam.re * im_ln + lam.im * re_ln);
-    T::cst(link.omega2_j0) + t / h
+    // Complex numbers as (real part, imaginary part / h): every imaginary
+    // part here is a multiple of h, and carrying it divided by h keeps both
+    // the value and its derivative exact as h → 0.
+    // β = Ω(z − s_v): real part −Ω s_v (the foot velocity along ŵ), Im β/h = Ω.
+    let b_re = g.beta_re;
+    // λ = √(β² + κ²), principal branch.
+    let q_re = b_re * b_re - h2 * (om * om) + kap2;
+    let q_imh = b_re * (2.0 * om);
+    let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
+    let (l_re, l_imh) = if q_re.val() >= 0.0 {
+        let re = ((q_abs + q_re) * 0.5).sqrt();
+        if re.val() > 0.0 {
+            (re, q_imh / (re * 2.0))
+        } else {
+            (re, T::cst(0.0))
+        }
+    } else {
+        let im_abs = ((q_abs - q_re) * 0.5).sqrt();
+        let im = if q_imh.val() < 0.0 { -im_abs } else { im_abs };
+        (h * q_imh / (im * 2.0), im / h)
+    };
+    // λ ± β: the one that does not cancel directly, the other as κ² over it.
+    let small = |re: T, imh: T| {
+        let n = re * re + h2 * imh * imh;
+        (re * kap2 / n, -(imh * kap2) / n)
+    };
+    let (lp, lm) = if b_re.val() >= 0.0 {
+        let p = (l_re + b_re, l_imh + om);
+        (p, small(p.0, p.1))
+    } else {
+        let m = (l_re - b_re, l_imh - om);
+        (small(m.0, m.1), m)
+    };
+    // P₊ = (σ + a) + (λ − β), P₋ = (σ − a) + (λ + β); Im P is constant in s,
+    // so the change of ln P over the link follows from the real ΔP.
+    let term = |sa0: f64, sa1: f64, c: (T, T)| -> (T, T) {
+        let dp = sa1 - sa0;
+        let r0 = c.0 + sa0;
+        let r1 = c.0 + sa1;
+        let im2 = h2 * c.1 * c.1;
+        let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
+        (ln_mod, atan2_over_h(-(c.1 * dp), r0 * r1 + im2, h))
+    };
+    let (lnp, argp) = term(link.sp0, link.sp1, lm);
+    let (lnm, argm) = term(link.sm0, link.sm1, lp);
+    // ln((s1 − z)/(s0 − z)): modulus from ln_ratio, argument rises by θ.
+    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
+    let theta_h = atan2_over_h(T::cst(link.len), s0 * s1 + h2, h);
+    let re_ln = lnp + lnm - ls;
+    let im_ln_h = argp + argm - theta_h;
+    T::cst(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0).
+#[inline(always)]
+fn atan2_over_h<T: Real>(y: T, x: T, h: T) -> T {
+    if x.val() > 0.0 {
+        let ratio = y / x;
+        let u = h * ratio;
+        let uv = u.val();
+        // atan(u)/u, by its series where the division would lose digits.
+        let atanc = if uv.abs() < 1e-3 {
+            let u2 = u * u;
+            T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0)))
+        } else {
+            u.atan2(T::cst(1.0)) / u
+        };
+        ratio * atanc
+    } else {
+        (h * y).atan2(x) / h
+    }
 }
 
 /// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.
@@ -595,11 +628,7 @@ fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, sv: T) -> T {
     let piece = |a: T, b: T, width: T| -> T {
         let h2 = h * h;
         let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
-        let theta_over_h = if h.val() > 0.0 {
-            (h * width).atan2(h2 + a * b) / h
-        } else {
-            width / (a * b)
-        };
+        let theta_over_h = atan2_over_h(width, h2 + a * b, h);
         half_ln - sv * theta_over_h
     };
     let whole = T::cst(len);
@@ -610,11 +639,6 @@ fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, sv: T) -> T {
     } else {
         piece(sv, s1, s1 - sv) - piece(s0, sv, sv - s0)
     }
-}
-
-#[inline(always)]
-fn kap_over<T: Real>(kap2: T, c: Cx<T>) -> Cx<T> {
-    c.real_over(kap2)
 }
 
 /// A zero-length link is a point source with the velocities of its ends.

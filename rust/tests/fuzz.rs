@@ -277,6 +277,21 @@ fn case() -> impl Strategy<Value = (LinkIn, [f64; 3])> {
 // one link, one point
 // ---------------------------------------------------------------------------
 
+/// The size of the terms of the field of one link, k1 I1 + k2 γ I2 + k2 |I3|:
+/// γ I2 + I3 ≥ 0 cancels to rounding behind a link moving along its axis
+/// (cos φ = −1, γ = 1), so "≥ 0" is checked to a few ulps of this, widened by
+/// the predicted error of I2.
+fn sign_slack(l: &LinkIn, r: &[f64; 3], p: &Params) -> f64 {
+    let link = l.link();
+    let [i1, i2, i3] = link_integrals::<f64>(&link, r);
+    let w = if p.length_weighted { link.len } else { 1.0 };
+    if w == 0.0 {
+        return 0.0; // the link contributes an exact 0
+    }
+    let scale = (p.k1 * i1 + p.k2 * p.gamma * i2 + p.k2 * i3.abs()) * w;
+    scale * (8.0 * f64::EPSILON + 4.0 * i2_cancellation(l, r))
+}
+
 fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> {
     let link = l.link();
     let on = on_segment(r, &l.ra, &l.rb);
@@ -316,7 +331,8 @@ fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> 
         prop_assert!(v.is_finite(), "field {} off link", v);
         prop_assert!(dv.g.iter().all(|g| g.is_finite()), "gradient {:?}", dv.g);
         if sign_checks {
-            prop_assert!(v >= 0.0, "field {} < 0 (gamma = {})", v, p.gamma);
+            let slack = sign_slack(l, r, p);
+            prop_assert!(v >= -slack, "field {} < 0 (slack {}, gamma = {})", v, slack, p.gamma);
         }
     }
     Ok(())
@@ -401,7 +417,8 @@ fn check_batch(ls: &[LinkIn], pts: &[[f64; 3]], p: &Params, cut: usize) -> Resul
         } else {
             prop_assert!(v.is_finite(), "point {}: field {}", i, v);
             if ls.iter().all(|l| i2_cancellation(l, r) < 1e-6) {
-                prop_assert!(v >= 0.0, "point {}: field {}", i, v);
+                let slack: f64 = ls.iter().map(|l| sign_slack(l, r, p)).sum();
+                prop_assert!(v >= -slack, "point {}: field {} (slack {})", i, v, slack);
             }
         }
     }
@@ -498,4 +515,51 @@ fn batch_bit_identical_robot() {
     let pts = batch_points(&ls, 20_000, 0x9E37_79B9_7F4A_7C15);
     let p = Params { k1: 1.0, k2: 0.5, gamma: 2.0, length_weighted: false };
     check_batch(&ls, &pts, &p, 1000).unwrap();
+}
+
+/// Known kernel inaccuracy (run with `--ignored`): I2's closed form
+/// Ω²J0 − Im[…]/h cancels by a factor ~(Ω ρ / σ)² when the speed varies
+/// much along a link that is short next to the distance of the point
+/// (Ω = |v_b − v_a|/L large), so its relative error is ~eps (Ω ρ/σ)²: I2 comes
+/// out 0 or below |I3| and the field negative. References: composite
+/// Gauss–Legendre (the integrand is smooth at these distances).
+#[test]
+#[ignore = "kernel bug: I2 cancellation for short links with fast-varying velocity"]
+fn kernel_bug_i2_short_fast_link() {
+    // (L, v_b, point, reference I2)
+    let cases = [
+        (1e-9, [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634], 0.34265615835519087),
+        (1e-4, [0.0, 0.0, 1.0], [0.0, -1.0, 0.0], 0.8116126172983443),
+        (1e-1, [0.0, 0.0, 1.0], [0.05, -10.0, 3.0], f64::NAN),
+    ];
+    let mut worst: f64 = 0.0;
+    for (len, vb, r, reference) in cases {
+        let link = Link::new([0.0; 3], [0.0, 1.0, 0.0], [len, 0.0, 0.0], vb);
+        let i2 = link_integrals::<f64>(&link, &r)[1];
+        let reference = if reference.is_nan() { gl_i2(&link, &r) } else { reference };
+        let err = (i2 - reference).abs() / reference;
+        eprintln!("L = {len:e}: I2 = {i2:e}, reference {reference:e}, relative error {err:.1e}");
+        worst = worst.max(err);
+    }
+    assert!(worst < 1e-12, "I2 relative error {worst:e}");
+}
+
+/// ∫₀¹ |v|/|x|² dt by 64-panel 8-node Gauss–Legendre (smooth integrands only).
+fn gl_i2(l: &Link, r: &[f64; 3]) -> f64 {
+    const X: [f64; 4] = [0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363];
+    const W: [f64; 4] = [0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763];
+    let n = 64;
+    let mut acc = 0.0;
+    for k in 0..n {
+        for j in 0..8 {
+            let (x, w) = if j < 4 { (-X[j], W[j]) } else { (X[j - 4], W[j - 4]) };
+            let t = (k as f64 + 0.5 + 0.5 * x) / n as f64;
+            let p = lerp(&l.ra, &l.rb, t);
+            let v = lerp(&l.va, &l.vb, t);
+            let d = [r[0] - p[0], r[1] - p[1], r[2] - p[2]];
+            let rho2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            acc += 0.5 * w / n as f64 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / rho2;
+        }
+    }
+    acc
 }

@@ -1,0 +1,534 @@
+"""The simulations of Section VI: a robot holds its tool point while an obstacle passes.
+
+Two scenarios, each run twice (with the danger field control and, as the
+baseline, with the same task controller but without the danger subtask):
+
+``"line"`` (Figs. 4–5)
+    The task holds the tool point still while a spherical obstacle moves on a
+    straight line whose distance to the robot slowly decreases. The danger at
+    the obstacle stays below Δ = 20, the task is never suspended, and the robot
+    moves in its null space to less dangerous postures: the peak danger is
+    clearly below the baseline's.
+``"circle"`` (Figs. 6–7)
+    The obstacle moves on a circle that passes very close to the tool point.
+    The danger exceeds Δ, the task is suspended (m = 0) and the arm yields:
+    the tool point leaves its target while the danger stays near Δ. When the
+    obstacle has passed the danger drops, the task resumes and the tool point
+    returns.
+
+The danger is always evaluated at the obstacle's point nearest the robot: the
+sphere's centre moved by its radius towards the robot's closest point (the
+controller's ``radii=`` option).
+
+Integration
+-----------
+Forward dynamics by Pinocchio's ABA (``pin.aba``) with a fixed step ``dt``
+(1 ms) and semi-implicit (symplectic) Euler: ``q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ``,
+``qₖ₊₁ = qₖ ⊕ dt q̇ₖ₊₁`` (``pin.integrate``). The torque is held over the step
+(zero-order hold, as a 1 kHz digital controller would). The run lasts
+``t_f = 5 s`` (Section VI). The state is checked every step: if it stops
+being finite, :class:`SimulationDivergedError` names the step and the time.
+
+Parameters
+----------
+:data:`PARAMETERS` holds, per robot and scenario, the field's k1, k2, γ, the
+controller's gains and the obstacle's path; robots not in it (``"ur5"``, a
+URDF) get :func:`default_parameters`, a geometry placed relative to the
+robot's home tool point and reach.
+
+API
+---
+:func:`simulate` runs a scenario and returns a :class:`SimulationResult`;
+:func:`write_outputs` writes ``summary.json``, ``timeseries.csv`` and the
+figures; :func:`register_cli` adds ``dangerfield simulate``; :func:`run_demo`
+is ``dangerfield demo``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Union
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from . import robots as _robots
+from .control import DangerFieldController
+
+__all__ = [
+    "PARAMETERS",
+    "SCENARIOS",
+    "SimulationDivergedError",
+    "SimulationResult",
+    "default_parameters",
+    "obstacle_path",
+    "parameters",
+    "register_cli",
+    "run_demo",
+    "simulate",
+    "write_outputs",
+]
+
+SCENARIOS = ("line", "circle")
+
+#: Duration of Section VI, seconds.
+T_FINAL = 5.0
+#: Control and integration step, seconds.
+DT = 1e-3
+
+# ----------------------------------------------------------------------------
+# the parameter table
+#
+# Per (robot, scenario):
+#   controller : keyword arguments of DangerFieldController (thresholds = Δ,
+#                k_F in N per field unit, k1, k2, gamma of eq. 11, kp in 1/s²,
+#                kd in 1/s, damping ζ in 1/s, m_filter in s or None)
+#   obstacle   : the sphere: radius (m) and its centre's path,
+#                  "line":   start, end (m), travelled at constant speed over t_f;
+#                  "circle": centre (m), radius (m), two orthonormal vectors u, v of
+#                            its plane, phase0 (rad) and angular speed omega (rad/s):
+#                            c(t) = centre + ρ (cos(φ0 + ω t) u + sin(φ0 + ω t) v)
+#   q0         : initial configuration (None: the robot's q_home), at rest.
+
+PARAMETERS: Dict[str, Dict[str, Dict[str, Any]]] = {
+    "puma560": {
+        "line": {
+            "controller": dict(
+                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
+                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
+            ),
+            "obstacle": dict(
+                kind="line", radius=0.05,
+                start=(0.05, -0.60, 1.05), end=(0.45, -0.35, 0.95),
+            ),
+            "q0": None,
+        },
+        "circle": {
+            "controller": dict(
+                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
+                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
+            ),
+            "obstacle": dict(
+                kind="circle", radius=0.05,
+                centre=(1.05, -0.15, 0.657), rho=0.20,
+                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0),
+                phase0=0.0, omega=math.pi / 2.0,
+            ),
+            "q0": None,
+        },
+    },
+    "panda": {
+        "line": {
+            "controller": dict(
+                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
+                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
+            ),
+            "obstacle": dict(
+                kind="line", radius=0.05,
+                start=(-0.30, -0.55, 0.75), end=(0.10, -0.30, 0.70),
+            ),
+            "q0": None,
+        },
+        "circle": {
+            "controller": dict(
+                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
+                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
+            ),
+            "obstacle": dict(
+                kind="circle", radius=0.05,
+                centre=(0.55, 0.0, 0.487), rho=0.20,
+                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0),
+                phase0=0.0, omega=math.pi / 2.0,
+            ),
+            "q0": None,
+        },
+    },
+}
+
+
+def default_parameters(robot: "_robots.Robot", scenario: str) -> Dict[str, Any]:
+    """A scenario for a robot without an entry in :data:`PARAMETERS`.
+
+    The geometry is placed relative to the robot's home posture: with ``x0``
+    the home tool point, ``R = |x0 − base|`` its reach, and the "elbow" the
+    chain point farthest from the base–tool line,
+
+    * ``"line"``: the sphere (radius 0.06 R) passes the elbow on the side
+      normal to the arm's plane, parallel to the base–tool direction, its
+      distance to the elbow decreasing from 0.55 R to 0.3 R;
+    * ``"circle"``: a circle of radius 0.3 R beyond the tool point (its centre
+      at ``x0 + 0.33 R d``, ``d`` the outward base–tool direction), in the
+      plane of ``d`` and the arm's normal, starting at its far side and passing
+      the tool point at 0.03 R after 2 s.
+
+    Controller parameters are those of the Puma 560 entry, with the field
+    scaled by the reach (``k1 → k1 · R / 0.8``) so that the danger levels are
+    comparable.
+    """
+    scenario = _scenario(scenario)
+    pts = robot.segment_points(robot.q_home)
+    base, x0 = pts[0], pts[-1]
+    axis = x0 - base
+    reach = float(np.linalg.norm(axis))
+    if not reach > 1e-6:
+        raise ValueError(f"{robot.name}: the home tool point is at the base; no default scenario")
+    d = axis / reach
+    rel = pts - base
+    off = rel - np.outer(rel @ d, d)
+    k = int(np.argmax(np.linalg.norm(off, axis=1)))
+    elbow = pts[k]
+    normal = np.cross(d, off[k])
+    if np.linalg.norm(normal) < 1e-6 * reach:
+        normal = np.cross(d, [0.0, 0.0, 1.0])
+        if np.linalg.norm(normal) < 1e-6:
+            normal = np.array([0.0, 1.0, 0.0])
+    normal = normal / np.linalg.norm(normal)
+    ctrl = dict(PARAMETERS["puma560"][scenario]["controller"])
+    ctrl["k1"] = ctrl["k1"] * reach / 0.8
+    if scenario == "line":
+        start = elbow - 0.4 * reach * d + 0.55 * reach * normal
+        end = elbow + 0.4 * reach * d + 0.30 * reach * normal
+        obstacle = dict(
+            kind="line", radius=0.06 * reach, start=tuple(start), end=tuple(end)
+        )
+    else:
+        rho = 0.3 * reach
+        centre = x0 + (rho + 0.03 * reach + 0.06 * reach) * d
+        obstacle = dict(
+            kind="circle", radius=0.06 * reach, centre=tuple(centre), rho=rho,
+            u=tuple(d), v=tuple(normal), phase0=0.0, omega=math.pi / 2.0,
+        )
+    return {"controller": ctrl, "obstacle": obstacle, "q0": None}
+
+
+def parameters(robot: "_robots.Robot", scenario: str) -> Dict[str, Any]:
+    """The parameters of a scenario for a robot: its :data:`PARAMETERS` entry or the default."""
+    scenario = _scenario(scenario)
+    entry = PARAMETERS.get(robot.name, {}).get(scenario)
+    if entry is None:
+        return default_parameters(robot, scenario)
+    return copy.deepcopy(entry)
+
+
+def _scenario(scenario: str) -> str:
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; known scenarios: {', '.join(SCENARIOS)}")
+    return scenario
+
+
+def obstacle_path(obstacle: Dict[str, Any], t: NDArray[np.float64], duration: float) -> NDArray[np.float64]:
+    """The sphere centre at times ``t`` (s), (len(t), 3); see :data:`PARAMETERS`."""
+    t = np.asarray(t, dtype=float)
+    kind = obstacle.get("kind")
+    if kind == "line":
+        a = np.asarray(obstacle["start"], dtype=float)
+        b = np.asarray(obstacle["end"], dtype=float)
+        s = (t / duration)[:, None]
+        return a[None, :] + s * (b - a)[None, :]
+    if kind == "circle":
+        c = np.asarray(obstacle["centre"], dtype=float)
+        u = np.asarray(obstacle["u"], dtype=float)
+        v = np.asarray(obstacle["v"], dtype=float)
+        phi = float(obstacle["phase0"]) + float(obstacle["omega"]) * t
+        rho = float(obstacle["rho"])
+        return c[None, :] + rho * (np.cos(phi)[:, None] * u[None, :] + np.sin(phi)[:, None] * v[None, :])
+    raise ValueError(f"obstacle kind must be 'line' or 'circle', got {kind!r}")
+
+
+# ----------------------------------------------------------------------------
+# results
+
+
+class SimulationDivergedError(ValueError):
+    """The simulated state stopped being finite (or the controller failed) at a step."""
+
+    def __init__(self, message: str, step: int, time: float) -> None:
+        super().__init__(message)
+        self.step = step
+        self.time = time
+
+
+@dataclass
+class SimulationResult:
+    """One scenario, run with danger field control and without (the baseline).
+
+    Arrays have one row per time sample ``t = 0, dt, …, t_f`` (K + 1 rows).
+
+    Attributes
+    ----------
+    scenario, robot : str
+    parameters : dict
+        The parameters used (see :data:`PARAMETERS`).
+    t : (K+1,) times, s
+    q, dq : (K+1, nq), (K+1, nv) joint positions and velocities
+    tau : (K+1, nv) torques applied from each sample on (the last row is the
+        torque the controller would apply at t_f)
+    obstacle : (K+1, 3) the sphere's centre
+    obstacle_point : (K+1, 3) its point nearest the robot, where the danger is taken
+    danger : (K+1,) the danger at the obstacle point
+    m : (K+1,) the switch of eq. (17) as applied
+    ee : (K+1, 3) the tool point; ``x_desired`` (3,) its target
+    danger_baseline, ee_baseline, q_baseline : the same without the danger subtask
+    summary : dict
+        See :func:`summarize`.
+    """
+
+    scenario: str
+    robot: str
+    parameters: Dict[str, Any]
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    obstacle: NDArray[np.float64]
+    obstacle_point: NDArray[np.float64]
+    danger: NDArray[np.float64]
+    m: NDArray[np.float64]
+    ee: NDArray[np.float64]
+    x_desired: NDArray[np.float64]
+    danger_baseline: NDArray[np.float64]
+    ee_baseline: NDArray[np.float64]
+    q_baseline: NDArray[np.float64]
+    summary: Dict[str, Any] = field(default_factory=dict)
+    segment_points: Optional[NDArray[np.float64]] = None  # (K+1, L+1, 3), filled lazily
+
+    @property
+    def ee_error(self) -> NDArray[np.float64]:
+        """|tool point − target| per sample, metres."""
+        return np.linalg.norm(self.ee - self.x_desired[None, :], axis=1)
+
+    @property
+    def ee_error_baseline(self) -> NDArray[np.float64]:
+        return np.linalg.norm(self.ee_baseline - self.x_desired[None, :], axis=1)
+
+
+def summarize(result: SimulationResult) -> Dict[str, Any]:
+    """The summary of a run (the keys of ``summary.json``).
+
+    ``scenario``, ``robot``, ``threshold`` (Δ), ``k1``, ``k2``, ``gamma``,
+    ``k_F``, ``max_danger`` and ``max_danger_baseline`` (field units),
+    ``max_ee_error`` and ``final_ee_error`` (metres, |tool point − target|),
+    ``suspended_fraction`` (share of the samples with m < 0.5), and
+    ``min_m``, ``duration``, ``dt``.
+    """
+    ctrl = result.parameters["controller"]
+    err = result.ee_error
+    th = ctrl.get("thresholds", 20.0)
+    return {
+        "scenario": result.scenario,
+        "robot": result.robot,
+        "threshold": float(th) if np.ndim(th) == 0 else [float(x) for x in np.ravel(th)],
+        "k1": float(ctrl.get("k1", 1.0)),
+        "k2": float(ctrl.get("k2", 1.0)),
+        "gamma": float(ctrl.get("gamma", 1.0)),
+        "k_F": float(ctrl.get("k_F", 0.0)),
+        "max_danger": float(np.max(result.danger)),
+        "max_danger_baseline": float(np.max(result.danger_baseline)),
+        "max_ee_error": float(np.max(err)),
+        "final_ee_error": float(err[-1]),
+        "suspended_fraction": float(np.mean(result.m < 0.5)),
+        "min_m": float(np.min(result.m)),
+        "duration": float(result.t[-1]),
+        "dt": float(result.t[1] - result.t[0]) if len(result.t) > 1 else 0.0,
+    }
+
+
+# ----------------------------------------------------------------------------
+# the simulation
+
+
+def _merge(base: Dict[str, Any], overrides: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in (overrides or {}).items():
+        if key in ("controller", "obstacle") and isinstance(value, dict):
+            out[key].update(value)
+        elif key in ("q0",):
+            out[key] = value
+        elif key in out["controller"] or key in (
+            "thresholds", "k_F", "k1", "k2", "gamma", "kp", "kd", "damping", "m_filter", "weighting"
+        ):
+            out["controller"][key] = value
+        else:
+            raise ValueError(
+                f"unknown simulation parameter {key!r}; give controller keywords "
+                "(k_F, k1, k2, gamma, kp, kd, damping, m_filter, thresholds), "
+                "'controller', 'obstacle' or 'q0'"
+            )
+    return out
+
+
+def _run(
+    robot: "_robots.Robot",
+    params: Dict[str, Any],
+    t: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    dt: float,
+    *,
+    danger_control: bool,
+    bar=None,
+    label: str = "",
+) -> Dict[str, NDArray[np.float64]]:
+    """One run: controller in the loop, ABA, semi-implicit Euler."""
+    ctrl_kw = dict(params["controller"])
+    if not danger_control:
+        ctrl_kw["k_F"] = 0.0
+        ctrl_kw["thresholds"] = math.inf  # never suspend: the plain task controller
+        ctrl_kw["m_filter"] = None
+    controller = DangerFieldController(robot, dt=dt, **ctrl_kw)
+    model = robot.model
+    data = model.createData()
+    radius = np.array([float(params["obstacle"]["radius"])])
+
+    K = len(t) - 1
+    nq, nv = robot.nq, robot.nv
+    q_log = np.empty((K + 1, nq))
+    dq_log = np.empty((K + 1, nv))
+    tau_log = np.empty((K + 1, nv))
+    pt_log = np.empty((K + 1, 3))
+    danger = np.empty(K + 1)
+    m_log = np.empty(K + 1)
+    ee = np.empty((K + 1, 3))
+
+    q0 = params.get("q0")
+    q = np.array(robot.q_home if q0 is None else _robots._vector(q0, "q0", nq), dtype=float)
+    dq = np.zeros(nv)
+    centres3 = centres.reshape(K + 1, 1, 3)
+    step_every = 100
+    with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
+        for k in range(K + 1):
+            if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+                raise SimulationDivergedError(
+                    f"{label}the simulation diverged: the state is not finite at step {k} "
+                    f"(t = {t[k]:.3f} s); the gains are too high for dt = {dt:g} s or the "
+                    "obstacle hit the robot",
+                    k,
+                    float(t[k]),
+                )
+            try:
+                tau = controller.torque(q, dq, centres3[k], radii=radius)
+            except ValueError as exc:
+                raise SimulationDivergedError(
+                    f"{label}the controller failed at step {k} (t = {t[k]:.3f} s): {exc}",
+                    k,
+                    float(t[k]),
+                ) from None
+            q_log[k] = q
+            dq_log[k] = dq
+            tau_log[k] = tau
+            pt_log[k] = controller.last_points[0]
+            danger[k] = controller.last_danger[0]
+            m_log[k] = controller.last_m
+            ee[k] = controller.last_x
+            if k == K:
+                break
+            ddq = pin.aba(model, data, q, dq, tau)
+            dq = dq + dt * ddq
+            q = pin.integrate(model, q, dq * dt)
+            if bar is not None and (k + 1) % step_every == 0:
+                bar.update(step_every)
+    if bar is not None:
+        bar.update(K - (K // step_every) * step_every)
+    if not np.all(np.isfinite(tau_log)):
+        bad = int(np.argmax(~np.all(np.isfinite(tau_log), axis=1)))
+        raise SimulationDivergedError(
+            f"{label}the simulation diverged: the torque is not finite at step {bad} "
+            f"(t = {t[bad]:.3f} s)",
+            bad,
+            float(t[bad]),
+        )
+    return dict(
+        q=q_log, dq=dq_log, tau=tau_log, obstacle_point=pt_log, danger=danger, m=m_log, ee=ee,
+        x_desired=np.array(controller.x_desired),
+    )
+
+
+def simulate(
+    scenario: str,
+    robot: Union[str, "os.PathLike[str]", "_robots.Robot"] = "puma560",
+    *,
+    duration: float = T_FINAL,
+    dt: float = DT,
+    progress: bool = False,
+    params: Optional[Dict[str, Any]] = None,
+) -> SimulationResult:
+    """Run a scenario of Section VI, with danger field control and without.
+
+    Parameters
+    ----------
+    scenario : {"line", "circle"}
+    robot : str, path or Robot, default "puma560"
+        A built-in robot name, a URDF path, or a :class:`dangerfield.robots.Robot`.
+    duration : float, default 5
+        t_f, seconds.
+    dt : float, default 0.001
+        Step, seconds.
+    progress : bool, default False
+        Show a tqdm progress bar (on stderr).
+    params : dict, optional
+        Overrides of the scenario's parameters (see :data:`PARAMETERS`):
+        controller keywords (``k_F=…``, ``kp=…``), or ``controller={…}``,
+        ``obstacle={…}``, ``q0=…``.
+
+    Raises
+    ------
+    ValueError
+        Unknown scenario or robot, bad parameters.
+    SimulationDivergedError
+        The state went non-finite; the message names the step and the time.
+    """
+    scenario = _scenario(scenario)
+    if not isinstance(robot, _robots.Robot):
+        robot = _robots.load(robot)
+    duration = float(duration)
+    dt = float(dt)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (math.isfinite(dt) and 0 < dt <= duration):
+        raise ValueError(f"dt must be in (0, duration], got {dt!r}")
+    p = _merge(parameters(robot, scenario), params)
+    K = int(round(duration / dt))
+    t = np.arange(K + 1) * dt
+    t_path = p["obstacle"].get("period", T_FINAL) if p["obstacle"].get("kind") == "line" else None
+    centres = obstacle_path(p["obstacle"], t, T_FINAL if t_path is None else t_path)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=2 * K, desc=f"{robot.name} {scenario}", unit="step", file=sys.stderr)
+    try:
+        run = _run(robot, p, t, centres, dt, danger_control=True, bar=bar)
+        base = _run(robot, p, t, centres, dt, danger_control=False, bar=bar, label="baseline: ")
+    finally:
+        if bar is not None:
+            bar.close()
+    result = SimulationResult(
+        scenario=scenario,
+        robot=robot.name,
+        parameters=p,
+        t=t,
+        q=run["q"],
+        dq=run["dq"],
+        tau=run["tau"],
+        obstacle=centres,
+        obstacle_point=run["obstacle_point"],
+        danger=run["danger"],
+        m=run["m"],
+        ee=run["ee"],
+        x_desired=run["x_desired"],
+        danger_baseline=base["danger"],
+        ee_baseline=base["ee"],
+        q_baseline=base["q"],
+    )
+    result.summary = summarize(result)
+    result._robot = robot  # type: ignore[attr-defined]  # for the figures
+    return result
