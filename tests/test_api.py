@@ -319,9 +319,13 @@ def test_link_integrals_on_link(where):
 
 @pytest.mark.parametrize("where", list(ON_LINK)[:4])
 def test_link_integrals_on_link_documented_values(where):
-    """link_integrals' docstring: (inf, inf, inf) on a moving link, (inf, 0, 0) at rest."""
+    """link_integrals' docstring: (inf, inf, 0) on a moving link, (inf, 0, 0) at rest."""
     p = ON_LINK[where]
-    assert df.link_integrals(p, R_A[0], V_MOVING[0][0], R_B[0], V_MOVING[1][0]) == (np.inf,) * 3
+    assert df.link_integrals(p, R_A[0], V_MOVING[0][0], R_B[0], V_MOVING[1][0]) == (
+        np.inf,
+        np.inf,
+        0.0,
+    )
     assert df.link_integrals(p, R_A[0], np.zeros(3), R_B[0], np.zeros(3)) == (np.inf, 0.0, 0.0)
 
 

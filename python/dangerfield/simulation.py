@@ -532,3 +532,285 @@ def simulate(
     result.summary = summarize(result)
     result._robot = robot  # type: ignore[attr-defined]  # for the figures
     return result
+
+
+# ----------------------------------------------------------------------------
+# outputs
+
+#: Columns of ``timeseries.csv`` after ``t, q1…qn, dq1…dqn``.
+_CSV_TAIL = ("obs_x", "obs_y", "obs_z", "danger", "m", "ee_x", "ee_y", "ee_z")
+
+#: The figures :func:`write_outputs` writes.
+FIGURES = ("snapshots.png", "danger.png", "tool_point.png")
+
+
+def csv_columns(nq: int, nv: int) -> List[str]:
+    """The header of ``timeseries.csv``."""
+    return (
+        ["t"]
+        + [f"q{i}" for i in range(1, nq + 1)]
+        + [f"dq{i}" for i in range(1, nv + 1)]
+        + list(_CSV_TAIL)
+    )
+
+
+def write_timeseries(result: SimulationResult, path: Union[str, "os.PathLike[str]"]) -> None:
+    """``timeseries.csv``: one row per sample, every number as ``repr`` (round-trips exactly).
+
+    ``obs_x, obs_y, obs_z`` are the sphere's centre; ``danger`` is taken at its
+    point nearest the robot; ``ee_*`` is the tool point.
+    """
+    nq, nv = result.q.shape[1], result.dq.shape[1]
+    table = np.column_stack(
+        [result.t, result.q, result.dq, result.obstacle, result.danger, result.m, result.ee]
+    )
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(csv_columns(nq, nv))
+        for row in table.tolist():
+            writer.writerow([repr(x) for x in row])
+
+
+def write_outputs(result: SimulationResult, out_dir: Union[str, "os.PathLike[str]"]) -> Dict[str, Path]:
+    """Write ``summary.json``, ``timeseries.csv`` and the figures into ``out_dir``.
+
+    The directory is created if needed. Returns the written paths by name
+    (``"summary"``, ``"timeseries"``, and each of :data:`FIGURES` without
+    its suffix).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.ee))):
+        raise ValueError("the result holds non-finite states; nothing written")
+    paths: Dict[str, Path] = {}
+    paths["summary"] = out / "summary.json"
+    with open(paths["summary"], "w") as fh:
+        json.dump(result.summary, fh, indent=2, allow_nan=False, default=_json_default)
+        fh.write("\n")
+    paths["timeseries"] = out / "timeseries.csv"
+    write_timeseries(result, paths["timeseries"])
+    robot = getattr(result, "_robot", None)
+    if robot is None:
+        robot = _robots.load(result.robot)
+    for name, fig in (
+        ("snapshots", plot_snapshots(result, robot)),
+        ("danger", plot_danger(result)),
+        ("tool_point", plot_tool_point(result)),
+    ):
+        paths[name] = out / f"{name}.png"
+        fig.savefig(paths[name], dpi=fig.dpi)
+    return paths
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+# ---- figures (matplotlib's Agg canvas directly, never pyplot)
+
+
+def _figure(figsize, dpi=120):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _title(result: SimulationResult) -> str:
+    s = result.summary
+    return f"{result.robot}, {result.scenario}: Δ = {s['threshold']:g}, k1 = {s['k1']:g}, " \
+        f"k2 = {s['k2']:g}, γ = {s['gamma']:g}, k_F = {s['k_F']:g}"
+
+
+def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots: int = 8):
+    """Figs. 4 and 6: the chain at several times, the obstacle's path, q(0), q(t_f), r_h(0), r_h(t_f)."""
+    fig = _figure((7.0, 6.0))
+    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    K = len(result.t) - 1
+    idx = np.unique(np.linspace(0, K, n_snapshots).round().astype(int))
+    chains = [robot.segment_points(result.q[k]) for k in idx]
+    for i, (k, pts) in enumerate(zip(idx, chains)):
+        if 0 < i < len(idx) - 1:
+            ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-", color="0.6", lw=1.0, alpha=0.8)
+    for pts, colour, label in ((chains[0], "tab:blue", "q(0)"), (chains[-1], "tab:red", "q(t_f)")):
+        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=colour, lw=2.5, ms=3.5, label=label)
+        ax.text(*(pts[len(pts) // 2] + [0.0, 0.0, 0.04]), label, color=colour, fontsize=10)
+    base = chains[0][0]
+    ax.plot([base[0]], [base[1]], [base[2]], "ks", ms=7)
+    obs = result.obstacle
+    ax.plot(obs[:, 0], obs[:, 1], obs[:, 2], "--", color="tab:green", lw=1.5, label="obstacle path")
+    radius = float(result.parameters["obstacle"]["radius"])
+    for k, label in ((0, "r_h(0)"), (K, "r_h(t_f)")):
+        _sphere(ax, obs[k], radius, "tab:green")
+        ax.text(*(obs[k] + [0.0, 0.0, radius + 0.03]), label, color="darkgreen", fontsize=10)
+    xd = result.x_desired
+    ax.plot([xd[0]], [xd[1]], [xd[2]], "k*", ms=10, label="tool point target")
+    allpts = np.vstack(chains + [obs])
+    lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+    centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.1) * 1.05
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(max(centre[2] - half, lo[2] - 0.05), max(centre[2] - half, lo[2] - 0.05) + 2 * half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.view_init(elev=22, azim=-60)
+    ax.legend(loc="upper left", fontsize=8)
+    what = "null-space motion with obstacle avoidance" if result.scenario == "line" else \
+        "exceeding the threshold suspends the task"
+    ax.set_title(f"{result.robot}: {what}\n(snapshots every {result.t[-1] / (len(idx) - 1):.2g} s)",
+                 fontsize=10)
+    return fig
+
+
+def _sphere(ax, c, r, colour):
+    u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
+    ax.plot_wireframe(
+        c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v),
+        color=colour, lw=0.5, alpha=0.7,
+    )
+
+
+def _shade_suspended(ax, t, m):
+    sus = m < 0.5
+    if not np.any(sus):
+        return
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], sus.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:orange", alpha=0.15, lw=0)
+
+
+def plot_danger(result: SimulationResult):
+    """Figs. 5 and 7 (top): the danger at the obstacle vs time, with and without control."""
+    fig = _figure((7.5, 4.2))
+    ax = fig.add_subplot(1, 1, 1)
+    t = result.t
+    th = result.summary["threshold"]
+    base = result.danger_baseline
+    ax.plot(t, result.danger, "-", color="tab:blue", lw=2, label="with danger field control")
+    ax.plot(t, base, "--", color="0.4", lw=1.5, label="without (task controller only)")
+    ax.axhline(th, color="tab:red", lw=1.2, ls=":", label=f"threshold Δ = {th:g}")
+    _shade_suspended(ax, t, result.m)
+    top = max(float(np.max(result.danger)), float(th)) * 1.35
+    if float(np.max(base)) > top:
+        ax.set_ylim(0, top)
+        k = int(np.argmax(base))
+        ax.annotate(
+            f"baseline peak {base[k]:.3g}", xy=(t[k], top), xytext=(t[k] + 0.25, top * 0.9),
+            fontsize=8, color="0.3", arrowprops=dict(arrowstyle="->", color="0.4"),
+        )
+    else:
+        ax.set_ylim(0, max(top, float(np.max(base)) * 1.1))
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("CDF at the obstacle")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    sfx = " (shaded: task suspended, m = 0)" if np.any(result.m < 0.5) else ""
+    ax.set_title(_title(result) + sfx, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_tool_point(result: SimulationResult):
+    """Fig. 7 (bottom): the tool point's coordinates vs time, and m."""
+    fig = _figure((7.5, 6.0))
+    t = result.t
+    axes = fig.subplots(4, 1, sharex=True, gridspec_kw=dict(height_ratios=[1, 1, 1, 0.6]))
+    for i, (ax, name) in enumerate(zip(axes[:3], "xyz")):
+        ax.plot(t, result.ee[:, i], "-", color="tab:blue", lw=1.8, label="with danger field control")
+        ax.plot(t, result.ee_baseline[:, i], "--", color="0.5", lw=1.0, label="without")
+        ax.axhline(result.x_desired[i], color="k", lw=0.8, ls=":", label="target")
+        span = float(np.ptp(np.concatenate([result.ee[:, i], result.ee_baseline[:, i]])))
+        half = max(span * 0.6, 0.005)
+        mid = 0.5 * (
+            float(np.max(np.concatenate([result.ee[:, i], [result.x_desired[i]]])))
+            + float(np.min(np.concatenate([result.ee[:, i], [result.x_desired[i]]])))
+        )
+        ax.set_ylim(mid - half, mid + half)
+        ax.set_ylabel(f"{name}_ee [m]")
+        ax.grid(alpha=0.3)
+        _shade_suspended(ax, t, result.m)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[3].plot(t, result.m, "-", color="tab:orange", lw=1.5, drawstyle="steps-post")
+    axes[3].set_ylim(-0.1, 1.1)
+    axes[3].set_ylabel("m")
+    axes[3].set_xlabel("t [s]")
+    axes[3].grid(alpha=0.3)
+    s = result.summary
+    axes[0].set_title(
+        f"{result.robot}, {result.scenario}: tool point (max error {s['max_ee_error'] * 1e3:.3g} mm, "
+        f"final {s['final_ee_error'] * 1e3:.3g} mm)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    return fig
+
+
+# ----------------------------------------------------------------------------
+# command line
+
+
+def _print_summary(summary: Dict[str, Any]) -> None:
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        if isinstance(value, float):
+            text = f"{value:.6g}"
+            if key.endswith("ee_error"):
+                text += f" m ({value * 1e3:.3g} mm)"
+        else:
+            text = str(value)
+        print(f"  {key:<{width}}  {text}")
+
+
+def _cli_simulate(args: argparse.Namespace) -> int:
+    result = simulate(
+        args.scenario, args.robot, duration=args.duration, dt=args.dt, progress=not args.no_progress
+    )
+    out = args.out or f"dangerfield-{result.robot}-{result.scenario}"
+    paths = write_outputs(result, out)
+    print(f"wrote {', '.join(p.name for p in paths.values())} to {Path(out).resolve()}")
+    _print_summary(result.summary)
+    return 0
+
+
+def register_cli(subparsers) -> None:
+    """Register ``dangerfield simulate {line,circle}`` on the CLI's subparsers."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="the simulations of Section VI (Figs. 4–7)",
+        description="Run a scenario of Section VI with danger field control and without, and "
+        "write summary.json, timeseries.csv and PNG figures.",
+    )
+    p.add_argument("scenario", choices=SCENARIOS, help="line: Figs. 4–5; circle: Figs. 6–7")
+    p.add_argument(
+        "--robot", default="puma560",
+        help="puma560, panda, ur5 or the path of a URDF file (default %(default)s)",
+    )
+    p.add_argument("--out", default=None, help="output directory (default ./dangerfield-ROBOT-SCENARIO)")
+    p.add_argument("--duration", type=float, default=T_FINAL, help="t_f in s (default %(default)s)")
+    p.add_argument("--dt", type=float, default=DT, help="step in s (default %(default)s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cli_simulate)
+
+
+def run_demo(args: Optional[argparse.Namespace] = None) -> int:
+    """``dangerfield demo``: the "line" scenario for the Puma 560, written to ./dangerfield-demo."""
+    progress = not getattr(args, "no_progress", False)
+    result = simulate("line", "puma560", progress=progress)
+    out = Path("dangerfield-demo")
+    paths = write_outputs(result, out)
+    print(
+        "Danger field control, Section VI 'line' scenario on the Puma 560: the tool point is held "
+        "while a sphere approaches; the arm moves in its null space."
+    )
+    print(f"wrote {', '.join(p.name for p in paths.values())} to {out.resolve()}")
+    _print_summary(result.summary)
+    return 0
