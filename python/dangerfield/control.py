@@ -160,14 +160,10 @@ def _gain(value: ArrayLike, name: str) -> NDArray[np.float64]:
     return arr
 
 
-def _check_vector(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
-    """(n,) float64 array; fast path for an already-good ndarray."""
-    if (
-        type(value) is np.ndarray
-        and value.dtype == np.float64
-        and value.shape == (n,)
-        and math.isfinite(value.sum())
-    ):
+def _check_shape(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
+    """(n,) float64 array; an ndarray of the right dtype and shape passes as is
+    (the caller checks that it is finite)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
         return value
     return _robots._vector(value, name, n)
 
@@ -310,7 +306,12 @@ class DangerFieldController:
         P, L = self._n_points, self.n_links
         self._pos = np.zeros((P, 3))
         self._zeros = np.zeros(nv)
+        self._zeros.setflags(write=False)
         self._no_points = np.zeros((0, 3))
+        self._no_values = np.zeros(0)
+        self._no_closest = np.zeros((0, L, 3))
+        self._rows_cache = np.arange(1)
+        self._last_parts = None
         self._eye = np.eye(nv)
         self.last_m = 1.0
         self.last_m_raw = 1.0
@@ -322,7 +323,6 @@ class DangerFieldController:
         self.last_distance = np.zeros(0)
         self.last_x = np.zeros(3)
         self.last_x_error = np.zeros(3)
-        self.last_tau_task = np.zeros(nv)
         self.last_tau_subtask = np.zeros(nv)
 
         # The chain description is private to robots.py: check it once.
@@ -335,6 +335,9 @@ class DangerFieldController:
         pin.updateFramePlacement(self.model, self.data, self._tool_frame)
         if not np.allclose(self.data.oMf[self._tool_frame].translation, expected[-1], atol=1e-12):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
+        # The distance between consecutive chain points does not depend on q.
+        e = self._pos[1:] - self._pos[:-1]
+        self._inv_len2 = 1.0 / np.einsum("lk,lk->l", e, e)
 
     def __repr__(self) -> str:
         return (
@@ -384,7 +387,13 @@ class DangerFieldController:
                 f"obstacles must have {self.thresholds.shape[0]} rows (one per threshold), "
                 f"got shape {pts.shape}"
             )
-        if radii is not None:
+        if radii is not None and not (
+            type(radii) is np.ndarray
+            and radii.dtype == np.float64
+            and radii.shape == (n,)
+            and radii.min(initial=0.0) >= 0.0
+            and math.isfinite(radii.sum())
+        ):
             r = _robots._real_array(np.atleast_1d(radii), "radii")
             if r.shape == (1,) and np.ndim(radii) == 0:
                 r = np.full(n, float(r[0]))
@@ -464,8 +473,12 @@ class DangerFieldController:
             A wrong shape or a non-finite value in q, dq, obstacles, radii or
             x_desired (the message names it), or a filter without a period.
         """
-        q = _check_vector(q, "q", self.nq)
-        dq = _check_vector(dq, "dq", self.nv)
+        q = _check_shape(q, "q", self.nq)
+        dq = _check_shape(dq, "dq", self.nv)
+        # q @ q is NaN or inf iff q is not finite (barring |q| > 1e154), and cheap.
+        if not (math.isfinite(q @ q) and math.isfinite(dq @ dq)):
+            q = _robots._vector(q, "q", self.nq)
+            dq = _robots._vector(dq, "dq", self.nv)
         pts, radii = self._obstacles(obstacles, radii)
         if x_desired is not None:
             x_desired = _robots._vector(x_desired, "x_desired", 3)
@@ -492,9 +505,10 @@ class DangerFieldController:
         pin.computeJointJacobians(model, data)
         Jw = data.J  # (6, nv), world frame
         J = pin.getFrameJacobian(model, data, f, _LWA)[:3]  # (3, nv)
+        JT = J.T
 
         pos = self._pos
-        x = pos[-1]  # the tool point is the chain's last point
+        x = pos[-1].copy()  # the tool point is the chain's last point
         if self.x_desired is None:
             self.x_desired = x.copy()
         xd = self.x_desired if x_desired is None else x_desired
@@ -503,79 +517,98 @@ class DangerFieldController:
         n_obs = pts.shape[0]
         if n_obs:
             # Chain point velocities: world twists of their bodies, v = v_O + ω × p.
-            tw = (Jw * dq) @ self._point_support_T  # (6, P)
-            vel = tw[:3].T + np.einsum("ijk,jp,pk->pi", _EPS, tw[3:], pos)
+            tw = ((Jw * dq) @ self._point_support_T).T  # (P, 6)
+            vel = tw[:, :3] + np.einsum("ijk,pj,pk->pi", _EPS, tw[:, 3:], pos)
             a = pos[:-1]
-            e = pos[1:] - a
-            # Closest point of every link to every obstacle point (or centre).
-            w = pts[:, None, :] - a[None, :, :]
-            t = np.einsum("nlk,lk->nl", w, e) / np.einsum("lk,lk->l", e, e)
+            b = pos[1:]
+            e = b - a
+            # Closest point of every link to every obstacle point (or centre);
+            # the link lengths are constant, so 1/|e|² is precomputed.
+            t = np.einsum("nlk,lk->nl", pts[:, None, :] - a, e) * self._inv_len2
             np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip is slower
-            closest = a[None, :, :] + t[:, :, None] * e[None, :, :]
+            closest = a + t[:, :, None] * e
             diff = pts[:, None, :] - closest
             dist2 = np.einsum("nlk,nlk->nl", diff, diff)
             kmin = dist2.argmin(axis=1)
-            rows = np.arange(n_obs)
+            rows = self._rows(n_obs)
             dmin = np.sqrt(dist2[rows, kmin])
             if radii is None:
                 field_pts = pts
                 distance = dmin
             else:
-                # Each sphere's point nearest the robot.
+                # Each sphere's point nearest the robot (on the robot if it touches).
                 step = np.minimum(radii, dmin)
-                scale = np.divide(step, dmin, out=np.zeros(n_obs), where=dmin > 0)
+                if dmin.min() > 0.0:
+                    scale = step / dmin
+                else:
+                    scale = np.divide(step, dmin, out=np.zeros(n_obs), where=dmin > 0)
                 field_pts = pts - scale[:, None] * diff[rows, kmin]
                 distance = dmin - step
             values, grads = _core.cumulative_field_gradient(
-                field_pts, a, vel[:-1], pos[1:], vel[1:], self.k1, self.k2, self.gamma, self._w
+                field_pts, a, vel[:-1], b, vel[1:], self.k1, self.k2, self.gamma, self._w
             )
+            if radii is not None and distance.min() <= 0.0:
+                # A sphere reaches the robot: its nearest point is on the robot.
+                touch = distance <= 0.0
+                values[touch] = math.inf
+                grads[touch] = 0.0
             gnorm = np.sqrt(np.einsum("nk,nk->n", grads, grads))
-            finite = np.isfinite(values)
-            scale = np.divide(values, gnorm, out=np.zeros(n_obs), where=(gnorm > 0) & finite)
-            dvec = grads * scale[:, None]
+            if gnorm.min() > 0.0 and math.isfinite(values.sum()):
+                dvec = grads * (values / gnorm)[:, None]
+            else:  # on a link (+inf) or at a point of symmetry: no direction
+                scale = np.divide(
+                    values, gnorm, out=np.zeros(n_obs), where=(gnorm > 0) & np.isfinite(values)
+                )
+                dvec = grads * scale[:, None]
             m_raw = 1.0 if bool((values <= self.thresholds).all()) else 0.0
             if self.k_F > 0.0:
                 F = self.k_F * dvec  # (N, 3), applied at each link's closest point
-                f_tot = F.sum(axis=0)
-                # Moments about the world origin: Σ_j c_jk × F_j, (L, 3).
-                mom = np.einsum("ijk,nlj,nk->li", _EPS, closest, F)
-                tau_sub = (Jw[:3].T @ f_tot) * self._seg_count + np.einsum(
-                    "ck,ck->c", Jw[3:].T @ mom.T, self._seg_support_T
+                # T = Σ_k (support of link k) ⊙ Jwᵀ [Σ_j F_j; Σ_j c_jk × F_j]
+                # (wrenches about the world origin, world-frame Jacobian).
+                mom = np.einsum("ijk,nlj,nk->li", _EPS, closest, F)  # (L, 3)
+                tau_sub = (F.sum(axis=0) @ Jw[:3]) * self._seg_count + np.einsum(
+                    "ic,ci->c", Jw[3:], self._seg_support_T @ mom
                 )
             else:
-                tau_sub = self._zeros.copy()
+                tau_sub = self._zeros
         else:
             field_pts = pts
-            values = np.zeros(0)
-            dvec = np.zeros((0, 3))
-            closest = np.zeros((0, self.n_links, 3))
-            distance = np.zeros(0)
+            values = self._no_values
+            dvec = self._no_points
+            closest = self._no_closest
+            distance = self._no_values
             m_raw = 1.0
-            tau_sub = self._zeros.copy()
+            tau_sub = self._zeros
 
         # ---- switch (eq. 17) and filter
-        if self.m_filter is None:
-            m = m_raw
-        elif self._m_state is None:
+        if self.m_filter is None or self._m_state is None:
             m = m_raw
         else:
             alpha = -math.expm1(-dt / self.m_filter)  # type: ignore[operator]
             m = self._m_state + alpha * (m_raw - self._m_state)
         self._m_state = m
 
-        # ---- task (eqs. 14–16) and the law (18)
-        MiJt = Minv @ J.T  # (n, 3)
+        # ---- task (eqs. 14–16) and the law (18), as
+        # T = b + g + m Jᵀ A (ẍ* − J̇q̇) + [(1 − m) I + m Nᵀ](T_subtask − D q̇)
+        MiJt = Minv @ JT  # (n, 3)
         A = _inv3(J @ MiJt)
         Jbar = MiJt @ A
         err = xd - x
         xdd = self.kp * err - self.kd * (J @ dq)
-        Fx = A @ (xdd - dJdq)
-        tau_x = J.T @ Fx  # Jᵀ(A ẍ* + h + p) − Jᵀ J̄ᵀ (b + g)
+        tau_x = JT @ (A @ (xdd - dJdq))  # Jᵀ(A ẍ* + h + p) − Jᵀ J̄ᵀ (b + g)
         d_dq = self.damping * (M @ dq)  # D q̇
-        tau_task = nle + tau_x - (d_dq - J.T @ (Jbar.T @ d_dq))
-        tau = m * (tau_task + tau_sub - J.T @ (Jbar.T @ tau_sub)) + (1.0 - m) * (
-            tau_sub + nle - d_dq
-        )
+        u = tau_sub - d_dq  # T_subtask − D q̇
+        if m == 1.0:
+            tau = nle + tau_x + (u - JT @ (u @ Jbar))
+        elif m == 0.0:
+            tau = nle + u
+        else:
+            tau = nle + m * (tau_x + (u - JT @ (u @ Jbar))) + (1.0 - m) * u
+        if not math.isfinite(tau @ tau):
+            raise ValueError(
+                "the torque is not finite although q, dq and the obstacles are: the state or "
+                "the gains are out of range (a diverging simulation?)"
+            )
 
         self.last_m = m
         self.last_m_raw = m_raw
@@ -586,9 +619,23 @@ class DangerFieldController:
         self.last_distance = distance
         self.last_x = x
         self.last_x_error = err
-        self.last_tau_task = tau_task
         self.last_tau_subtask = tau_sub
+        self._last_parts = (nle.copy(), tau_x, d_dq, JT.copy(), Jbar)
         return tau
+
+    @property
+    def last_tau_task(self) -> NDArray[np.float64]:
+        """T_task of the last call: Jᵀ(A ẍ* + h + p) + Nᵀ(b + g − D q̇), (n,)."""
+        if self._last_parts is None:
+            return np.zeros(self.nv)
+        nle, tau_x, d_dq, JT, Jbar = self._last_parts
+        # Jᵀ(h + p) + Nᵀ(b + g) = b + g, and tau_x = Jᵀ A (ẍ* − J̇q̇).
+        return nle + tau_x - (d_dq - JT @ (d_dq @ Jbar))
+
+    def _rows(self, n: int) -> NDArray[np.intp]:
+        if self._rows_cache.shape[0] != n:
+            self._rows_cache = np.arange(n)
+        return self._rows_cache
 
 
 def _inv3(S: NDArray[np.float64]) -> NDArray[np.float64]:

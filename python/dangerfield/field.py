@@ -29,6 +29,10 @@ _WEIGHTINGS = {"parameter": 0, "length": 1}
 
 
 def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """float64 view or copy of an array-like. Finiteness is checked by the
+    kernel, which names the argument and the offending row."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
@@ -39,8 +43,11 @@ def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
         raise ValueError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     if np.iscomplexobj(arr):
         raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
-    arr = np.ascontiguousarray(arr, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
+    return arr.astype(np.float64, copy=False)
+
+
+def _finite(arr: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+    if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(
             f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
@@ -125,7 +132,7 @@ def link_integrals(
         arr = _as_float_array(value, name)
         if arr.shape != (3,):
             raise ValueError(f"{name} must have shape (3,), got {arr.shape}")
-        vecs.append(arr)
+        vecs.append(_finite(arr, name))
     return _core.link_integrals(pts[0], *vecs)
 
 
@@ -239,8 +246,8 @@ def elementary_field(
     of the (N, 3) points; ``r_t`` and ``v_t`` are 3-vectors. ``+inf`` at r_t.
     """
     pts, single = _points(points)
-    rt = _as_float_array(r_t, "r_t")
-    vt = _as_float_array(v_t, "v_t")
+    rt = _finite(_as_float_array(r_t, "r_t"), "r_t")
+    vt = _finite(_as_float_array(v_t, "v_t"), "v_t")
     if rt.shape != (3,):
         raise ValueError(f"r_t must have shape (3,), got {rt.shape}")
     if vt.shape != (3,):

@@ -99,55 +99,40 @@ DT = 1e-3
 #                            c(t) = centre + ρ (cos(φ0 + ω t) u + sin(φ0 + ω t) v)
 #   q0         : initial configuration (None: the robot's q_home), at rest.
 
+_GAINS = dict(kp=100.0, kd=20.0, damping=10.0, m_filter=None)
+_THIRD_TURN = math.pi / 3.0
+
 PARAMETERS: Dict[str, Dict[str, Dict[str, Any]]] = {
     "puma560": {
         "line": {
-            "controller": dict(
-                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
-                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
-            ),
+            "controller": dict(thresholds=20.0, k_F=1.0, k1=1.5, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="line", radius=0.05,
-                start=(0.05, -0.60, 1.05), end=(0.45, -0.35, 0.95),
+                kind="line", radius=0.05, start=(0.10, -0.55, 1.05), end=(0.40, -0.25, 0.95)
             ),
             "q0": None,
         },
         "circle": {
-            "controller": dict(
-                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
-                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
-            ),
+            "controller": dict(thresholds=20.0, k_F=1.0, k1=1.5, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="circle", radius=0.05,
-                centre=(1.05, -0.15, 0.657), rho=0.20,
-                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0),
-                phase0=0.0, omega=math.pi / 2.0,
+                kind="circle", radius=0.05, centre=(1.05, -0.15, 0.657), rho=0.20,
+                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0), phase0=_THIRD_TURN, omega=_THIRD_TURN,
             ),
             "q0": None,
         },
     },
     "panda": {
         "line": {
-            "controller": dict(
-                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
-                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
-            ),
+            "controller": dict(thresholds=20.0, k_F=0.2, k1=1.0, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="line", radius=0.05,
-                start=(-0.30, -0.55, 0.75), end=(0.10, -0.30, 0.70),
+                kind="line", radius=0.05, start=(-0.30, -0.55, 0.75), end=(0.10, -0.18, 0.70)
             ),
             "q0": None,
         },
         "circle": {
-            "controller": dict(
-                thresholds=20.0, k_F=3.0, k1=1.0, k2=0.2, gamma=1.0,
-                kp=400.0, kd=40.0, damping=8.0, m_filter=None,
-            ),
+            "controller": dict(thresholds=20.0, k_F=0.2, k1=1.0, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="circle", radius=0.05,
-                centre=(0.55, 0.0, 0.487), rho=0.20,
-                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0),
-                phase0=0.0, omega=math.pi / 2.0,
+                kind="circle", radius=0.05, centre=(0.57, 0.0, 0.487), rho=0.20,
+                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0), phase0=_THIRD_TURN, omega=_THIRD_TURN,
             ),
             "q0": None,
         },
@@ -167,8 +152,9 @@ def default_parameters(robot: "_robots.Robot", scenario: str) -> Dict[str, Any]:
       distance to the elbow decreasing from 0.55 R to 0.3 R;
     * ``"circle"``: a circle of radius 0.3 R beyond the tool point (its centre
       at ``x0 + 0.33 R d``, ``d`` the outward base–tool direction), in the
-      plane of ``d`` and the arm's normal, starting at its far side and passing
-      the tool point at 0.03 R after 2 s.
+      plane of ``d`` and the arm's normal, a sixth of a turn from its far side at
+      t = 0, passing the tool point at 0.03 R at t = 2 s and back at its far side
+      at t = 5 s.
 
     Controller parameters are those of the Puma 560 entry, with the field
     scaled by the reach (``k1 → k1 · R / 0.8``) so that the danger levels are
@@ -205,7 +191,7 @@ def default_parameters(robot: "_robots.Robot", scenario: str) -> Dict[str, Any]:
         centre = x0 + (rho + 0.03 * reach + 0.06 * reach) * d
         obstacle = dict(
             kind="circle", radius=0.06 * reach, centre=tuple(centre), rho=rho,
-            u=tuple(d), v=tuple(normal), phase0=0.0, omega=math.pi / 2.0,
+            u=tuple(d), v=tuple(normal), phase0=_THIRD_TURN, omega=_THIRD_TURN,
         )
     return {"controller": ctrl, "obstacle": obstacle, "q0": None}
 
@@ -225,14 +211,18 @@ def _scenario(scenario: str) -> str:
     return scenario
 
 
-def obstacle_path(obstacle: Dict[str, Any], t: NDArray[np.float64], duration: float) -> NDArray[np.float64]:
-    """The sphere centre at times ``t`` (s), (len(t), 3); see :data:`PARAMETERS`."""
+def obstacle_path(obstacle: Dict[str, Any], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The sphere centre at times ``t`` (s), (len(t), 3); see :data:`PARAMETERS`.
+
+    A line is travelled from ``start`` to ``end`` in ``obstacle["travel_time"]``
+    seconds (default t_f = 5 s; a longer run continues along the line).
+    """
     t = np.asarray(t, dtype=float)
     kind = obstacle.get("kind")
     if kind == "line":
         a = np.asarray(obstacle["start"], dtype=float)
         b = np.asarray(obstacle["end"], dtype=float)
-        s = (t / duration)[:, None]
+        s = (t / float(obstacle.get("travel_time", T_FINAL)))[:, None]
         return a[None, :] + s * (b - a)[None, :]
     if kind == "circle":
         c = np.asarray(obstacle["centre"], dtype=float)
@@ -497,8 +487,7 @@ def simulate(
     p = _merge(parameters(robot, scenario), params)
     K = int(round(duration / dt))
     t = np.arange(K + 1) * dt
-    t_path = p["obstacle"].get("period", T_FINAL) if p["obstacle"].get("kind") == "line" else None
-    centres = obstacle_path(p["obstacle"], t, T_FINAL if t_path is None else t_path)
+    centres = obstacle_path(p["obstacle"], t)
 
     bar = None
     if progress:
@@ -633,22 +622,33 @@ def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots
     fig = _figure((7.0, 6.0))
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     K = len(result.t) - 1
-    idx = np.unique(np.linspace(0, K, n_snapshots).round().astype(int))
+    idx = np.linspace(0, K, n_snapshots).round().astype(int)
+    err = result.ee_error
+    if err.max() > 1e-3:  # show the excursion of a suspended task too
+        idx = np.append(idx, int(np.argmax(err)))
+    idx = np.unique(idx)
     chains = [robot.segment_points(result.q[k]) for k in idx]
     for i, (k, pts) in enumerate(zip(idx, chains)):
         if 0 < i < len(idx) - 1:
             ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-", color="0.6", lw=1.0, alpha=0.8)
-    for pts, colour, label in ((chains[0], "tab:blue", "q(0)"), (chains[-1], "tab:red", "q(t_f)")):
+    for pts, colour, label, dz in (
+        (chains[0], "tab:blue", "q(0)", 0.05),
+        (chains[-1], "tab:red", "q(t_f)", -0.09),
+    ):
         ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=colour, lw=2.5, ms=3.5, label=label)
-        ax.text(*(pts[len(pts) // 2] + [0.0, 0.0, 0.04]), label, color=colour, fontsize=10)
+        ax.text(*(_elbow(pts) + [0.0, 0.0, dz]), label, color=colour, fontsize=10,
+                fontweight="bold")
     base = chains[0][0]
     ax.plot([base[0]], [base[1]], [base[2]], "ks", ms=7)
     obs = result.obstacle
     ax.plot(obs[:, 0], obs[:, 1], obs[:, 2], "--", color="tab:green", lw=1.5, label="obstacle path")
     radius = float(result.parameters["obstacle"]["radius"])
-    for k, label in ((0, "r_h(0)"), (K, "r_h(t_f)")):
+    near = float(np.linalg.norm(obs[K] - obs[0])) < 4 * radius + 0.1
+    for k, label, dz in ((0, "r_h(0)", radius + 0.03), (K, "r_h(t_f)", -(radius + 0.08) if near
+                                                        else radius + 0.03)):
         _sphere(ax, obs[k], radius, "tab:green")
-        ax.text(*(obs[k] + [0.0, 0.0, radius + 0.03]), label, color="darkgreen", fontsize=10)
+        ax.text(*(obs[k] + [0.0, 0.0, dz]), label, color="darkgreen", fontsize=10,
+                fontweight="bold")
     xd = result.x_desired
     ax.plot([xd[0]], [xd[1]], [xd[2]], "k*", ms=10, label="tool point target")
     allpts = np.vstack(chains + [obs])
@@ -665,9 +665,19 @@ def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots
     ax.legend(loc="upper left", fontsize=8)
     what = "null-space motion with obstacle avoidance" if result.scenario == "line" else \
         "exceeding the threshold suspends the task"
-    ax.set_title(f"{result.robot}: {what}\n(snapshots every {result.t[-1] / (len(idx) - 1):.2g} s)",
-                 fontsize=10)
+    ax.set_title(f"{result.robot}: {what}\n(grey: postures at t = "
+                 + ", ".join(f"{result.t[k]:.2g}" for k in idx[1:-1]) + " s)", fontsize=10)
     return fig
+
+
+def _elbow(pts):
+    """The chain point farthest from the base–tool line (where a label reads best)."""
+    d = pts[-1] - pts[0]
+    n = float(np.linalg.norm(d))
+    rel = pts - pts[0]
+    if n > 0:
+        rel = rel - np.outer(rel @ (d / n), d / n)
+    return pts[int(np.argmax(np.linalg.norm(rel, axis=1)))]
 
 
 def _sphere(ax, c, r, colour):
@@ -699,11 +709,12 @@ def plot_danger(result: SimulationResult):
     ax.axhline(th, color="tab:red", lw=1.2, ls=":", label=f"threshold Δ = {th:g}")
     _shade_suspended(ax, t, result.m)
     top = max(float(np.max(result.danger)), float(th)) * 1.35
-    if float(np.max(base)) > top:
+    if float(np.max(base)) > 2.0 * top:
         ax.set_ylim(0, top)
         k = int(np.argmax(base))
+        dx = -0.22 if t[k] > 0.5 * t[-1] else 0.05
         ax.annotate(
-            f"baseline peak {base[k]:.3g}", xy=(t[k], top), xytext=(t[k] + 0.25, top * 0.9),
+            f"baseline peak {base[k]:.3g}", xy=(t[k], top), xytext=(t[k] + dx * t[-1], top * 0.88),
             fontsize=8, color="0.3", arrowprops=dict(arrowstyle="->", color="0.4"),
         )
     else:

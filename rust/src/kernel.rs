@@ -229,8 +229,16 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     let dv = [d[0].hi + d[0].lo, d[1].hi + d[1].lo, d[2].hi + d[2].lo];
     let d1v = [d1[0].hi + d1[0].lo, d1[1].hi + d1[1].lo, d1[2].hi + d1[2].lo];
     let u = link.u;
-    // |d × e| = h L, accurate even when h ≪ |d| (see dd.rs).
-    let c = dd::cross(&d, &link.e_dd);
+    // |d × e| = h L. Its rounding error is eps·|d|·L, negligible unless
+    // h ≪ |d|; there the compensated product is needed (see dd.rs).
+    let c = {
+        let plain = cross(&dv, &link.e);
+        if dot(&plain, &plain) > 0.01 * dot(&dv, &dv) * link.len * link.len {
+            plain
+        } else {
+            dd::cross(&d, &link.e_dd)
+        }
+    };
     let l2 = link.len * link.len;
     let nvec = {
         let t = cross(&link.e, &c);

@@ -27,6 +27,7 @@ use proptest::test_runner::{Config, RngSeed};
 fn cases(default: u32) -> Config {
     let mut c = Config::default();
     c.cases = std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default);
+    c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
     if std::env::var("PROPTEST_RNG_SEED").is_err() {
         c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D0);
     }

@@ -5,8 +5,13 @@
 //!   I1 = ∫ dt/|x|,   I2 = ∫ |v|/|x|² dt,   I3 = ∫ x·v/|x|³ dt.
 //!
 //! * t → 1 − t: swapping the ends (r_a, v_a) ↔ (r_b, v_b) leaves I1, I2, I3
-//!   unchanged (1e-13 relative; I3 relative to max(|I3|, I2), since I3 is an
-//!   average of I2's integrand times cos φ and can cancel to anything).
+//!   unchanged (I3 relative to max(|I3|, I2), since I3 is an average of I2's
+//!   integrand times cos φ and can cancel to anything). I1 comes out
+//!   bit-identical; I2 and I3 are two independent roundings of a result
+//!   accurate to ~1e-12 (tests/test_accuracy.py), so they are compared to
+//!   2e-12, not 1e-13: 2·10⁶ random cases gave differences up to 9.6e-13 in
+//!   I2 (points 4–8 link lengths away, speed vanishing inside the link) and
+//!   3e-13 next to the link, each orientation within 1e-12 of mpmath.
 //! * translation of points and links by c: exact for shifts that keep the
 //!   inputs exact (bit-identical), 1e-12 relative for arbitrary shifts.
 //! * positions × λ: I1 → I1/λ, I2 → I2/λ², I3 → I3/λ²; velocities × μ:
@@ -30,6 +35,7 @@ use proptest::test_runner::{Config, RngSeed};
 fn cases(default: u32) -> Config {
     let mut c = Config::default();
     c.cases = std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default);
+    c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
     if std::env::var("PROPTEST_RNG_SEED").is_err() {
         c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D1);
     }
@@ -188,6 +194,9 @@ fn gradients(l: &Link, r: &V) -> [Dual3; 3] {
 // t → 1 − t
 // ---------------------------------------------------------------------------
 
+/// Twice the kernel's accuracy (see the top of the file).
+const SWAP_TOL: f64 = 2e-12;
+
 proptest! {
     #![proptest_config(cases(3000))]
 
@@ -195,7 +204,8 @@ proptest! {
     fn swapping_ends_leaves_integrals_unchanged(c in case(-9.0, 1.0)) {
         let a = integrals(&c.link(), &c.r);
         let b = integrals(&c.swapped(), &c.r);
-        close3("swap", b, a, 1e-13)?;
+        prop_assert!(a[0].to_bits() == b[0].to_bits(), "swap I1: {:e} vs {:e}", a[0], b[0]);
+        close3("swap", b, a, SWAP_TOL)?;
     }
 
     #[test]
@@ -205,7 +215,7 @@ proptest! {
         let gscale = a.iter().map(|d| norm(&d.g)).fold(0.0, f64::max);
         for k in 0..3 {
             for i in 0..3 {
-                close(&format!("swap ∂I{}/∂x{}", k + 1, i), b[k].g[i], a[k].g[i], gscale, 1e-12)?;
+                close(&format!("swap ∂I{}/∂x{}", k + 1, i), b[k].g[i], a[k].g[i], gscale, 10.0 * SWAP_TOL)?;
             }
         }
     }

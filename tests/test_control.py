@@ -1,0 +1,406 @@
+"""The danger field controller (Section V, eqs. 14–19).
+
+The fast path of ``DangerFieldController.torque`` is checked against the plain
+formulas (``task_model`` and the robot layer's closest-point Jacobians and
+danger vectors), the task-space identities, and the closed-loop behaviours the
+paper relies on: the task holds, the subtask acts in the null space only, the
+switch of eq. (17), its filter, and the sign of the virtual force.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dangerfield import robots
+from dangerfield.control import DangerFieldController
+
+NAMES = ("puma560", "panda", "ur5")
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    return {name: robots.load(name) for name in NAMES}
+
+
+def states(robot, n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield robot.q_home + 0.3 * rng.normal(size=robot.nq), rng.normal(size=robot.nv)
+
+
+def obstacles_near(robot, q, n, seed, offset=0.15):
+    """n points at ``offset`` m from random points of the chain, sideways."""
+    rng = np.random.default_rng(seed)
+    pts = robot.segment_points(q)
+    out = []
+    for _ in range(n):
+        k = rng.integers(1, len(pts) - 1)
+        p = pts[k] + rng.uniform(0.2, 0.8) * (pts[k + 1] - pts[k])
+        d = rng.normal(size=3)
+        d -= d @ (pts[k + 1] - pts[k]) / np.sum((pts[k + 1] - pts[k]) ** 2) * (pts[k + 1] - pts[k])
+        out.append(p + offset * d / np.linalg.norm(d))
+    return np.array(out)
+
+
+# --------------------------------------------------------------------------
+# the task-space model
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_task_space_identities_1e_10(loaded, name):
+    robot = loaded[name]
+    ctrl = DangerFieldController(robot)
+    for q, dq in states(robot, 5, seed=1):
+        tm = ctrl.task_model(q, dq)
+        n = robot.nv
+        assert np.allclose(tm.A, np.linalg.inv(tm.J @ np.linalg.solve(tm.M, tm.J.T)), rtol=1e-10)
+        assert np.allclose(tm.A, tm.A.T, atol=1e-10 * np.abs(tm.A).max())
+        assert np.abs(tm.N @ tm.Jbar).max() < 1e-10
+        assert np.abs(tm.J @ tm.N).max() < 1e-10
+        assert np.abs(tm.N @ tm.N - tm.N).max() < 1e-10
+        assert np.abs(tm.J @ tm.Jbar - np.eye(3)).max() < 1e-10
+        # N is M-orthogonal: M N is symmetric (Nᵀ M = M N), so Nᵀ D q̇ damps N q̇ only.
+        MN = tm.M @ tm.N
+        assert np.abs(MN - MN.T).max() < 1e-10 * np.abs(tm.M).max()
+        # eq. (14)–(16): A ẍ + h + p = J̄ᵀ T for the joint dynamics (13).
+        T = np.random.default_rng(0).normal(size=n)
+        ddq = np.linalg.solve(tm.M, T - tm.b - tm.g)
+        ddx = tm.J @ ddq + tm.dJdq
+        assert np.allclose(tm.A @ ddx + tm.h + tm.p, tm.Jbar.T @ T, rtol=1e-9, atol=1e-9)
+        # The pieces agree with the robot layer and with ABA.
+        assert np.allclose(tm.J, robot.tool_jacobian(q), atol=1e-12)
+        assert np.allclose(tm.x, robot.tool_point(q), atol=1e-12)
+        data = robot.model.createData()
+        assert np.allclose(ddq, pin.aba(robot.model, data, q, dq, T), rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_dJdq_matches_finite_differences(loaded, name):
+    robot = loaded[name]
+    ctrl = DangerFieldController(robot)
+    h = 1e-6
+    for q, dq in states(robot, 3, seed=2):
+        tm = ctrl.task_model(q, dq)
+        fd = (robot.tool_jacobian(q + h * dq) - robot.tool_jacobian(q - h * dq)) / (2 * h) @ dq
+        assert np.allclose(tm.dJdq, fd, atol=1e-6 * max(1.0, np.abs(fd).max()))
+
+
+# --------------------------------------------------------------------------
+# the control law, against the plain formulas
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_torque_is_eq_18(loaded, name):
+    robot = loaded[name]
+    kw = dict(k_F=1.5, k1=1.2, k2=0.7, gamma=1.3, kp=250.0, kd=30.0, damping=4.0)
+    for i, (q, dq) in enumerate(states(robot, 3, seed=3)):
+        obs = obstacles_near(robot, q, 3, seed=i)
+        ctrl = DangerFieldController(robot, x_desired=robot.tool_point(q) + [0.01, -0.02, 0.005], **kw)
+        danger = robot.field(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
+        dvec = robot.danger_vector(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
+        Jc = robot.closest_point_jacobians(q, obs)  # (N, L, 3, n)
+        t_sub = np.einsum("nlkc,nk->c", Jc, 1.5 * dvec)  # eq. (19)
+        tm = ctrl.task_model(q, dq)
+        D = 4.0 * tm.M
+        xdd = 250.0 * (ctrl.x_desired - tm.x) - 30.0 * tm.dx
+        t_task = tm.J.T @ (tm.A @ xdd + tm.h + tm.p) + tm.N.T @ (tm.b + tm.g - D @ dq)
+        for th, m in ((danger.max() * 1.01, 1.0), (danger.max() * 0.99, 0.0)):
+            ctrl.thresholds = th
+            tau = ctrl.torque(q, dq, obs)
+            I = np.eye(robot.nv)
+            expected = (
+                m * t_task
+                + ((1 - m) * I + m * tm.N.T) @ t_sub
+                + (1 - m) * (tm.b + tm.g - D @ dq)
+            )
+            scale = np.abs(expected).max()
+            assert ctrl.last_m == m
+            assert np.abs(tau - expected).max() < 1e-10 * scale
+            assert np.allclose(ctrl.last_tau_subtask, t_sub, rtol=1e-11, atol=1e-11 * scale)
+            assert np.allclose(ctrl.last_tau_task, t_task, rtol=1e-10, atol=1e-10 * scale)
+            assert np.allclose(ctrl.last_danger, danger, rtol=1e-13)
+            assert np.allclose(ctrl.last_danger_vector, dvec, rtol=1e-12, atol=1e-12)
+            closest, _, dist = robot.closest_points(q, obs)
+            assert np.allclose(ctrl.last_closest, closest, atol=1e-14)
+            assert np.allclose(ctrl.last_distance, dist.min(axis=1), atol=1e-14)
+
+
+def test_spheres_use_their_nearest_points(loaded):
+    robot = loaded["panda"]
+    q, dq = robot.q_home, np.full(robot.nv, 0.2)
+    centres = obstacles_near(robot, q, 2, seed=5, offset=0.25)
+    radii = np.array([0.05, 0.1])
+    ctrl = DangerFieldController(robot)
+    ctrl.torque(q, dq, centres, radii=radii)
+    closest, _, dist = robot.closest_points(q, centres)
+    k = dist.argmin(axis=1)
+    nearest = closest[np.arange(2), k]
+    u = (nearest - centres) / dist.min(axis=1)[:, None]
+    expected = centres + radii[:, None] * u
+    assert np.allclose(ctrl.last_points, expected, atol=1e-14)
+    assert np.allclose(ctrl.last_distance, dist.min(axis=1) - radii, atol=1e-14)
+    assert np.allclose(ctrl.last_danger, robot.field(q, dq, expected), rtol=1e-13)
+    # A scalar radius is broadcast; a sphere touching the robot suspends the task.
+    ctrl.torque(q, dq, centres, radii=0.05)
+    assert np.allclose(ctrl.last_points[0], expected[0], atol=1e-14)
+    tau = ctrl.torque(q, dq, centres, radii=[1.0, 0.05])
+    assert np.all(np.isfinite(tau))
+    assert ctrl.last_danger[0] == math.inf and ctrl.last_m == 0.0
+    assert np.all(ctrl.last_danger_vector[0] == 0.0)
+
+
+def test_no_obstacles_and_default_target(loaded):
+    robot = loaded["puma560"]
+    ctrl = DangerFieldController(robot)
+    q = robot.q_home + 0.1
+    tau_none = ctrl.torque(q, np.zeros(6))
+    assert np.allclose(ctrl.x_desired, robot.tool_point(q), atol=1e-15)
+    assert ctrl.last_m == 1.0 and ctrl.last_danger.shape == (0,)
+    assert ctrl.last_closest.shape == (0, robot.n_segments, 3)
+    assert np.array_equal(ctrl.torque(q, np.zeros(6), np.zeros((0, 3))), tau_none)
+    # At rest on target: the torque is gravity compensation.
+    g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)
+    assert np.allclose(tau_none, g, atol=1e-10)
+    # The target stays where the first call was, until reset().
+    ctrl.torque(robot.q_home, np.zeros(6))
+    assert np.allclose(ctrl.x_desired, robot.tool_point(q), atol=1e-15)
+    ctrl.reset()
+    ctrl.torque(robot.q_home, np.zeros(6))
+    assert np.allclose(ctrl.x_desired, robot.tool_point(robot.q_home), atol=1e-15)
+    # A per-call target does not replace the stored one.
+    ctrl.torque(robot.q_home, np.zeros(6), x_desired=[0.5, 0.0, 0.5])
+    assert np.allclose(ctrl.x_desired, robot.tool_point(robot.q_home), atol=1e-15)
+    assert np.allclose(ctrl.last_x_error, np.array([0.5, 0.0, 0.5]) - ctrl.last_x)
+
+
+# --------------------------------------------------------------------------
+# closed-loop behaviour
+
+
+def _simulate(robot, ctrl, q, dq, seconds, obstacles=None, dt=1e-3, model=None):
+    model = robot.model if model is None else model
+    data = model.createData()
+    errors = []
+    for _ in range(int(round(seconds / dt))):
+        tau = ctrl.torque(q, dq, obstacles)
+        errors.append(np.linalg.norm(ctrl.last_x_error))
+        dq = dq + dt * pin.aba(model, data, q, dq, tau)
+        q = pin.integrate(model, q, dq * dt)
+    return q, dq, np.array(errors)
+
+
+@pytest.mark.parametrize("name", ("puma560", "panda"))
+def test_tool_point_holds_under_aba_1e_4(loaded, name):
+    """m = 1, no obstacle, a null-space initial velocity: the tool point stays within 0.1 mm."""
+    robot = loaded[name]
+    ctrl = DangerFieldController(robot)
+    q = robot.q_home.copy()
+    tm = ctrl.task_model(q, np.zeros(robot.nv))
+    dq = tm.N @ np.random.default_rng(7).normal(size=robot.nv)  # J dq = 0
+    assert np.abs(tm.J @ dq).max() < 1e-12 and np.linalg.norm(dq) > 0.3
+    q_end, dq_end, errors = _simulate(robot, ctrl, q, dq, 0.5)
+    assert errors.max() < 1e-4
+    assert np.linalg.norm(robot.tool_point(q_end) - ctrl.x_desired) < 1e-4
+    # The null-space damping has slowed the posture motion down.
+    assert np.linalg.norm(dq_end) < 0.1 * np.linalg.norm(dq)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_projected_subtask_does_not_accelerate_tool_point_1e_10(loaded, name):
+    robot = loaded[name]
+    ctrl = DangerFieldController(robot, k_F=2.0)
+    for i, (q, dq) in enumerate(states(robot, 3, seed=11)):
+        obs = obstacles_near(robot, q, 3, seed=20 + i)
+        ctrl.torque(q, dq, obs)
+        t_sub = ctrl.last_tau_subtask
+        tm = ctrl.task_model(q, dq)
+        assert np.linalg.norm(t_sub) > 1.0
+        # J M⁻¹ Nᵀ T = 0: the projected subtask adds no tool point acceleration.
+        acc = tm.J @ np.linalg.solve(tm.M, tm.N.T @ t_sub)
+        free = tm.J @ np.linalg.solve(tm.M, t_sub)
+        assert np.abs(acc).max() < 1e-10 * np.abs(free).max()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_subtask_pushes_robot_away(loaded, name):
+    """F = +k_F CDF⃗(r_j) at the closest points: the closest point moves away from r_j."""
+    robot = loaded[name]
+    model = pin.Model(robot.model)
+    model.gravity.linear[:] = 0.0
+    checked = 0
+    for i, (q, _) in enumerate(states(robot, 8, seed=13)):
+        dq = np.zeros(robot.nv)
+        obs = obstacles_near(robot, q, 1, seed=40 + i, offset=0.12)
+        closest, _, dist = robot.closest_points(q, obs[0])
+        k = int(dist.argmin())
+        if robot.segment_joints[k] == 0:
+            continue  # nearest to a link fixed to the base: nothing can move it
+        checked += 1
+        ctrl = DangerFieldController(robot, k_F=1.0, thresholds=0.0)  # m = 0: the subtask acts alone
+        ctrl.torque(q, dq, obs)
+        t_sub = ctrl.last_tau_subtask
+        c, r = closest[k], obs[0]
+        away = (c - r) / np.linalg.norm(c - r)
+        # The danger vector at the obstacle points at the robot ...
+        assert ctrl.last_danger_vector[0] @ away > 0.5 * ctrl.last_danger[0]
+        # ... and the pure subtask torque accelerates the closest point away.
+        Jc = robot.closest_point_jacobians(q, obs[0])[k]
+        tm = ctrl.task_model(q, dq)
+        acc = Jc @ np.linalg.solve(tm.M, t_sub)
+        assert acc @ away > 0
+        # Integrated without gravity, the robot's distance to the obstacle grows.
+        d0 = dist.min()
+        data = model.createData()
+        qq, vv = q.copy(), dq.copy()
+        for _ in range(50):
+            vv = vv + 1e-3 * pin.aba(model, data, qq, vv, t_sub)
+            qq = pin.integrate(model, qq, vv * 1e-3)
+        assert robot.closest_points(qq, obs[0])[2].min() > d0
+    assert checked >= 4
+
+
+# --------------------------------------------------------------------------
+# the switch and its filter
+
+
+def test_m_switches_at_the_threshold(loaded):
+    robot = loaded["panda"]
+    q, dq = robot.q_home, np.full(robot.nv, 0.1)
+    obs = obstacles_near(robot, q, 3, seed=8)
+    danger = robot.field(q, dq, obs)
+    ctrl = DangerFieldController(robot, thresholds=danger.max())  # CDF <= Δ: m = 1
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 1.0 and ctrl.last_m_raw == 1.0
+    ctrl.thresholds = np.nextafter(danger.max(), 0.0)
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 0.0
+    # Per obstacle: every one of them must be at or below its own threshold.
+    j = int(danger.argmin())
+    th = np.full(3, 1e9)
+    th[j] = danger[j]
+    ctrl = DangerFieldController(robot, thresholds=th)
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 1.0
+    th[j] = np.nextafter(danger[j], 0.0)
+    ctrl = DangerFieldController(robot, thresholds=th)
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 0.0
+    # inf never suspends.
+    ctrl = DangerFieldController(robot, thresholds=math.inf)
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 1.0
+
+
+def test_m_filter_is_first_order(loaded):
+    robot = loaded["puma560"]
+    q, dq = robot.q_home, np.zeros(6)
+    obs = obstacles_near(robot, q, 1, seed=9)
+    danger = float(robot.field(q, dq, obs)[0])
+    tau_f, dt = 0.02, 1e-3
+    ctrl = DangerFieldController(robot, thresholds=2 * danger, m_filter=tau_f, dt=dt)
+    ctrl.torque(q, dq, obs)
+    assert ctrl.last_m == 1.0  # starts at the raw value
+    ctrl.thresholds = danger / 2  # raw m drops to 0
+    ms = []
+    for _ in range(40):
+        ctrl.torque(q, dq, obs)
+        ms.append(ctrl.last_m)
+        assert ctrl.last_m_raw == 0.0
+    k = np.arange(1, 41)
+    assert np.allclose(ms, np.exp(-k * dt / tau_f), rtol=1e-12)
+    # dt per call overrides the constructor's; back up towards 1.
+    ctrl.thresholds = 2 * danger
+    m0 = ctrl.last_m
+    ctrl.torque(q, dq, obs, dt=0.01)
+    assert math.isclose(ctrl.last_m, 1 - (1 - m0) * math.exp(-0.01 / tau_f), rel_tol=1e-12)
+    # The filtered m blends the two laws linearly.
+    m = ctrl.last_m
+    tau_mid = ctrl.torque(q, dq, obs, dt=1e-9)  # m stays put (within 1e-7)
+    m = ctrl.last_m
+    c1 = DangerFieldController(robot, thresholds=2 * danger)
+    c0 = DangerFieldController(robot, thresholds=danger / 2)
+    tau1, tau0 = c1.torque(q, dq, obs), c0.torque(q, dq, obs)
+    assert np.allclose(tau_mid, m * tau1 + (1 - m) * tau0, rtol=1e-10, atol=1e-10)
+    # Without a period the filter cannot run.
+    no_dt = DangerFieldController(robot, m_filter=tau_f)
+    with pytest.raises(ValueError, match="dt"):
+        no_dt.torque(q, dq, obs)
+
+
+# --------------------------------------------------------------------------
+# bad input
+
+
+@pytest.fixture(scope="module")
+def ctrl_panda(loaded):
+    return DangerFieldController(loaded["panda"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(q=np.zeros(6)), r"q must have shape \(7,\), got \(6,\)"),
+        (dict(q=np.zeros((7, 1))), r"q must have shape \(7,\)"),
+        (dict(q=[0.0] * 6 + [math.nan]), r"q must be finite, got nan at index \(6,\)"),
+        (dict(q=np.r_[np.zeros(6), math.nan]), r"q must be finite"),
+        (dict(dq=np.zeros(8)), r"dq must have shape \(7,\), got \(8,\)"),
+        (dict(dq=np.r_[math.inf, np.zeros(6)]), r"dq must be finite"),
+        (dict(dq="fast"), r"dq must be an array of real numbers"),
+        (dict(obstacles=np.zeros((2, 2))), r"obstacles must have shape \(N, 3\) or \(3,\), got \(2, 2\)"),
+        (dict(obstacles=[[0.5, 0.0, math.nan]]), r"obstacles must be finite"),
+        (dict(obstacles=np.array([[0.5, 0.0, math.nan]])), r"obstacles must be finite"),
+        (dict(radii=-0.1), r"radii must be >= 0"),
+        (dict(radii=[0.1, 0.2]), r"radii must be a scalar or have shape \(1,\)"),
+        (dict(x_desired=[0.1, 0.2]), r"x_desired must have shape \(3,\)"),
+        (dict(dt=-1.0), r"dt must be a finite number > 0"),
+    ],
+)
+def test_torque_input_errors(loaded, ctrl_panda, kwargs, match):
+    robot = loaded["panda"]
+    args = dict(q=robot.q_home, dq=np.zeros(7), obstacles=np.array([[0.4, 0.3, 0.5]]))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        ctrl_panda.torque(**args)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(k_F=-1.0), "k_F must be a finite number >= 0"),
+        (dict(k_F=math.nan), "k_F"),
+        (dict(gamma=0.5), "gamma must be >= 1"),
+        (dict(k1=-1.0), "k1 must be >= 0"),
+        (dict(kp=-1.0), "kp must be >= 0"),
+        (dict(kp=[1.0, 2.0]), r"kp must be a scalar or have shape \(3,\)"),
+        (dict(damping=math.inf), "damping"),
+        (dict(thresholds=[[1.0]]), "thresholds must be a scalar or have shape"),
+        (dict(thresholds=-1.0), "thresholds must be >= 0"),
+        (dict(thresholds=math.nan), "thresholds must be >= 0"),
+        (dict(m_filter=-0.1), "m_filter must be a finite number > 0"),
+        (dict(weighting="arc"), "weighting"),
+        (dict(x_desired=[0.0, 1.0]), r"x_desired must have shape \(3,\)"),
+    ],
+)
+def test_constructor_errors(loaded, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DangerFieldController(loaded["panda"], **kwargs)
+
+
+def test_thresholds_fix_the_number_of_obstacles(loaded):
+    robot = loaded["panda"]
+    ctrl = DangerFieldController(robot, thresholds=[20.0, 30.0])
+    with pytest.raises(ValueError, match=r"obstacles must have 2 rows \(one per threshold\)"):
+        ctrl.torque(robot.q_home, np.zeros(7), np.zeros((3, 3)) + 0.5)
+
+
+def test_robot_by_name_and_bad_robot():
+    ctrl = DangerFieldController("ur5")
+    assert ctrl.robot.name == "ur5" and "ur5" in repr(ctrl)
+    with pytest.raises(ValueError, match="unknown robot"):
+        DangerFieldController("r2d2")
+    with pytest.raises(TypeError, match="Robot"):
+        DangerFieldController(42)  # type: ignore[arg-type]
