@@ -311,6 +311,7 @@ class DangerFieldController:
         self._no_values = np.zeros(0)
         self._no_closest = np.zeros((0, L, 3))
         self._rows_cache = np.arange(1)
+        self._ones_cache = np.ones(1)
         self._last_parts = None
         self._eye = np.eye(nv)
         self.last_m = 1.0
@@ -553,21 +554,25 @@ class DangerFieldController:
                 values[touch] = math.inf
                 grads[touch] = 0.0
             gnorm = np.sqrt(np.einsum("nk,nk->n", grads, grads))
-            if gnorm.min() > 0.0 and math.isfinite(values.sum()):
+            if gnorm.min() > 0.0 and math.isfinite(values @ values):  # values >= 0
                 dvec = grads * (values / gnorm)[:, None]
             else:  # on a link (+inf) or at a point of symmetry: no direction
                 scale = np.divide(
                     values, gnorm, out=np.zeros(n_obs), where=(gnorm > 0) & np.isfinite(values)
                 )
                 dvec = grads * scale[:, None]
-            m_raw = 1.0 if bool((values <= self.thresholds).all()) else 0.0
+            th = self.thresholds
+            if type(th) is float:
+                m_raw = 1.0 if values.max() <= th else 0.0
+            else:
+                m_raw = 1.0 if bool((values <= th).all()) else 0.0
             if self.k_F > 0.0:
                 F = self.k_F * dvec  # (N, 3), applied at each link's closest point
                 # T = Σ_k (support of link k) ⊙ Jwᵀ [Σ_j F_j; Σ_j c_jk × F_j]
                 # (wrenches about the world origin, world-frame Jacobian).
                 mom = np.einsum("ijk,nlj,nk->li", _EPS, closest, F)  # (L, 3)
-                tau_sub = (F.sum(axis=0) @ Jw[:3]) * self._seg_count + np.einsum(
-                    "ic,ci->c", Jw[3:], self._seg_support_T @ mom
+                tau_sub = ((self._ones(n_obs) @ F) @ Jw[:3]) * self._seg_count + np.einsum(
+                    "lc,lc->c", mom @ Jw[3:], self._seg_support
                 )
             else:
                 tau_sub = self._zeros
@@ -631,6 +636,11 @@ class DangerFieldController:
         nle, tau_x, d_dq, JT, Jbar = self._last_parts
         # Jᵀ(h + p) + Nᵀ(b + g) = b + g, and tau_x = Jᵀ A (ẍ* − J̇q̇).
         return nle + tau_x - (d_dq - JT @ (d_dq @ Jbar))
+
+    def _ones(self, n: int) -> NDArray[np.float64]:
+        if self._ones_cache.shape[0] != n:
+            self._ones_cache = np.ones(n)
+        return self._ones_cache
 
     def _rows(self, n: int) -> NDArray[np.intp]:
         if self._rows_cache.shape[0] != n:

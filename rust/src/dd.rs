@@ -103,11 +103,12 @@ fn exp_dd(x: f64) -> DD {
     let k = (x / LN2.hi).round();
     // r = x − k ln2, |r| ≤ ln2/2, in double-double.
     let r = DD::from(x).sub(LN2.mul_f(k));
-    // Taylor series of exp(r/2^8), then square 8 times.
+    // Taylor series of exp(r/2^8) (|r/2^8| < 1.4e-3: ten terms reach 1e-33),
+    // then square 8 times.
     let r = DD { hi: r.hi / 256.0, lo: r.lo / 256.0 };
     let mut term = DD::from(1.0);
     let mut sum = DD::from(1.0);
-    for n in 1..=14 {
+    for n in 1..=10 {
         term = term.mul(r).div(DD::from(n as f64));
         sum = sum.add(term);
     }

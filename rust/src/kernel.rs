@@ -396,10 +396,13 @@ fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
 }
 
 /// ∫_{−½}^{½} τ^n dτ.
-const TAU_MOMENT: [f64; FAR_TERMS + 3] = {
-    let mut m = [0.0; FAR_TERMS + 3];
+const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
+const TAU_MOMENT_LONG: [f64; 64 + FAR_TERMS + 1] = tau_moments();
+
+const fn tau_moments<const N: usize>() -> [f64; N] {
+    let mut m = [0.0; N];
     let mut n = 0;
-    while n < FAR_TERMS + 3 {
+    while n < N {
         if n % 2 == 0 {
             let mut p = 1.0;
             let mut i = 0;
@@ -412,7 +415,7 @@ const TAU_MOMENT: [f64; FAR_TERMS + 3] = {
         n += 1;
     }
     m
-};
+}
 
 #[inline(always)]
 fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
@@ -422,40 +425,47 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 /// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS.
 ///
 /// With A = |w|², B = v_m·w, C = |v_m|²: when the speed cannot vanish
-/// within a unit of τ (|v_m| ≥ |w|) the Taylor series of |v| about τ = 0
-/// converges at least like 2⁻ʲ on the link and is summed term by term.
+/// within two units of τ (|v_m| ≥ 2|w|) the Taylor series of |v| about τ = 0
+/// converges at least like 4⁻ʲ on the link and is summed term by term.
 /// Otherwise the moments follow from μ_0 by the recurrence
 /// (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} − (k−1) C μ_{k−2},
-/// which amplifies rounding by at most (2|v_m|/|w|)^k ≤ 2^k and is therefore
+/// which amplifies rounding by at most (2|v_m|/|w|)^k ≤ 4^k and is therefore
 /// run in double-double.
 fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     let vm = mid(&link.va, &link.vb);
     let w = sub(&link.vb, &link.va);
     let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
     let mut mu = [0.0; FAR_TERMS + 1];
-    if c >= a {
+    if c >= 4.0 * a {
         const J: usize = 64;
         let mut t = [0.0; J];
         t[0] = c.sqrt();
+        // Coefficients until their contribution on |τ| ≤ ½ is below 1e-18 of
+        // the first for two in a row (about 2 log(1e-18)/log(|w|/2|v_m|)).
+        let mut used = 1;
         if t[0] > 0.0 {
             t[1] = b / t[0];
             t[2] = (a - t[1] * t[1]) / (2.0 * t[0]);
-            for j in 3..J {
+            used = 3;
+            let mut quiet = 0;
+            let mut scale = 0.25;
+            while used < J && quiet < 2 {
+                let j = used;
                 let mut acc = 0.0;
                 for i in 1..j {
                     acc += t[i] * t[j - i];
                 }
                 t[j] = -acc / (2.0 * t[0]);
+                scale *= 0.5;
+                quiet = if (t[j] * scale).abs() <= 1e-18 * t[0] { quiet + 1 } else { 0 };
+                used += 1;
             }
         }
         for (k, m) in mu.iter_mut().enumerate() {
             let mut acc = 0.0;
             // ∫ τ^n dτ vanishes for odd n; sum from the small terms up.
-            for j in (0..J).rev() {
-                let n = j + k;
-                if n % 2 == 0 {
-                    acc += t[j] * 2f64.powi(-(n as i32)) / (n as f64 + 1.0);
-                }
+            for j in (0..used).rev() {
+                acc += t[j] * TAU_MOMENT_LONG[j + k];
             }
             *m = acc;
         }
