@@ -39,7 +39,11 @@ const OMEGA1: [f64; 3] = [0.2, -0.3, 1.0];
 const OMEGA2: [f64; 3] = [0.5, 0.8, -0.2];
 
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn joint_velocities() -> Vec<[f64; 3]> {
@@ -49,7 +53,11 @@ fn joint_velocities() -> Vec<[f64; 3]> {
         .map(|(i, p)| {
             let mut v = cross(&OMEGA1, p);
             if i >= 3 {
-                let q = [p[0] - JOINTS[3][0], p[1] - JOINTS[3][1], p[2] - JOINTS[3][2]];
+                let q = [
+                    p[0] - JOINTS[3][0],
+                    p[1] - JOINTS[3][1],
+                    p[2] - JOINTS[3][2],
+                ];
                 let u = cross(&OMEGA2, &q);
                 v = [v[0] + u[0], v[1] + u[1], v[2] + u[2]];
             }
@@ -60,7 +68,9 @@ fn joint_velocities() -> Vec<[f64; 3]> {
 
 fn robot() -> Vec<Link> {
     let v = joint_velocities();
-    (0..7).map(|i| Link::new(JOINTS[i], v[i], JOINTS[i + 1], v[i + 1])).collect()
+    (0..7)
+        .map(|i| Link::new(JOINTS[i], v[i], JOINTS[i + 1], v[i + 1]))
+        .collect()
 }
 
 /// Deterministic points uniform in the box [-0.8, 1.2] × [-1, 1] × [-0.2, 1.5].
@@ -72,13 +82,23 @@ fn workspace_points(n: usize) -> Vec<[f64; 3]> {
         s ^= s << 17;
         (s >> 11) as f64 / (1u64 << 53) as f64
     };
-    (0..n).map(|_| [-0.8 + 2.0 * rnd(), -1.0 + 2.0 * rnd(), -0.2 + 1.7 * rnd()]).collect()
+    (0..n)
+        .map(|_| [-0.8 + 2.0 * rnd(), -1.0 + 2.0 * rnd(), -0.2 + 1.7 * rnd()])
+        .collect()
 }
 
 fn batches(c: &mut Criterion) {
     let links = robot();
-    let p = Params { k1: 1.0, k2: 1.0, gamma: 1.0, length_weighted: false };
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let p = Params {
+        k1: 1.0,
+        k2: 1.0,
+        gamma: 1.0,
+        length_weighted: false,
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     for (name, grad) in [("value", false), ("gradient", true)] {
         let mut g = c.benchmark_group(name);
         for &n in &[1usize, 1000, 20_000] {
@@ -113,14 +133,23 @@ fn regimes() -> Vec<(&'static str, Link, Vec<[f64; 3]>)> {
                 let t = i as f64 / n as f64;
                 let a = 2.0 * std::f64::consts::PI * t * 7.0;
                 // along the link (x) inside it, around it in (y, z)
-                [center[0] + 0.8 * (t - 0.5), center[1] + radius * a.cos(), center[2] + radius * a.sin()]
+                [
+                    center[0] + 0.8 * (t - 0.5),
+                    center[1] + radius * a.cos(),
+                    center[2] + radius * a.sin(),
+                ]
             })
             .collect()
     };
     let moving = Link::new([0.0; 3], [0.0, 0.3, 0.1], [1.0, 0.0, 0.0], [0.2, 0.9, -0.4]);
     let rest = Link::new([0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3]);
     let through_zero = Link::new([0.0; 3], [0.0, 0.5, 0.0], [1.0, 0.0, 0.0], [0.0, -0.5, 0.0]);
-    let point = Link::new([0.5, 0.0, 0.0], [0.0, 0.3, 0.1], [0.5, 0.0, 0.0], [0.2, 0.9, -0.4]);
+    let point = Link::new(
+        [0.5, 0.0, 0.0],
+        [0.0, 0.3, 0.1],
+        [0.5, 0.0, 0.0],
+        [0.2, 0.9, -0.4],
+    );
     let c = [0.5, 0.0, 0.0];
     vec![
         ("near (h=1e-3 L)", moving.clone(), ring(c, 1e-3)),
@@ -167,7 +196,9 @@ fn setup(c: &mut Criterion) {
     let near = [[0.3, 0.2, 0.5]];
     let mut g = c.benchmark_group("setup");
     let build = || -> Vec<Link> {
-        (0..7).map(|i| Link::new(black_box(JOINTS[i]), v[i], JOINTS[i + 1], v[i + 1])).collect()
+        (0..7)
+            .map(|i| Link::new(black_box(JOINTS[i]), v[i], JOINTS[i + 1], v[i + 1]))
+            .collect()
     };
     g.bench_function("7 Link::new", |b| b.iter(build));
     g.bench_function("7 Link::new + 1 near point", |b| {

@@ -70,11 +70,13 @@ fn run<O: Send>(
             *o = f(r);
         }
     } else {
-        out.par_chunks_mut(CHUNK).zip(points.par_chunks(CHUNK)).for_each(|(oc, pc)| {
-            for (o, r) in oc.iter_mut().zip(pc) {
-                *o = f(r);
-            }
-        });
+        out.par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .for_each(|(oc, pc)| {
+                for (o, r) in oc.iter_mut().zip(pc) {
+                    *o = f(r);
+                }
+            });
     }
 }
 

@@ -32,6 +32,9 @@ pub fn two_sum(a: f64, b: f64) -> DD {
     DD { hi: s, lo: err }
 }
 
+// Named methods rather than operator traits: double-double arithmetic is
+// kept visibly distinct from f64 arithmetic at every call site.
+#[allow(clippy::should_implement_trait)]
 impl DD {
     #[inline(always)]
     pub fn from(x: f64) -> DD {
@@ -44,7 +47,10 @@ impl DD {
     #[inline(always)]
     fn renorm(hi: f64, lo: f64) -> DD {
         let s = hi + lo;
-        DD { hi: s, lo: lo - (s - hi) }
+        DD {
+            hi: s,
+            lo: lo - (s - hi),
+        }
     }
     #[inline(always)]
     pub fn add(self, o: DD) -> DD {
@@ -53,7 +59,10 @@ impl DD {
     }
     #[inline(always)]
     pub fn neg(self) -> DD {
-        DD { hi: -self.hi, lo: -self.lo }
+        DD {
+            hi: -self.hi,
+            lo: -self.lo,
+        }
     }
     #[inline(always)]
     pub fn sub(self, o: DD) -> DD {
@@ -99,13 +108,19 @@ impl DD {
 /// exp(x) for f64 x, to double-double accuracy (argument reduction by
 /// ln 2 and a Taylor series).
 fn exp_dd(x: f64) -> DD {
-    const LN2: DD = DD { hi: std::f64::consts::LN_2, lo: 2.319_046_813_846_299_6e-17 };
+    const LN2: DD = DD {
+        hi: std::f64::consts::LN_2,
+        lo: 2.319_046_813_846_299_6e-17,
+    };
     let k = (x / LN2.hi).round();
     // r = x − k ln2, |r| ≤ ln2/2, in double-double.
     let r = DD::from(x).sub(LN2.mul_f(k));
     // Taylor series of exp(r/2^8) (|r/2^8| < 1.4e-3: ten terms reach 1e-33),
     // then square 8 times.
-    let r = DD { hi: r.hi / 256.0, lo: r.lo / 256.0 };
+    let r = DD {
+        hi: r.hi / 256.0,
+        lo: r.lo / 256.0,
+    };
     let mut term = DD::from(1.0);
     let mut sum = DD::from(1.0);
     for n in 1..=10 {
@@ -116,7 +131,10 @@ fn exp_dd(x: f64) -> DD {
         sum = sum.mul(sum);
     }
     let scale = 2f64.powi(k as i32);
-    DD { hi: sum.hi * scale, lo: sum.lo * scale }
+    DD {
+        hi: sum.hi * scale,
+        lo: sum.lo * scale,
+    }
 }
 
 /// Dot product of double-double 3-vectors.
@@ -158,12 +176,20 @@ pub fn det2(a: DD, d: DD, b: DD, c: DD) -> f64 {
 /// relative to itself.
 #[inline(always)]
 pub fn cross(u: &[DD; 3], w: &[DD; 3]) -> [f64; 3] {
-    [det2(u[1], w[2], u[2], w[1]), det2(u[2], w[0], u[0], w[2]), det2(u[0], w[1], u[1], w[0])]
+    [
+        det2(u[1], w[2], u[2], w[1]),
+        det2(u[2], w[0], u[0], w[2]),
+        det2(u[0], w[1], u[1], w[0]),
+    ]
 }
 
 #[inline(always)]
 pub fn diff3(a: &[f64; 3], b: &[f64; 3]) -> [DD; 3] {
-    [two_diff(a[0], b[0]), two_diff(a[1], b[1]), two_diff(a[2], b[2])]
+    [
+        two_diff(a[0], b[0]),
+        two_diff(a[1], b[1]),
+        two_diff(a[2], b[2]),
+    ]
 }
 
 #[cfg(test)]
@@ -182,8 +208,14 @@ mod tests {
     #[test]
     fn det2_recovers_cancelled_difference() {
         // (1 + 2^-30)(1 - 2^-30) − 1 = −2^-60 exactly; plain f64 gives 0.
-        let a = DD { hi: 1.0 + 2f64.powi(-30), lo: 0.0 };
-        let d = DD { hi: 1.0 - 2f64.powi(-30), lo: 0.0 };
+        let a = DD {
+            hi: 1.0 + 2f64.powi(-30),
+            lo: 0.0,
+        };
+        let d = DD {
+            hi: 1.0 - 2f64.powi(-30),
+            lo: 0.0,
+        };
         let one = DD { hi: 1.0, lo: 0.0 };
         assert_eq!(det2(a, d, one, one), -(2f64.powi(-60)));
     }

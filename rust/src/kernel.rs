@@ -69,7 +69,11 @@ fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 }
 #[inline(always)]
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 #[inline(always)]
 fn norm(a: &[f64; 3]) -> f64 {
@@ -119,9 +123,17 @@ fn hyp_pm(a: f64, k: f64) -> (f64, f64) {
 impl Link {
     pub fn new(ra: [f64; 3], va: [f64; 3], rb: [f64; 3], vb: [f64; 3]) -> Link {
         let e_dd = dd::diff3(&rb, &ra);
-        let e = [e_dd[0].hi + e_dd[0].lo, e_dd[1].hi + e_dd[1].lo, e_dd[2].hi + e_dd[2].lo];
+        let e = [
+            e_dd[0].hi + e_dd[0].lo,
+            e_dd[1].hi + e_dd[1].lo,
+            e_dd[2].hi + e_dd[2].lo,
+        ];
         let len = norm(&e);
-        let u = if len > 0.0 { [e[0] / len, e[1] / len, e[2] / len] } else { [0.0; 3] };
+        let u = if len > 0.0 {
+            [e[0] / len, e[1] / len, e[2] / len]
+        } else {
+            [0.0; 3]
+        };
         let w = sub(&vb, &va);
         let wn = norm(&w);
         let (na, nb) = (norm(&va), norm(&vb));
@@ -131,7 +143,11 @@ impl Link {
         // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
         // a κ far below every length scale of the problem leaves the integral
         // unchanged to double precision and keeps one closed form valid.
-        let wh = if wn > 0.0 { [w[0] / wn, w[1] / wn, w[2] / wn] } else { [0.0; 3] };
+        let wh = if wn > 0.0 {
+            [w[0] / wn, w[1] / wn, w[2] / wn]
+        } else {
+            [0.0; 3]
+        };
         let (omega_vec, omega, kappa) = if wn > 0.0 && len > 0.0 {
             let kappa = norm(&cross(&va, &wh)).max(1e-20 * wn);
             ([w[0] / len, w[1] / len, w[2] / len], wn / len, kappa)
@@ -148,7 +164,10 @@ impl Link {
             // End speeds consistent with the regularised κ (an end at rest
             // then has speed κ, not 0, and the closed form stays finite).
             let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
-            let (sa, sb) = ((a0 * a0 + kappa * kappa).sqrt(), (a1 * a1 + kappa * kappa).sqrt());
+            let (sa, sb) = (
+                (a0 * a0 + kappa * kappa).sqrt(),
+                (a1 * a1 + kappa * kappa).sqrt(),
+            );
             let gap = triangle_gap(sa, sb, a0, a1, kappa * kappa);
             wn / len * potential(wn, gap)
         } else {
@@ -160,9 +179,14 @@ impl Link {
             // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
             let kap = norm(&cross(&va, &wh));
             let gap = triangle_gap(na, nb, dot(&va, &wh), dot(&vb, &wh), kap * kap);
-            0.5 * na + dot(&wh, &vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
-                / (2.0 * (na + nb))
-                + if kap > 0.0 { 0.5 * kap * kap * potential(wn, gap) / wn } else { 0.0 }
+            0.5 * na
+                + dot(&wh, &vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
+                    / (2.0 * (na + nb))
+                + if kap > 0.0 {
+                    0.5 * kap * kap * potential(wn, gap) / wn
+                } else {
+                    0.0
+                }
         };
         Link {
             ra,
@@ -227,7 +251,11 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     let d = dd::diff3(r, &link.ra);
     let d1 = dd::diff3(r, &link.rb);
     let dv = [d[0].hi + d[0].lo, d[1].hi + d[1].lo, d[2].hi + d[2].lo];
-    let d1v = [d1[0].hi + d1[0].lo, d1[1].hi + d1[1].lo, d1[2].hi + d1[2].lo];
+    let d1v = [
+        d1[0].hi + d1[0].lo,
+        d1[1].hi + d1[1].lo,
+        d1[2].hi + d1[2].lo,
+    ];
     let u = link.u;
     // |d × e| = h L. Its rounding error is eps·|d|·L, negligible unless
     // h ≪ |d|; there the compensated product is needed (see dd.rs).
@@ -245,11 +273,23 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         [t[0] / l2, t[1] / l2, t[2] / l2]
     };
     let h = norm(&c) / link.len;
-    let hg = if h > 0.0 { [nvec[0] / h, nvec[1] / h, nvec[2] / h] } else { [0.0; 3] };
+    let hg = if h > 0.0 {
+        [nvec[0] / h, nvec[1] / h, nvec[2] / h]
+    } else {
+        [0.0; 3]
+    };
     let rho0 = norm(&dv);
     let rho1 = norm(&d1v);
-    let g0 = if rho0 > 0.0 { [dv[0] / rho0, dv[1] / rho0, dv[2] / rho0] } else { [0.0; 3] };
-    let g1 = if rho1 > 0.0 { [d1v[0] / rho1, d1v[1] / rho1, d1v[2] / rho1] } else { [0.0; 3] };
+    let g0 = if rho0 > 0.0 {
+        [dv[0] / rho0, dv[1] / rho0, dv[2] / rho0]
+    } else {
+        [0.0; 3]
+    };
+    let g1 = if rho1 > 0.0 {
+        [d1v[0] / rho1, d1v[1] / rho1, d1v[2] / rho1]
+    } else {
+        [0.0; 3]
+    };
     let mu = [-u[0], -u[1], -u[2]];
     // ∂n/∂r = I − ûûᵀ.
     let proj = |i: usize| {
@@ -263,11 +303,15 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // from the exact differences in double-double there.
     let t0 = dot(&dv, &link.e) / l2;
     let w = sub(&link.vb, &link.va);
-    let mut vf = [link.va[0] + t0 * w[0], link.va[1] + t0 * w[1], link.va[2] + t0 * w[2]];
+    let mut vf = [
+        link.va[0] + t0 * w[0],
+        link.va[1] + t0 * w[1],
+        link.va[2] + t0 * w[2],
+    ];
     if norm(&vf) < 1e-3 * link.speed_scale {
         let t0dd = dd::dot3(&d, &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
-        for i in 0..3 {
-            vf[i] = t0dd.mul(link.w_dd[i]).add(dd::DD::from(link.va[i])).to_f64();
+        for ((v, w), a) in vf.iter_mut().zip(&link.w_dd).zip(&link.va) {
+            *v = t0dd.mul(*w).add(dd::DD::from(*a)).to_f64();
         }
     }
     // ∇(n·v_f) = (I − ûûᵀ) v_f + (n·ω) û, ∇(v_f·ŵ) = Ω û.
@@ -287,7 +331,11 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         h: T::seed(h, hg),
         rho0: T::seed(rho0, g0),
         rho1: T::seed(rho1, g1),
-        n: [T::seed(nvec[0], proj(0)), T::seed(nvec[1], proj(1)), T::seed(nvec[2], proj(2))],
+        n: [
+            T::seed(nvec[0], proj(0)),
+            T::seed(nvec[1], proj(1)),
+            T::seed(nvec[2], proj(2)),
+        ],
     }
 }
 
@@ -419,7 +467,11 @@ const fn tau_moments<const N: usize>() -> [f64; N] {
 
 #[inline(always)]
 fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])]
+    [
+        0.5 * (a[0] + b[0]),
+        0.5 * (a[1] + b[1]),
+        0.5 * (a[2] + b[2]),
+    ]
 }
 
 /// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS.
@@ -457,7 +509,11 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
                 }
                 t[j] = -acc / (2.0 * t[0]);
                 scale *= 0.5;
-                quiet = if (t[j] * scale).abs() <= 1e-18 * t[0] { quiet + 1 } else { 0 };
+                quiet = if (t[j] * scale).abs() <= 1e-18 * t[0] {
+                    quiet + 1
+                } else {
+                    0
+                };
                 used += 1;
             }
         }
@@ -472,8 +528,13 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         return mu;
     }
     use dd::DD;
-    let half = |x: DD| DD { hi: 0.5 * x.hi, lo: 0.5 * x.lo };
-    let vm_dd: Vec<DD> = (0..3).map(|i| half(dd::two_sum(link.va[i], link.vb[i]))).collect();
+    let half = |x: DD| DD {
+        hi: 0.5 * x.hi,
+        lo: 0.5 * x.lo,
+    };
+    let vm_dd: Vec<DD> = (0..3)
+        .map(|i| half(dd::two_sum(link.va[i], link.vb[i])))
+        .collect();
     let vm_dd = [vm_dd[0], vm_dd[1], vm_dd[2]];
     let w_dd = link.w_dd;
     let a_dd = dd::dot3(&w_dd, &w_dd);
@@ -510,7 +571,11 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     };
     let two_a = a_dd.mul_f(2.0);
     // μ_0 = [(Aτ + B)σ]/(2A) + (AC − B²)/(2A) ∫ dτ/σ.
-    let edge = a_dd.mul_f(0.5).add(b_dd).mul(s_hi).sub(b_dd.sub(a_dd.mul_f(0.5)).mul(s_lo));
+    let edge = a_dd
+        .mul_f(0.5)
+        .add(b_dd)
+        .mul(s_hi)
+        .sub(b_dd.sub(a_dd.mul_f(0.5)).mul(s_lo));
     let mut m = [DD::from(0.0); FAR_TERMS + 1];
     m[0] = edge.div(two_a).add(k2.mul(j0).div(two_a));
     let cube_hi = s_hi.mul(s_hi).mul(s_hi);
@@ -671,7 +736,11 @@ fn point_source<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
     let rho2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
     if rho2.val() == 0.0 {
         let inf = T::cst(f64::INFINITY);
-        return [inf, if link.at_rest { T::cst(0.0) } else { inf }, T::cst(0.0)];
+        return [
+            inf,
+            if link.at_rest { T::cst(0.0) } else { inf },
+            T::cst(0.0),
+        ];
     }
     let rho = rho2.sqrt();
     let vm = [
@@ -679,7 +748,11 @@ fn point_source<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
         0.5 * (link.va[1] + link.vb[1]),
         0.5 * (link.va[2] + link.vb[2]),
     ];
-    [rho.recip(), rho2.recip() * link.mean_speed, dot_t(&x, &vm) / (rho2 * rho)]
+    [
+        rho.recip(),
+        rho2.recip() * link.mean_speed,
+        dot_t(&x, &vm) / (rho2 * rho),
+    ]
 }
 
 /// Field parameters of eq. (11)/(12).
@@ -695,7 +768,12 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { k1: 1.0, k2: 1.0, gamma: 1.0, length_weighted: false }
+        Params {
+            k1: 1.0,
+            k2: 1.0,
+            gamma: 1.0,
+            length_weighted: false,
+        }
     }
 }
 

@@ -11,6 +11,8 @@ use pyo3::prelude::*;
 use crate::batch;
 use crate::kernel::{self, Link, Params};
 
+type ValuesAndGradients<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
     if a.ncols() != 3 {
         return Err(PyValueError::new_err(format!(
@@ -23,7 +25,9 @@ fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
     for (i, row) in a.rows().into_iter().enumerate() {
         let v = [row[0], row[1], row[2]];
         if !v.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err(format!("{name} must be finite, got {v:?} in row {i}")));
+            return Err(PyValueError::new_err(format!(
+                "{name} must be finite, got {v:?} in row {i}"
+            )));
         }
         out.push(v);
     }
@@ -33,7 +37,9 @@ fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
 fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
     let a = a.as_array();
     if a.len() != 3 || !a.iter().all(|x| x.is_finite()) {
-        return Err(PyValueError::new_err(format!("{name} must be a finite 3-vector")));
+        return Err(PyValueError::new_err(format!(
+            "{name} must be a finite 3-vector"
+        )));
     }
     Ok([a[0], a[1], a[2]])
 }
@@ -56,25 +62,38 @@ fn links(
             )));
         }
     }
-    Ok((0..ra.len()).map(|i| Link::new(ra[i], va[i], rb[i], vb[i])).collect())
+    Ok((0..ra.len())
+        .map(|i| Link::new(ra[i], va[i], rb[i], vb[i]))
+        .collect())
 }
 
 fn params(k1: f64, k2: f64, gamma: f64, weighting: u8) -> PyResult<Params> {
     if !(k1.is_finite() && k1 >= 0.0) {
-        return Err(PyValueError::new_err(format!("k1 must be finite and >= 0, got {k1}")));
+        return Err(PyValueError::new_err(format!(
+            "k1 must be finite and >= 0, got {k1}"
+        )));
     }
     if !(k2.is_finite() && k2 >= 0.0) {
-        return Err(PyValueError::new_err(format!("k2 must be finite and >= 0, got {k2}")));
+        return Err(PyValueError::new_err(format!(
+            "k2 must be finite and >= 0, got {k2}"
+        )));
     }
     if !(gamma.is_finite() && gamma >= 1.0) {
-        return Err(PyValueError::new_err(format!("gamma must be finite and >= 1, got {gamma}")));
+        return Err(PyValueError::new_err(format!(
+            "gamma must be finite and >= 1, got {gamma}"
+        )));
     }
     if weighting > 1 {
         return Err(PyValueError::new_err(format!(
             "weighting must be 0 (parameter) or 1 (length), got {weighting}"
         )));
     }
-    Ok(Params { k1, k2, gamma, length_weighted: weighting == 1 })
+    Ok(Params {
+        k1,
+        k2,
+        gamma,
+        length_weighted: weighting == 1,
+    })
 }
 
 #[pyfunction]
@@ -86,7 +105,12 @@ fn link_integrals(
     v_b: PyReadonlyArray1<'_, f64>,
 ) -> PyResult<(f64, f64, f64)> {
     let r = vec3(&point, "point")?;
-    let link = Link::new(vec3(&r_a, "r_a")?, vec3(&v_a, "v_a")?, vec3(&r_b, "r_b")?, vec3(&v_b, "v_b")?);
+    let link = Link::new(
+        vec3(&r_a, "r_a")?,
+        vec3(&v_a, "v_a")?,
+        vec3(&r_b, "r_b")?,
+        vec3(&v_b, "v_b")?,
+    );
     let [i1, i2, i3] = kernel::link_integrals::<f64>(&link, &r);
     Ok((i1, i2, i3))
 }
@@ -129,7 +153,7 @@ fn cumulative_field_gradient<'py>(
     k2: f64,
     gamma: f64,
     weighting: u8,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<ValuesAndGradients<'py>> {
     let pts = rows3(points.as_array(), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
@@ -188,7 +212,10 @@ fn elementary_field<'py>(
     let rt = vec3(&r_t, "r_t")?;
     let vt = vec3(&v_t, "v_t")?;
     let p = params(k1, k2, gamma, 0)?;
-    let out: Vec<f64> = pts.iter().map(|r| kernel::elementary_field(r, &rt, &vt, &p)).collect();
+    let out: Vec<f64> = pts
+        .iter()
+        .map(|r| kernel::elementary_field(r, &rt, &vt, &p))
+        .collect();
     Ok(out.into_pyarray(py))
 }
 

@@ -87,7 +87,10 @@ impl Dual3 {
     }
     #[inline(always)]
     fn chain(self, v: f64, d: f64) -> Self {
-        Dual3 { v, g: [self.g[0] * d, self.g[1] * d, self.g[2] * d] }
+        Dual3 {
+            v,
+            g: [self.g[0] * d, self.g[1] * d, self.g[2] * d],
+        }
     }
 }
 
@@ -95,14 +98,20 @@ impl Add for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
-        Dual3 { v: self.v + o.v, g: [self.g[0] + o.g[0], self.g[1] + o.g[1], self.g[2] + o.g[2]] }
+        Dual3 {
+            v: self.v + o.v,
+            g: [self.g[0] + o.g[0], self.g[1] + o.g[1], self.g[2] + o.g[2]],
+        }
     }
 }
 impl Sub for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
-        Dual3 { v: self.v - o.v, g: [self.g[0] - o.g[0], self.g[1] - o.g[1], self.g[2] - o.g[2]] }
+        Dual3 {
+            v: self.v - o.v,
+            g: [self.g[0] - o.g[0], self.g[1] - o.g[1], self.g[2] - o.g[2]],
+        }
     }
 }
 impl Mul for Dual3 {
@@ -139,21 +148,30 @@ impl Neg for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
-        Dual3 { v: -self.v, g: [-self.g[0], -self.g[1], -self.g[2]] }
+        Dual3 {
+            v: -self.v,
+            g: [-self.g[0], -self.g[1], -self.g[2]],
+        }
     }
 }
 impl Add<f64> for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: f64) -> Self {
-        Dual3 { v: self.v + o, g: self.g }
+        Dual3 {
+            v: self.v + o,
+            g: self.g,
+        }
     }
 }
 impl Sub<f64> for Dual3 {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: f64) -> Self {
-        Dual3 { v: self.v - o, g: self.g }
+        Dual3 {
+            v: self.v - o,
+            g: self.g,
+        }
     }
 }
 impl Mul<f64> for Dual3 {

@@ -1,0 +1,105 @@
+"""pytest-benchmark: dangerfield against the numerical peers, in one run.
+
+    pytest benches --benchmark-enable            # timings only
+    python benches/run_benchmarks.py             # timings + markdown tables
+
+Groups (each compares implementations on the same inputs):
+
+* ``throughput 20000x7`` — 20,000 workspace points x 7 links: dangerfield vs
+  the vectorised 16-node Gauss-Legendre peer; scipy quad on 20 points only
+  (its per-link-point cost is extrapolated by run_benchmarks.py).
+* ``single call 1x7`` — one point, 7 links: dangerfield vs GL-16 vs quad.
+* ``gradient vs value 20000x7`` — dangerfield's field vs field + gradient.
+
+Every benchmark records ``extra_info``: case, implementation, link_points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dangerfield as df
+from conftest import PARAMS, gl_field, quad_field
+
+THROUGHPUT = "throughput 20000x7"
+SINGLE = "single call 1x7"
+GRADIENT = "gradient vs value 20000x7"
+
+
+def _tag(benchmark, case, impl, n_points, n_links):
+    benchmark.extra_info.update(case=case, implementation=impl, link_points=n_points * n_links)
+
+
+# --------------------------------------------------------------------------
+# throughput
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.benchmark(group=THROUGHPUT)
+def test_throughput_dangerfield(benchmark, links, points_20000):
+    _tag(benchmark, THROUGHPUT, "dangerfield.cumulative_field", len(points_20000), len(links[0]))
+    out = benchmark(df.cumulative_field, points_20000, *links, **PARAMS)
+    assert out.shape == (20_000,) and np.all(np.isfinite(out))
+
+
+@pytest.mark.benchmark(group=THROUGHPUT)
+def test_throughput_gl16(benchmark, links, points_20000):
+    _tag(benchmark, THROUGHPUT, "numpy Gauss-Legendre 16", len(points_20000), len(links[0]))
+    out = benchmark.pedantic(gl_field, args=(points_20000, *links), kwargs=PARAMS, rounds=5, iterations=1)
+    ref = df.cumulative_field(points_20000, *links, **PARAMS)
+    # GL-16 is exact to rounding away from the links, poor next to them.
+    assert np.median(np.abs(out - ref) / ref) < 1e-12
+
+
+@pytest.mark.benchmark(group=THROUGHPUT)
+def test_throughput_quad(benchmark, links, points_20):
+    _tag(benchmark, THROUGHPUT, "scipy quad (20 points)", len(points_20), len(links[0]))
+    out = benchmark.pedantic(quad_field, args=(points_20, *links), kwargs=PARAMS, rounds=3, iterations=1)
+    ref = df.cumulative_field(points_20, *links, **PARAMS)
+    assert np.max(np.abs(out - ref) / ref) < 1e-6
+
+
+# --------------------------------------------------------------------------
+# single call
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.benchmark(group=SINGLE)
+def test_single_dangerfield(benchmark, links, point_1):
+    _tag(benchmark, SINGLE, "dangerfield.cumulative_field", 1, len(links[0]))
+    out = benchmark(df.cumulative_field, point_1, *links, **PARAMS)
+    assert out.shape == (1,)
+
+
+@pytest.mark.benchmark(group=SINGLE)
+def test_single_gl16(benchmark, links, point_1):
+    _tag(benchmark, SINGLE, "numpy Gauss-Legendre 16", 1, len(links[0]))
+    out = benchmark(gl_field, point_1, *links, **PARAMS)
+    np.testing.assert_allclose(out, df.cumulative_field(point_1, *links, **PARAMS), rtol=1e-10)
+
+
+@pytest.mark.benchmark(group=SINGLE)
+def test_single_quad(benchmark, links, point_1):
+    _tag(benchmark, SINGLE, "scipy quad", 1, len(links[0]))
+    out = benchmark(quad_field, point_1, *links, **PARAMS)
+    np.testing.assert_allclose(out, df.cumulative_field(point_1, *links, **PARAMS), rtol=1e-8)
+
+
+# --------------------------------------------------------------------------
+# gradient vs value
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.benchmark(group=GRADIENT)
+def test_value_dangerfield(benchmark, links, points_20000):
+    _tag(benchmark, GRADIENT, "dangerfield.cumulative_field", len(points_20000), len(links[0]))
+    benchmark(df.cumulative_field, points_20000, *links, **PARAMS)
+
+
+@pytest.mark.benchmark(group=GRADIENT)
+def test_gradient_dangerfield(benchmark, links, points_20000):
+    _tag(benchmark, GRADIENT, "dangerfield.cumulative_field_gradient", len(points_20000), len(links[0]))
+    values, grads = benchmark(df.cumulative_field_gradient, points_20000, *links, **PARAMS)
+    assert grads.shape == (20_000, 3) and np.all(np.isfinite(grads))
+    np.testing.assert_array_equal(values, df.cumulative_field(points_20000, *links, **PARAMS))
