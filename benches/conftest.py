@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 # --------------------------------------------------------------------------
 # scene
@@ -108,8 +109,6 @@ def elementary(r, rt, vt, k1, k2, gamma):
 
 def quad_link(r, ra, va, rb, vb, *, k1=1.0, k2=1.0, gamma=1.0, **quad_kw):
     """Eq. (8): ∫₀¹ DF(r, r_s, v_s) ds by scipy.integrate.quad (scalar, adaptive)."""
-    from scipy.integrate import quad
-
     e = rb - ra
     dv = vb - va
     value, _ = quad(lambda s: elementary(r, ra + s * e, va + s * dv, k1, k2, gamma), 0.0, 1.0, **quad_kw)

@@ -72,6 +72,15 @@ def test_circle_scenario_figs_6_7(runs, robot):
     assert np.all(res.m[res.t > res.t[-1] - 1.0] == 1.0)
 
 
+@pytest.mark.parametrize("robot", ("puma560", "panda"))
+@pytest.mark.parametrize("scenario", simulation.SCENARIOS)
+def test_runs_stay_within_joint_limits(runs, robot, scenario):
+    res = runs[(robot, scenario)]
+    model = robots.load(robot).model
+    assert np.all(res.q >= model.lowerPositionLimit) and np.all(res.q <= model.upperPositionLimit)
+    assert np.all(np.isfinite(res.tau))
+
+
 def test_results_are_consistent(runs):
     res = runs[("puma560", "circle")]
     K = len(res.t) - 1

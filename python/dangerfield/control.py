@@ -72,9 +72,9 @@ filter ``dt`` is not needed and ``m`` is exactly 0 or 1.
 
 Cost
 ----
-One :meth:`~DangerFieldController.torque` call runs four Pinocchio passes
-(``forwardKinematics`` with ``q̈ = 0``, ``computeJointJacobians`` on its result,
-``crba``, ``computeMinverse``, ``nonLinearEffects``), one batch call of the
+One :meth:`~DangerFieldController.torque` call runs five Pinocchio algorithms
+(``crba``, ``computeMinverse``, ``nonLinearEffects``, ``forwardKinematics``
+with ``q̈ = 0`` and ``computeJointJacobians`` on its result), one batch call of the
 Rust field kernel for all obstacles, and a fixed number of small numpy
 operations; nothing loops over obstacles and the only loop over links reads
 the L + 1 joint placements. The controller owns a copy of the robot's model
@@ -108,8 +108,8 @@ _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
 #: Defaults (see :class:`DangerFieldController`).
 DEFAULT_THRESHOLD = 20.0
-DEFAULT_K_F = 2.0
-DEFAULT_KP = 400.0
+DEFAULT_K_F = 1.0
+DEFAULT_KP = 100.0
 DEFAULT_DAMPING = 10.0
 
 
@@ -180,16 +180,16 @@ class DangerFieldController:
     thresholds : float or (N,) array_like, default 20
         Δ_j of eq. (17), in field units; ``inf`` never suspends the task. An
         array fixes the number of obstacles N.
-    k_F : float, default 2
+    k_F : float, default 1
         Gain of the virtual force ``F = k_F · CDF⃗(r_j)`` (eq. 19), newtons per
         field unit; 0 switches the danger subtask off.
     k1, k2, gamma : float, default 1, 1, 1
         Parameters of the field, eq. (11) (``k1, k2 >= 0``, ``gamma >= 1``).
     weighting : {"parameter", "length"}, default "parameter"
         The link integral, see :func:`dangerfield.cumulative_field`.
-    kp : float or (3,), default 400
+    kp : float or (3,), default 100
         Task stiffness, 1/s² (the closed-loop task is ``ë + Kd ė + Kp e = 0``,
-        so ``kp = ω²``; 400 gives ω = 20 rad/s).
+        so ``kp = ω²``; 100 gives ω = 10 rad/s).
     kd : float or (3,), optional
         Task damping, 1/s. Default ``2 √kp`` (critical damping).
     damping : float, default 10
@@ -225,8 +225,9 @@ class DangerFieldController:
     last_tau_task, last_tau_subtask : (n,) ndarray
         T_task and T_subtask of eq. (18).
 
-    These arrays are the controller's workspace, overwritten by the next call:
-    copy them to keep them.
+    Each call sets new arrays (never views of a workspace that a later call
+    overwrites); the empty ones of a call without obstacles are shared and
+    read-only.
     """
 
     def __init__(
@@ -313,7 +314,6 @@ class DangerFieldController:
         self._rows_cache = np.arange(1)
         self._ones_cache = np.ones(1)
         self._last_parts = None
-        self._eye = np.eye(nv)
         self.last_m = 1.0
         self.last_m_raw = 1.0
         self._m_state: Optional[float] = None

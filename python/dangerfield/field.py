@@ -17,6 +17,7 @@ rest of a batch is unaffected. See ``docs/derivation.md`` (Singular points).
 
 from __future__ import annotations
 
+import math
 from typing import Literal, Tuple
 
 import numpy as np
@@ -26,6 +27,7 @@ from . import _core
 
 Weighting = Literal["parameter", "length"]
 _WEIGHTINGS = {"parameter": 0, "length": 1}
+_LINK_NAMES = ("r_a", "v_a", "r_b", "v_b")
 
 
 def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -67,13 +69,26 @@ def _points(points: ArrayLike) -> Tuple[NDArray[np.float64], bool]:
 
 
 def _links(r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike):
+    # The common case of a control loop, checked in a few attribute reads.
+    if (
+        type(r_a) is np.ndarray
+        and type(v_a) is np.ndarray
+        and type(r_b) is np.ndarray
+        and type(v_b) is np.ndarray
+        and r_a.dtype == v_a.dtype == r_b.dtype == v_b.dtype == np.float64
+        and r_a.ndim == 2
+        and r_a.shape[1] == 3
+        and r_a.shape == v_a.shape == r_b.shape == v_b.shape
+    ):
+        return r_a, v_a, r_b, v_b
     out = []
-    for name, value in (("r_a", r_a), ("v_a", v_a), ("r_b", r_b), ("v_b", v_b)):
+    for name, value in zip(_LINK_NAMES, (r_a, v_a, r_b, v_b)):
         arr = _as_float_array(value, name)
-        if arr.ndim == 1 and arr.shape == (3,):
-            arr = arr.reshape(1, 3)
-        if arr.ndim == 1 and arr.shape == (0,):
-            arr = arr.reshape(0, 3)
+        if arr.ndim != 2:
+            if arr.shape == (3,):
+                arr = arr.reshape(1, 3)
+            elif arr.shape == (0,):
+                arr = arr.reshape(0, 3)
         if arr.ndim != 2 or arr.shape[1] != 3:
             raise ValueError(f"{name} must have shape (L, 3), got {arr.shape}")
         out.append(arr)
@@ -86,27 +101,33 @@ def _links(r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike):
     return out
 
 
+def _real(value: float, name: str) -> float:
+    try:
+        as_float = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(as_float):
+        raise ValueError(f"{name} must be finite, got {as_float}")
+    return as_float
+
+
 def _params(k1: float, k2: float, gamma: float, weighting: str = "parameter"):
-    for name, value in (("k1", k1), ("k2", k2), ("gamma", gamma)):
-        try:
-            as_float = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a real number, got {value!r}") from None
-        if not np.isfinite(as_float):
-            raise ValueError(f"{name} must be finite, got {as_float}")
-    if float(k1) < 0:
+    k1f, k2f, gf = _real(k1, "k1"), _real(k2, "k2"), _real(gamma, "gamma")
+    if k1f < 0:
         raise ValueError(f"k1 must be >= 0, got {k1}")
-    if float(k2) < 0:
+    if k2f < 0:
         raise ValueError(f"k2 must be >= 0, got {k2}")
-    if float(gamma) < 1:
+    if gf < 1:
         raise ValueError(
             f"gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), got {gamma}"
         )
-    if weighting not in _WEIGHTINGS:
+    try:
+        code = _WEIGHTINGS[weighting]
+    except (KeyError, TypeError):
         raise ValueError(
             f"weighting must be 'parameter' (eq. 12) or 'length' (eq. 2), got {weighting!r}"
-        )
-    return float(k1), float(k2), float(gamma), _WEIGHTINGS[weighting]
+        ) from None
+    return k1f, k2f, gf, code
 
 
 def link_integrals(

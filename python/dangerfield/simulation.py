@@ -94,10 +94,33 @@ DT = 1e-3
 #                kd in 1/s, damping ζ in 1/s, m_filter in s or None)
 #   obstacle   : the sphere: radius (m) and its centre's path,
 #                  "line":   start, end (m), travelled at constant speed over t_f;
-#                  "circle": centre (m), radius (m), two orthonormal vectors u, v of
-#                            its plane, phase0 (rad) and angular speed omega (rad/s):
-#                            c(t) = centre + ρ (cos(φ0 + ω t) u + sin(φ0 + ω t) v)
+#                  "circle": centre (m), radius rho (m), two orthonormal vectors
+#                            u, v of its plane, phase0 (rad) and angular speed omega
+#                            (rad/s): c(t) = centre + ρ (cos(φ0 + ω t) u + sin(φ0 + ω t) v)
 #   q0         : initial configuration (None: the robot's q_home), at rest.
+#
+# Choices (the paper gives only Δ = 20 and t_f = 5 s):
+# * Gains, all robots: kp = 100 1/s² and kd = 20 1/s (critically damped task,
+#   ω = 10 rad/s: the tool point returns from a 10 cm excursion without
+#   whipping the arm), null-space / suspended damping ζ = 10 1/s; m unfiltered
+#   (eq. 17 as printed; in the circle scenario it chatters while the danger
+#   slides along Δ, which is what keeps the danger "nearly constant").
+# * k2 = 0.2, γ = 1: the arm moves slowly, so the field is mostly its static
+#   part; γ = 1 makes motion straight away from a point add no danger.
+# * k1 sets the danger level: Puma 1.5 (its chain sums to ≈ 12 at 0.4 m from
+#   the forearm), Panda 1.0.
+# * k_F: Puma 1.0 N per field unit; the Panda's wrist is ≈ 30 times lighter
+#   (no motor armature in its URDF), so 0.2, which gives a null-space motion
+#   of similar speed.
+# * "line": the sphere (radius 5 cm) rises towards the forearm from below on
+#   the −y side (Puma) or passes the elbow on the −y side (Panda), its distance
+#   to the arm held at q_home shrinking from ≈ 0.35–0.5 m to ≈ 0.1 m. No joint
+#   limits are modelled (nor are they in the paper); these paths keep every
+#   joint inside the model's limits (a line over the Puma's elbow gives a
+#   larger danger reduction but bends its wrist 25° past its limit).
+# * "circle": a horizontal circle of radius 0.2 m beyond the tool point at its
+#   height, travelled from a sixth of a turn past its far side (t = 0) back to
+#   its far side (t = 5 s), nearest the tool point (a few mm) at t = 2 s.
 
 _GAINS = dict(kp=100.0, kd=20.0, damping=10.0, m_filter=None)
 _THIRD_TURN = math.pi / 3.0
@@ -107,7 +130,7 @@ PARAMETERS: Dict[str, Dict[str, Dict[str, Any]]] = {
         "line": {
             "controller": dict(thresholds=20.0, k_F=1.0, k1=1.5, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="line", radius=0.05, start=(0.10, -0.55, 1.05), end=(0.40, -0.25, 0.95)
+                kind="line", radius=0.05, start=(0.20, -0.60, 0.60), end=(0.50, -0.35, 0.75)
             ),
             "q0": None,
         },
@@ -270,6 +293,8 @@ class SimulationResult:
     danger_baseline, ee_baseline, q_baseline : the same without the danger subtask
     summary : dict
         See :func:`summarize`.
+    robot_model : Robot
+        The robot simulated (for the figures).
     """
 
     scenario: str
@@ -289,7 +314,7 @@ class SimulationResult:
     ee_baseline: NDArray[np.float64]
     q_baseline: NDArray[np.float64]
     summary: Dict[str, Any] = field(default_factory=dict)
-    segment_points: Optional[NDArray[np.float64]] = None  # (K+1, L+1, 3), filled lazily
+    robot_model: Optional["_robots.Robot"] = field(default=None, repr=False, compare=False)
 
     @property
     def ee_error(self) -> NDArray[np.float64]:
@@ -517,9 +542,9 @@ def simulate(
         danger_baseline=base["danger"],
         ee_baseline=base["ee"],
         q_baseline=base["q"],
+        robot_model=robot,
     )
     result.summary = summarize(result)
-    result._robot = robot  # type: ignore[attr-defined]  # for the figures
     return result
 
 
@@ -578,7 +603,7 @@ def write_outputs(result: SimulationResult, out_dir: Union[str, "os.PathLike[str
         fh.write("\n")
     paths["timeseries"] = out / "timeseries.csv"
     write_timeseries(result, paths["timeseries"])
-    robot = getattr(result, "_robot", None)
+    robot = result.robot_model
     if robot is None:
         robot = _robots.load(result.robot)
     for name, fig in (
@@ -749,14 +774,23 @@ def plot_tool_point(result: SimulationResult):
         ax.set_ylabel(f"{name}_ee [m]")
         ax.grid(alpha=0.3)
         _shade_suspended(ax, t, result.m)
-    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
-    axes[3].plot(t, result.m, "-", color="tab:orange", lw=1.5, drawstyle="steps-post")
+    axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=7, ncol=3,
+                   frameon=False)
+    axes[3].plot(t, result.m, "-", color="tab:orange", lw=1.0, drawstyle="steps-post", label="m")
+    if np.any((result.m > 0.0) & (result.m < 1.0)) or np.any(np.diff(result.m) != 0):
+        w = max(1, int(round(0.02 / max(float(t[1] - t[0]), 1e-12)))) if len(t) > 1 else 1
+        kernel = np.ones(w)
+        avg = np.convolve(result.m, kernel, mode="same") / np.convolve(
+            np.ones_like(result.m), kernel, mode="same"
+        )
+        axes[3].plot(t, avg, "-", color="k", lw=1.0, label=f"m, {w}-step average")
+        axes[3].legend(loc="lower left", fontsize=7, ncol=2)
     axes[3].set_ylim(-0.1, 1.1)
     axes[3].set_ylabel("m")
     axes[3].set_xlabel("t [s]")
     axes[3].grid(alpha=0.3)
     s = result.summary
-    axes[0].set_title(
+    fig.suptitle(
         f"{result.robot}, {result.scenario}: tool point (max error {s['max_ee_error'] * 1e3:.3g} mm, "
         f"final {s['final_ee_error'] * 1e3:.3g} mm)",
         fontsize=9,

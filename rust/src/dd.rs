@@ -78,6 +78,14 @@ impl DD {
         let p = two_prod(self.hi, o);
         DD::renorm(p.hi, p.lo + self.lo * o)
     }
+    /// Division by an f64 (a small integer, say): one correction step.
+    #[inline(always)]
+    pub fn div_f(self, o: f64) -> DD {
+        let q1 = self.hi / o;
+        let p = two_prod(q1, o);
+        let r = ((self.hi - p.hi) - p.lo + self.lo) / o;
+        DD::renorm(q1, r)
+    }
     #[inline(always)]
     pub fn div(self, o: DD) -> DD {
         let q1 = self.hi / o.hi;
@@ -124,7 +132,7 @@ fn exp_dd(x: f64) -> DD {
     let mut term = DD::from(1.0);
     let mut sum = DD::from(1.0);
     for n in 1..=10 {
-        term = term.mul(r).div(DD::from(n as f64));
+        term = term.mul(r).div_f(n as f64);
         sum = sum.add(term);
     }
     for _ in 0..8 {

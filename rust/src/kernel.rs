@@ -481,8 +481,8 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 /// converges at least like 4⁻ʲ on the link and is summed term by term.
 /// Otherwise the moments follow from μ_0 by the recurrence
 /// (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} − (k−1) C μ_{k−2},
-/// which amplifies rounding by at most (2|v_m|/|w|)^k ≤ 4^k and is therefore
-/// run in double-double.
+/// which amplifies rounding by (2|v_m|/|w|)^k: in f64 where that stays
+/// below 1.2^k, in double-double (up to 4^k) otherwise.
 fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     let vm = mid(&link.va, &link.vb);
     let w = sub(&link.vb, &link.va);
@@ -524,6 +524,24 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
                 acc += t[j] * TAU_MOMENT_LONG[j + k];
             }
             *m = acc;
+        }
+        return mu;
+    }
+    if 2.0 * c.sqrt() <= 1.2 * a.sqrt() {
+        // The recurrence's homogeneous solutions fall like (|v_m|/|w|)^k, no
+        // slower than the moments (2⁻ᵏ) up to 1.2^k: f64 suffices, from
+        // μ_0 = ∫|v| dt computed in closed form with the link.
+        let (sa, sb) = (norm(&link.va), norm(&link.vb));
+        let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
+        mu[0] = link.mean_speed;
+        for k in 1..=FAR_TERMS {
+            let p = 2f64.powi(1 - k as i32);
+            let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
+            let mut rhs = p * cube_hi - p * sign * cube_lo - (2 * k + 1) as f64 * b * mu[k - 1];
+            if k >= 2 {
+                rhs -= (k - 1) as f64 * c * mu[k - 2];
+            }
+            mu[k] = rhs / ((k + 2) as f64 * a);
         }
         return mu;
     }
@@ -578,6 +596,7 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         .sub(b_dd.sub(a_dd.mul_f(0.5)).mul(s_lo));
     let mut m = [DD::from(0.0); FAR_TERMS + 1];
     m[0] = edge.div(two_a).add(k2.mul(j0).div(two_a));
+    let inv_a = DD::from(1.0).div(a_dd);
     let cube_hi = s_hi.mul(s_hi).mul(s_hi);
     let cube_lo = s_lo.mul(s_lo).mul(s_lo);
     for k in 1..=FAR_TERMS {
@@ -588,7 +607,7 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         if k >= 2 {
             rhs = rhs.sub(c_dd.mul_f((k - 1) as f64).mul(m[k - 2]));
         }
-        m[k] = rhs.div(a_dd.mul_f((k + 2) as f64));
+        m[k] = rhs.mul(inv_a).div_f((k + 2) as f64);
     }
     for k in 0..=FAR_TERMS {
         mu[k] = m[k].to_f64();

@@ -1,0 +1,214 @@
+#!/usr/bin/env python
+"""Run the pytest benchmarks and print markdown tables (README-ready).
+
+    python benches/run_benchmarks.py [extra pytest args]
+
+1. Runs ``pytest benches --benchmark-enable --benchmark-json=…`` in a
+   subprocess (the environment is passed through unchanged) and prints one
+   table: case, implementation, mean time (and the minimum, a guide on a
+   shared machine), ns per link-point and ratio vs dangerfield (both from the
+   mean, per link-point, so the 20-point quad run is extrapolated), followed
+   by the targets.
+2. Prints a non-timed accuracy table: the field of the 7-link scene at points
+   1e-1, 1e-3 and 1e-6 link lengths from the interior of a link, from
+   dangerfield, GL-16 and scipy quad, each against an mpmath reference
+   (tanh-sinh, 30 digits, split at the foot of the point with a geometric
+   cluster of split points around it, and where the speed is least).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+import numpy as np  # noqa: E402
+
+import conftest as scene  # noqa: E402  (the benches' conftest: scene + peers)
+
+CASES = ["throughput 20000x7", "single call 1x7", "gradient vs value 20000x7"]
+DF = "dangerfield.cumulative_field"
+
+
+def fmt_time(s: float) -> str:
+    if s < 1e-6:
+        return f"{s * 1e9:.0f} ns"
+    if s < 1e-3:
+        return f"{s * 1e6:.2f} µs"
+    if s < 1:
+        return f"{s * 1e3:.2f} ms"
+    return f"{s:.2f} s"
+
+
+def fmt_ns(ns: float) -> str:
+    return f"{ns:,.0f}" if ns >= 100 else f"{ns:.1f}"
+
+
+def run_pytest(extra) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.json"
+        cmd = [
+            sys.executable,
+            "-m",
+            "pytest",
+            str(HERE),
+            "--benchmark-enable",
+            f"--benchmark-json={path}",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            *extra,
+        ]
+        print("$", " ".join(cmd), file=sys.stderr)
+        proc = subprocess.run(cmd, cwd=ROOT)
+        if proc.returncode != 0:
+            sys.exit(f"pytest failed with exit code {proc.returncode}")
+        return json.loads(path.read_text())
+
+
+def timing_table(data: dict):
+    rows = {}
+    for b in data["benchmarks"]:
+        info = b["extra_info"]
+        rows.setdefault(info["case"], []).append(
+            (info["implementation"], b["stats"]["mean"], b["stats"]["min"], info["link_points"])
+        )
+    print("| case | implementation | mean time | (min) | ns per link-point | ratio vs dangerfield |")
+    print("|---|---|---:|---:|---:|---:|")
+    ratios = {}
+    for case in CASES:
+        entries = rows.get(case, [])
+        base = next((m / lp for impl, m, _, lp in entries if impl == DF), None)
+        for impl, mean, tmin, lp in sorted(entries, key=lambda e: e[1] / e[3]):
+            per = mean / lp
+            ratio = per / base if base else float("nan")
+            ratios[(case, impl)] = ratio
+            print(
+                f"| {case} | {impl} | {fmt_time(mean)} | {fmt_time(tmin)} | {fmt_ns(per * 1e9)} "
+                f"| {ratio:.2f}× |"
+            )
+    return rows, ratios
+
+
+def targets(rows, ratios):
+    def mean(case, impl):
+        return next((m for i, m, _, _ in rows.get(case, []) if i == impl), float("nan"))
+
+    gl = "numpy Gauss-Legendre 16"
+    thr = ratios.get((CASES[0], gl), float("nan"))
+    single = ratios.get((CASES[1], gl), float("nan"))
+    single_df = mean(CASES[1], DF)
+    grad = ratios.get((CASES[2], "dangerfield.cumulative_field_gradient"), float("nan"))
+    ok = lambda c: "met" if c else "NOT met"  # noqa: E731
+    print()
+    print("| target | measured | |")
+    print("|---|---:|---|")
+    print(f"| throughput ≥ 50× GL-16 (20000×7) | {thr:.1f}× | {ok(thr >= 50)} |")
+    print(f"| single call ≥ 15× faster than GL-16 (1×7) | {single:.1f}× | {ok(single >= 15)} |")
+    print(f"| single call ≈ 2 µs (1×7) | {fmt_time(single_df)} | {ok(single_df <= 2.5e-6)} |")
+    print(f"| gradient ≤ 3× value cost (20000×7) | {grad:.2f}× | {ok(grad <= 3)} |")
+
+
+# --------------------------------------------------------------------------
+# accuracy (not timed)
+# --------------------------------------------------------------------------
+
+
+def mp_reference(point, r_a, v_a, r_b, v_b, k1=1.0, k2=1.0, gamma=1.0, dps=30):
+    """CDF(point) of eq. (9)/(12) by mpmath tanh-sinh quadrature of eq. (11)."""
+    import mpmath
+    from mpmath import mp, mpf
+
+    with mp.workdps(dps):
+        r = [mpf(float(c)) for c in point]
+        total = mpf(0)
+        for ra, va, rb, vb in zip(r_a, v_a, r_b, v_b):
+            ra, va, rb, vb = ([mpf(float(c)) for c in a] for a in (ra, va, rb, vb))
+            e = [b - a for a, b in zip(ra, rb)]
+            w = [b - a for a, b in zip(va, vb)]
+            ee = sum(x * x for x in e)
+            d0 = [p - a for p, a in zip(r, ra)]
+            t0 = min(max(sum(x * y for x, y in zip(d0, e)) / ee, mpf(0)), mpf(1))
+            foot = [a + t0 * x for a, x in zip(ra, e)]
+            dist = mpmath.sqrt(sum((p - f) ** 2 for p, f in zip(r, foot))) / mpmath.sqrt(ee)
+            cuts = {mpf(0), mpf(1), t0}
+            step = max(dist, mpf("1e-20"))
+            while step < 1:
+                cuts.update({t0 - step, t0 + step})
+                step *= 8
+            ww = sum(x * x for x in w)
+            if ww > 0:
+                cuts.add(-sum(x * y for x, y in zip(va, w)) / ww)
+            cuts = sorted(c for c in cuts if 0 <= c <= 1)
+
+            def f(t):
+                x = [p - a - t * y for p, a, y in zip(r, ra, e)]
+                v = [a + t * y for a, y in zip(va, w)]
+                rho2 = sum(c * c for c in x)
+                rho = mpmath.sqrt(rho2)
+                speed = mpmath.sqrt(sum(c * c for c in v))
+                xv = sum(a * b for a, b in zip(x, v))
+                return k1 / rho + k2 * (gamma * speed + xv / rho) / rho2
+
+            total += mpmath.quad(f, cuts)
+        return total
+
+
+def accuracy_table():
+    import dangerfield as df
+    from mpmath import mpf
+
+    r_a, v_a, r_b, v_b = scene.robot_links()
+    k = 3  # the fourth link
+    e = r_b[k] - r_a[k]
+    length = float(np.linalg.norm(e))
+    n = np.cross(e, [0.0, 0.0, 1.0])
+    n /= np.linalg.norm(n)
+    print()
+    print(f"Accuracy: CDF of the 7-link scene at r = r_a + 0.4 (r_b − r_a) + d·L·n̂ on link {k + 1} "
+          f"(L = {length:.3f} m), relative error against mpmath (30 digits).")
+    print()
+    print("| d (link lengths) | CDF (mpmath) | dangerfield | GL-16 | scipy quad (defaults) |")
+    print("|---:|---:|---:|---:|---:|")
+    for d in (1e-1, 1e-3, 1e-6):
+        p = r_a[k] + 0.4 * e + d * length * n
+        ref = mp_reference(p, r_a, v_a, r_b, v_b, **scene.PARAMS)
+        err = lambda x: float(abs(mpf(float(x)) - ref) / abs(ref))  # noqa: E731
+        vals = [
+            df.cumulative_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS),
+            scene.gl_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0],
+        ]
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # quad's IntegrationWarning next to the link
+            vals.append(scene.quad_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0])
+        print(f"| {d:.0e} | {float(ref):.12e} | " + " | ".join(f"{err(v):.1e}" for v in vals) + " |")
+
+
+def main(argv):
+    data = run_pytest(argv)
+    info = data.get("machine_info", {})
+    print()
+    print(
+        f"Machine: {info.get('cpu', {}).get('brand_raw', platform.processor())}, "
+        f"{os.cpu_count()} CPUs, Python {platform.python_version()}, "
+        f"load average {os.getloadavg()[0]:.2f} after the run; "
+        f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '(unset)')}."
+    )
+    print()
+    rows, ratios = timing_table(data)
+    targets(rows, ratios)
+    accuracy_table()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
