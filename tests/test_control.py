@@ -99,7 +99,8 @@ def test_torque_is_eq_18(loaded, name):
     kw = dict(k_F=1.5, k1=1.2, k2=0.7, gamma=1.3, kp=250.0, kd=30.0, damping=4.0)
     for i, (q, dq) in enumerate(states(robot, 3, seed=3)):
         obs = obstacles_near(robot, q, 3, seed=i)
-        ctrl = DangerFieldController(robot, x_desired=robot.tool_point(q) + [0.01, -0.02, 0.005], **kw)
+        target = robot.tool_point(q) + [0.01, -0.02, 0.005]
+        ctrl = DangerFieldController(robot, x_desired=target, **kw)
         danger = robot.field(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
         dvec = robot.danger_vector(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
         Jc = robot.closest_point_jacobians(q, obs)  # (N, L, 3, n)
@@ -240,7 +241,8 @@ def test_subtask_pushes_robot_away(loaded, name):
         if robot.segment_joints[k] == 0:
             continue  # nearest to a link fixed to the base: nothing can move it
         checked += 1
-        ctrl = DangerFieldController(robot, k_F=1.0, thresholds=0.0)  # m = 0: the subtask acts alone
+        # thresholds = 0: m = 0, the subtask acts alone
+        ctrl = DangerFieldController(robot, k_F=1.0, thresholds=0.0)
         ctrl.torque(q, dq, obs)
         t_sub = ctrl.last_tau_subtask
         c, r = closest[k], obs[0]
@@ -350,7 +352,10 @@ def ctrl_panda(loaded):
         (dict(dq=np.zeros(8)), r"dq must have shape \(7,\), got \(8,\)"),
         (dict(dq=np.r_[math.inf, np.zeros(6)]), r"dq must be finite"),
         (dict(dq="fast"), r"dq must be an array of real numbers"),
-        (dict(obstacles=np.zeros((2, 2))), r"obstacles must have shape \(N, 3\) or \(3,\), got \(2, 2\)"),
+        (
+            dict(obstacles=np.zeros((2, 2))),
+            r"obstacles must have shape \(N, 3\) or \(3,\), got \(2, 2\)",
+        ),
         (dict(obstacles=[[0.5, 0.0, math.nan]]), r"obstacles must be finite"),
         (dict(obstacles=np.array([[0.5, 0.0, math.nan]])), r"obstacles must be finite"),
         (dict(radii=-0.1), r"radii must be >= 0"),

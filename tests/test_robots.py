@@ -7,7 +7,6 @@ against finite differences and brute force.
 
 from __future__ import annotations
 
-import importlib.util
 import inspect
 import warnings
 from pathlib import Path
@@ -16,21 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-try:
-    from dangerfield import robots
-except ImportError:
-    # dangerfield/__init__ imports the Rust core. Until it is built, load the
-    # robot layer on its own so the kinematics are still tested; the field
-    # methods are then skipped (see `needs_core`).
-    _path = Path(__file__).resolve().parents[1] / "python" / "dangerfield" / "robots.py"
-    _spec = importlib.util.spec_from_file_location("_dangerfield_robots_alone", _path)
-    robots = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(robots)
-
-needs_core = pytest.mark.skipif(
-    robots._field is None,
-    reason="dangerfield._core is not importable yet (build it: maturin develop --release)",
-)
+from dangerfield import robots
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 NAMES = ("puma560", "panda", "ur5")
@@ -45,7 +30,7 @@ def loaded():
 def rtb_puma():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        rtb = pytest.importorskip("roboticstoolbox")
+        import roboticstoolbox as rtb
         # nofriction() alone keeps viscous friction; the model has none.
         puma = rtb.models.DH.Puma560().nofriction(coulomb=True, viscous=True)
         partial = [rtb.DHRobot(puma.links[:i]) for i in range(1, 7)]
@@ -491,7 +476,6 @@ def test_argument_shapes_are_checked(loaded):
 # the danger field of a robot
 
 
-@needs_core
 @pytest.mark.parametrize("name", NAMES)
 def test_field_methods_are_the_field_of_the_segments(loaded, name):
     import dangerfield
@@ -518,7 +502,6 @@ def test_field_methods_are_the_field_of_the_segments(loaded, name):
         assert np.shape(robot.danger_vector(q, dq, points[0])) == (3,)
 
 
-@needs_core
 def test_field_methods_defaults_and_errors_follow_the_field_functions(loaded):
     import dangerfield
 

@@ -183,8 +183,8 @@ def test_cli_simulate(tmp_path, capsys):
     assert len(rows) == 301
     # Deterministic: the CSV holds exactly the floats a direct simulate() gives.
     res = simulate("circle", "puma560", duration=0.3)
-    assert np.array_equal(np.array([[float(x) for x in r] for r in rows])[:, header.index("danger")],
-                          res.danger)
+    table = np.array([[float(x) for x in r] for r in rows])
+    assert np.array_equal(table[:, header.index("danger")], res.danger)
     for name in simulation.FIGURES:
         _check_png(out / name)
 
@@ -202,7 +202,8 @@ def test_run_demo(runs, tmp_path, monkeypatch, capsys):
     assert calls == [("line", "puma560")]
     out = capsys.readouterr().out
     assert "dangerfield-demo" in out and "max_danger_baseline" in out
-    assert json.loads((tmp_path / "dangerfield-demo" / "summary.json").read_text())["robot"] == "puma560"
+    summary = json.loads((tmp_path / "dangerfield-demo" / "summary.json").read_text())
+    assert summary["robot"] == "puma560"
     for name in simulation.FIGURES:
         _check_png(tmp_path / "dangerfield-demo" / name)
 

@@ -29,6 +29,11 @@ _LAZY = {
     "simulation": ("dangerfield.simulation", None),
     "plots": ("dangerfield.plots", None),
     "DangerFieldController": ("dangerfield.control", "DangerFieldController"),
+    "TaskModel": ("dangerfield.control", "TaskModel"),
+    "simulate": ("dangerfield.simulation", "simulate"),
+    "write_outputs": ("dangerfield.simulation", "write_outputs"),
+    "SimulationResult": ("dangerfield.simulation", "SimulationResult"),
+    "SimulationDivergedError": ("dangerfield.simulation", "SimulationDivergedError"),
 }
 
 
@@ -42,6 +47,9 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "DangerFieldController",
+    "SimulationDivergedError",
+    "SimulationResult",
+    "TaskModel",
     "cumulative_field",
     "cumulative_field_gradient",
     "danger_vector",
@@ -49,5 +57,7 @@ __all__ = [
     "link_integrals",
     "plots",
     "robots",
+    "simulate",
     "simulation",
+    "write_outputs",
 ]

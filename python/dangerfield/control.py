@@ -94,7 +94,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from . import robots as _robots
-from .field import _WEIGHTINGS, _params
+from .field import _params
 
 __all__ = ["DangerFieldController", "TaskModel"]
 
@@ -250,7 +250,9 @@ class DangerFieldController:
         if isinstance(robot, str):
             robot = _robots.load(robot)
         if not isinstance(robot, _robots.Robot):
-            raise TypeError(f"robot must be a dangerfield Robot or a name, got {type(robot).__name__}")
+            raise TypeError(
+                f"robot must be a dangerfield Robot or a name, got {type(robot).__name__}"
+            )
         self.robot = robot
         self.k1, self.k2, self.gamma, self._w = _params(k1, k2, gamma, weighting)
         self.weighting = weighting
@@ -275,7 +277,9 @@ class DangerFieldController:
         tip = model.frames[robot.tip_frame]
         tool_placement = tip.placement * pin.SE3(np.eye(3), np.array(robot.tool_offset))
         self._tool_frame = model.addFrame(
-            pin.Frame("dangerfield_tool_point", tip.parentJoint, tool_placement, pin.FrameType.OP_FRAME)
+            pin.Frame(
+                "dangerfield_tool_point", tip.parentJoint, tool_placement, pin.FrameType.OP_FRAME
+            )
         )
         self.model = model
         self.data = model.createData()
@@ -299,7 +303,8 @@ class DangerFieldController:
                 jm = model.joints[s]
                 support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
         self._point_support_T = np.ascontiguousarray(support[point_joints].T)  # (nv, P)
-        self._seg_support = np.ascontiguousarray(support[np.asarray(robot.segment_joints)])  # (L, nv)
+        # (L, nv): which joints move each link
+        self._seg_support = np.ascontiguousarray(support[np.asarray(robot.segment_joints)])
         self._seg_support_T = np.ascontiguousarray(self._seg_support.T)  # (nv, L)
         self._seg_count = self._seg_support.sum(axis=0)  # (nv,)
 

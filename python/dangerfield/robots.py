@@ -65,13 +65,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-try:  # the field needs the Rust core; the kinematics do not
-    from . import field as _field
-except ImportError as _exc:  # pragma: no cover - only before the core is built
-    _field = None
-    _FIELD_IMPORT_ERROR: Optional[ImportError] = _exc
-else:
-    _FIELD_IMPORT_ERROR = None
+from . import field as _field
 
 __all__ = ["KNOWN_ROBOTS", "Robot", "load"]
 
@@ -105,23 +99,7 @@ _FIXED_ORIGIN_JOINTS = (
 
 
 def _real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # ragged lists and the like
-        raise ValueError(f"{name} must be an array of real numbers: {exc}") from None
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_
-    ):
-        raise ValueError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
-    if np.iscomplexobj(arr):
-        raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
-    arr = np.ascontiguousarray(arr, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(
-            f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
-        )
-    return arr
+    return _field._finite(_field._as_float_array(value, name), name)
 
 
 def _vector(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
@@ -132,21 +110,8 @@ def _vector(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
 
 
 def _points(points: ArrayLike) -> Tuple[NDArray[np.float64], bool]:
-    arr = _real_array(points, "points")
-    if arr.ndim == 1 and arr.shape == (3,):
-        return arr.reshape(1, 3), True
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"points must have shape (N, 3) or (3,), got {arr.shape}")
-    return arr, False
-
-
-def _require_field():
-    if _field is None:
-        raise ImportError(
-            "the danger field needs dangerfield's Rust core (dangerfield._core), which "
-            f"could not be imported: {_FIELD_IMPORT_ERROR}"
-        )
-    return _field
+    arr, single = _field._points(points)
+    return _field._finite(arr, "points"), single
 
 
 # --------------------------------------------------------------------------
@@ -457,8 +422,7 @@ class Robot:
         weighting: str = "parameter",
     ) -> NDArray[np.float64]:
         """CDF at the points, :func:`dangerfield.cumulative_field` on :meth:`segments`."""
-        f = _require_field()
-        return f.cumulative_field(
+        return _field.cumulative_field(
             points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
         )
 
@@ -474,8 +438,7 @@ class Robot:
         weighting: str = "parameter",
     ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(CDF, ∇CDF) at the points, :func:`dangerfield.cumulative_field_gradient`."""
-        f = _require_field()
-        return f.cumulative_field_gradient(
+        return _field.cumulative_field_gradient(
             points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
         )
 
@@ -491,8 +454,7 @@ class Robot:
         weighting: str = "parameter",
     ) -> NDArray[np.float64]:
         """The danger vector of eq. (10) at the points, :func:`dangerfield.danger_vector`."""
-        f = _require_field()
-        return f.danger_vector(
+        return _field.danger_vector(
             points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
         )
 

@@ -253,7 +253,7 @@ def obstacle_path(obstacle: Dict[str, Any], t: NDArray[np.float64]) -> NDArray[n
         v = np.asarray(obstacle["v"], dtype=float)
         phi = float(obstacle["phase0"]) + float(obstacle["omega"]) * t
         rho = float(obstacle["rho"])
-        return c[None, :] + rho * (np.cos(phi)[:, None] * u[None, :] + np.sin(phi)[:, None] * v[None, :])
+        return c + rho * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
     raise ValueError(f"obstacle kind must be 'line' or 'circle', got {kind!r}")
 
 
@@ -585,7 +585,9 @@ def write_timeseries(result: SimulationResult, path: Union[str, "os.PathLike[str
             writer.writerow([repr(x) for x in row])
 
 
-def write_outputs(result: SimulationResult, out_dir: Union[str, "os.PathLike[str]"]) -> Dict[str, Path]:
+def write_outputs(
+    result: SimulationResult, out_dir: Union[str, "os.PathLike[str]"]
+) -> Dict[str, Path]:
     """Write ``summary.json``, ``timeseries.csv`` and the figures into ``out_dir``.
 
     The directory is created if needed. Returns the written paths by name
@@ -643,7 +645,12 @@ def _title(result: SimulationResult) -> str:
 
 
 def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots: int = 8):
-    """Figs. 4 and 6: the chain at several times, the obstacle's path, q(0), q(t_f), r_h(0), r_h(t_f)."""
+    """Figs. 4 and 6: the chain at several times and the obstacle's path.
+
+    The initial and final postures and obstacle positions are labelled q(0),
+    q(t_f), r_h(0), r_h(t_f) as in the paper; the grey postures are evenly
+    spaced in time, plus the time of the largest tool point error.
+    """
     fig = _figure((7.0, 6.0))
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     K = len(result.t) - 1
@@ -761,7 +768,9 @@ def plot_tool_point(result: SimulationResult):
     t = result.t
     axes = fig.subplots(4, 1, sharex=True, gridspec_kw=dict(height_ratios=[1, 1, 1, 0.6]))
     for i, (ax, name) in enumerate(zip(axes[:3], "xyz")):
-        ax.plot(t, result.ee[:, i], "-", color="tab:blue", lw=1.8, label="with danger field control")
+        ax.plot(
+            t, result.ee[:, i], "-", color="tab:blue", lw=1.8, label="with danger field control"
+        )
         ax.plot(t, result.ee_baseline[:, i], "--", color="0.5", lw=1.0, label="without")
         ax.axhline(result.x_desired[i], color="k", lw=0.8, ls=":", label="target")
         span = float(np.ptp(np.concatenate([result.ee[:, i], result.ee_baseline[:, i]])))
@@ -791,8 +800,8 @@ def plot_tool_point(result: SimulationResult):
     axes[3].grid(alpha=0.3)
     s = result.summary
     fig.suptitle(
-        f"{result.robot}, {result.scenario}: tool point (max error {s['max_ee_error'] * 1e3:.3g} mm, "
-        f"final {s['final_ee_error'] * 1e3:.3g} mm)",
+        f"{result.robot}, {result.scenario}: tool point "
+        f"(max error {s['max_ee_error'] * 1e3:.3g} mm, final {s['final_ee_error'] * 1e3:.3g} mm)",
         fontsize=9,
     )
     fig.tight_layout()
@@ -839,7 +848,9 @@ def register_cli(subparsers) -> None:
         "--robot", default="puma560",
         help="puma560, panda, ur5 or the path of a URDF file (default %(default)s)",
     )
-    p.add_argument("--out", default=None, help="output directory (default ./dangerfield-ROBOT-SCENARIO)")
+    p.add_argument(
+        "--out", default=None, help="output directory (default ./dangerfield-ROBOT-SCENARIO)"
+    )
     p.add_argument("--duration", type=float, default=T_FINAL, help="t_f in s (default %(default)s)")
     p.add_argument("--dt", type=float, default=DT, help="step in s (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

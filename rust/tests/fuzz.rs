@@ -10,7 +10,10 @@
 //!   are finite;
 //! * a value is +inf exactly when the point lies on a link, decided by an
 //!   exact (expansion-arithmetic) predicate on the float64 inputs;
-//! * values are ≥ 0 for γ ≥ 1, and |I3| ≤ I2 (Cauchy–Schwarz);
+//! * values are ≥ 0 for γ ≥ 1 (to rounding: −1e-13 of k1 I1 + k2 γ I2 + k2 |I3|,
+//!   as γ I2 + I3 cancels exactly behind a link moving along its axis), and
+//!   |I3| ≤ I2 (Cauchy–Schwarz);
+//! * the f64 and Dual3 paths give bit-identical values;
 //! * a batch gives bit-identical results whole, cut into chunks, per point,
 //!   and on rayon pools of 1 and 2 threads.
 //!
@@ -216,21 +219,6 @@ fn link_in() -> impl Strategy<Value = LinkIn> {
     ]
 }
 
-/// Predicted loss of relative accuracy of I2 by cancellation in its closed
-/// form: eps·(Ω ρ / σ_max)², Ω = |v_b − v_a|/L, ρ the larger distance to an
-/// end, σ_max the larger end speed (see `kernel_bug_i2_short_fast_link`).
-fn i2_cancellation(l: &LinkIn, r: &[f64; 3]) -> f64 {
-    let n = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    let d = |a: &[f64; 3], b: &[f64; 3]| n(&[a[0] - b[0], a[1] - b[1], a[2] - b[2]]);
-    let len = d(&l.ra, &l.rb);
-    let smax = n(&l.va).max(n(&l.vb));
-    if len == 0.0 || smax == 0.0 {
-        return 0.0;
-    }
-    let c = d(&l.va, &l.vb) / len * d(r, &l.ra).max(d(r, &l.rb)) / smax;
-    f64::EPSILON * c * c
-}
-
 /// A field point relative to a link: anywhere, at an end, on it (exactly or
 /// rounded), on the line through it beyond an end, or off it by a tiny step.
 fn point_for(l: &LinkIn) -> BoxedStrategy<[f64; 3]> {
@@ -278,10 +266,10 @@ fn case() -> impl Strategy<Value = (LinkIn, [f64; 3])> {
 // one link, one point
 // ---------------------------------------------------------------------------
 
-/// The size of the terms of the field of one link, k1 I1 + k2 γ I2 + k2 |I3|:
-/// γ I2 + I3 ≥ 0 cancels to rounding behind a link moving along its axis
-/// (cos φ = −1, γ = 1), so "≥ 0" is checked to a few ulps of this, widened by
-/// the predicted error of I2.
+/// 1e-13 of the size of the terms of one link's field, k1 I1 + k2 γ I2 +
+/// k2 |I3|: γ I2 + I3 ≥ 0 cancels to rounding behind a link moving along its
+/// axis (cos φ = −1, γ = 1), so "≥ 0" holds to rounding, not exactly
+/// (observed: −2e-15 of this scale; I2 and I3 are accurate to ~1e-12).
 fn sign_slack(l: &LinkIn, r: &[f64; 3], p: &Params) -> f64 {
     let link = l.link();
     let [i1, i2, i3] = link_integrals::<f64>(&link, r);
@@ -290,14 +278,12 @@ fn sign_slack(l: &LinkIn, r: &[f64; 3], p: &Params) -> f64 {
         return 0.0; // the link contributes an exact 0
     }
     let scale = (p.k1 * i1 + p.k2 * p.gamma * i2 + p.k2 * i3.abs()) * w;
-    scale * (8.0 * f64::EPSILON + 4.0 * i2_cancellation(l, r))
+    scale * 1e-13
 }
 
 fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> {
     let link = l.link();
     let on = on_segment(r, &l.ra, &l.rb);
-    // Where I2 is known to be inaccurate, check only finiteness and +inf.
-    let sign_checks = i2_cancellation(l, r) < 1e-6;
     let [i1, i2, i3] = link_integrals::<f64>(&link, r);
     let [d1, d2, d3] = link_integrals::<Dual3>(&link, r);
     for (k, (x, d)) in [(i1, d1), (i2, d2), (i3, d3)].iter().enumerate() {
@@ -314,11 +300,9 @@ fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> 
     } else {
         prop_assert!(i1.is_finite() && i2.is_finite() && i3.is_finite(), "off link but I = {:?}", [i1, i2, i3]);
         prop_assert!(i1 > 0.0, "I1 = {} <= 0", i1);
-        if sign_checks {
-            prop_assert!(i2 >= 0.0, "I2 = {} < 0", i2);
-            // |I3| ≤ I2 exactly; a few ulps of slack for the rounding of each.
-            prop_assert!(i3.abs() <= i2 * (1.0 + 1e-13), "|I3| = {} > I2 = {}", i3.abs(), i2);
-        }
+        prop_assert!(i2 >= 0.0, "I2 = {} < 0", i2);
+        // |I3| ≤ I2 exactly; a few ulps of slack for the rounding of each.
+        prop_assert!(i3.abs() <= i2 * (1.0 + 1e-13), "|I3| = {} > I2 = {}", i3.abs(), i2);
     }
 
     let v = link_field::<f64>(&link, r, p);
@@ -331,10 +315,8 @@ fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> 
     } else {
         prop_assert!(v.is_finite(), "field {} off link", v);
         prop_assert!(dv.g.iter().all(|g| g.is_finite()), "gradient {:?}", dv.g);
-        if sign_checks {
-            let slack = sign_slack(l, r, p);
-            prop_assert!(v >= -slack, "field {} < 0 (slack {}, gamma = {})", v, slack, p.gamma);
-        }
+        let slack = sign_slack(l, r, p);
+        prop_assert!(v >= -slack, "field {} < 0 (slack {}, gamma = {})", v, slack, p.gamma);
     }
     Ok(())
 }
@@ -417,10 +399,8 @@ fn check_batch(ls: &[LinkIn], pts: &[[f64; 3]], p: &Params, cut: usize) -> Resul
             prop_assert!(v == f64::INFINITY && g == [0.0; 3] && whole.dv[i] == [0.0; 3]);
         } else {
             prop_assert!(v.is_finite(), "point {}: field {}", i, v);
-            if ls.iter().all(|l| i2_cancellation(l, r) < 1e-6) {
-                let slack: f64 = ls.iter().map(|l| sign_slack(l, r, p)).sum();
-                prop_assert!(v >= -slack, "point {}: field {} (slack {})", i, v, slack);
-            }
+            let slack: f64 = ls.iter().map(|l| sign_slack(l, r, p)).sum();
+            prop_assert!(v >= -slack, "point {}: field {} (slack {})", i, v, slack);
         }
     }
     let chunked = run_chunked(pts, &links, p, cut);
@@ -518,26 +498,27 @@ fn batch_bit_identical_robot() {
     check_batch(&ls, &pts, &p, 1000).unwrap();
 }
 
-/// Known kernel inaccuracy (run with `--ignored`): I2's closed form
-/// Ω²J0 − Im[…]/h cancels by a factor ~(Ω ρ / σ)² when the speed varies
+/// Regression (found by this fuzz before the far-field series): I2's closed
+/// form Ω²J0 − Im[…]/h cancels by a factor ~(Ω ρ / σ)² when the speed varies
 /// much along a link that is short next to the distance of the point
-/// (Ω = |v_b − v_a|/L large), so its relative error is ~eps (Ω ρ/σ)²: I2 comes
-/// out 0 or below |I3| and the field negative. References: composite
-/// Gauss–Legendre (the integrand is smooth at these distances).
+/// (Ω = |v_b − v_a|/L large); I2 came out 0, or below |I3| with the field
+/// negative. Reference: composite Gauss–Legendre (smooth at these distances).
 #[test]
-#[ignore = "kernel bug: I2 cancellation for short links with fast-varying velocity"]
-fn kernel_bug_i2_short_fast_link() {
-    // (L, v_b, point, reference I2)
+fn i2_short_link_fast_varying_velocity() {
+    // (L, v_a, v_b, point); reference: Gauss–Legendre (|v| has its kink, if
+    // any, at t = ½, a panel boundary).
     let cases = [
-        (1e-9, [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634], 0.34265615835519087),
-        (1e-4, [0.0, 0.0, 1.0], [0.0, -1.0, 0.0], 0.8116126172983443),
-        (1e-1, [0.0, 0.0, 1.0], [0.05, -10.0, 3.0], f64::NAN),
+        (1e-9, [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634]),
+        (1e-6, [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634]),
+        (1e-4, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]),
+        (1e-1, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.05, -10.0, 3.0]),
+        (1e-9, [0.0, 762785.8550843416, 0.0], [0.0, 0.0, 55191.164546279615], [0.0, -1.0, 0.0]),
     ];
     let mut worst: f64 = 0.0;
-    for (len, vb, r, reference) in cases {
-        let link = Link::new([0.0; 3], [0.0, 1.0, 0.0], [len, 0.0, 0.0], vb);
+    for (len, va, vb, r) in cases {
+        let link = Link::new([0.0; 3], va, [len, 0.0, 0.0], vb);
         let i2 = link_integrals::<f64>(&link, &r)[1];
-        let reference = if reference.is_nan() { gl_i2(&link, &r) } else { reference };
+        let reference = gl_i2(&link, &r);
         let err = (i2 - reference).abs() / reference;
         eprintln!("L = {len:e}: I2 = {i2:e}, reference {reference:e}, relative error {err:.1e}");
         worst = worst.max(err);
