@@ -15,18 +15,18 @@ precision.
 
 from __future__ import annotations
 
+import mpmath
 import numpy as np
 import pytest
-import mpmath
 from mpmath import mp, mpf
-
-import dangerfield as df
 from reference import (
     field_reference,
     link_reference,
     rel_err,
     vec_rel_err,
 )
+
+import dangerfield as df
 
 TOL_VALUE = 1e-12
 TOL_GRAD = 1e-10

@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from mpmath import mp, mpf
+from reference import field_reference, link_reference, rel_err, vec_rel_err
 
 import dangerfield as df
-from reference import field_reference, link_reference, rel_err, vec_rel_err
 
 TOL_VALUE = 1e-12
 TOL_GRAD = 1e-10

@@ -39,7 +39,9 @@ def _demo_table(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dangerfield",
-        description="Kinetostatic danger field (Lacevic & Rocco, IROS 2010): demo, simulations, plots.",
+        description=(
+            "Kinetostatic danger field (Lacevic & Rocco, IROS 2010): demo, simulations, plots."
+        ),
     )
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="a short demonstration")

@@ -119,7 +119,8 @@ def _params(k1: float, k2: float, gamma: float, weighting: str = "parameter"):
         raise ValueError(f"k2 must be >= 0, got {k2}")
     if gf < 1:
         raise ValueError(
-            f"gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), got {gamma}"
+            "gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), "
+            f"got {gamma}"
         )
     try:
         code = _WEIGHTINGS[weighting]
