@@ -46,7 +46,7 @@ def test_throughput_dangerfield(benchmark, links, points_20000):
 @pytest.mark.benchmark(group=THROUGHPUT)
 def test_throughput_gl16(benchmark, links, points_20000):
     _tag(benchmark, THROUGHPUT, "numpy Gauss-Legendre 16", len(points_20000), len(links[0]))
-    out = benchmark.pedantic(gl_field, args=(points_20000, *links), kwargs=PARAMS, rounds=5, iterations=1)
+    out = benchmark.pedantic(gl_field, args=(points_20000, *links), kwargs=PARAMS, rounds=7, iterations=1, warmup_rounds=1)
     ref = df.cumulative_field(points_20000, *links, **PARAMS)
     # GL-16 is exact to rounding away from the links, poor next to them.
     assert np.median(np.abs(out - ref) / ref) < 1e-12
@@ -55,7 +55,7 @@ def test_throughput_gl16(benchmark, links, points_20000):
 @pytest.mark.benchmark(group=THROUGHPUT)
 def test_throughput_quad(benchmark, links, points_20):
     _tag(benchmark, THROUGHPUT, "scipy quad (20 points)", len(points_20), len(links[0]))
-    out = benchmark.pedantic(quad_field, args=(points_20, *links), kwargs=PARAMS, rounds=3, iterations=1)
+    out = benchmark.pedantic(quad_field, args=(points_20, *links), kwargs=PARAMS, rounds=3, iterations=1, warmup_rounds=1)
     ref = df.cumulative_field(points_20, *links, **PARAMS)
     assert np.max(np.abs(out - ref) / ref) < 1e-6
 
