@@ -409,3 +409,68 @@ def test_robot_by_name_and_bad_robot():
         DangerFieldController("r2d2")
     with pytest.raises(TypeError, match="Robot"):
         DangerFieldController(42)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(radii=np.array([-0.1])), r"radii must be >= 0"),
+        (dict(radii=np.array([math.nan])), r"radii must be finite"),
+        (dict(obstacles=np.array([[0.5, math.inf, 0.0]]), radii=np.array([0.1])),
+         r"obstacles must be finite"),
+        (dict(q=np.r_[math.inf, np.zeros(6)], radii=np.array([0.1])), r"q must be finite"),
+        (dict(dq=np.r_[np.zeros(6), math.nan], radii=np.array([0.1])), r"dq must be finite"),
+    ],
+)
+def test_fast_path_input_errors_name_the_input(loaded, kwargs, match):
+    """float64 arrays skip the up-front finiteness checks; errors still name the input."""
+    robot = loaded["panda"]
+    ctrl = DangerFieldController(robot)
+    args = dict(q=robot.q_home, dq=np.zeros(7), obstacles=np.array([[0.4, 0.3, 0.5]]))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        ctrl.torque(**args)
+    # A failed call changes no state: the default target is taken at the next good call.
+    assert ctrl.x_desired is None
+    ctrl.torque(robot.q_home, np.zeros(7), np.array([[0.4, 0.3, 0.5]]))
+    assert np.allclose(ctrl.x_desired, robot.tool_point(robot.q_home), atol=1e-15)
+
+
+def test_gains_are_settable(loaded):
+    robot = loaded["panda"]
+    q, dq = next(states(robot, 1, seed=11))
+    target = robot.tool_point(q) + [0.02, 0.0, -0.01]
+    a = DangerFieldController(robot, kp=50.0, kd=[5.0, 6.0, 7.0], x_desired=target)
+    b = DangerFieldController(robot, x_desired=target)
+    b.kp, b.kd = 50.0, [5.0, 6.0, 7.0]
+    assert b.kp.shape == (3,) and b.kd.tolist() == [5.0, 6.0, 7.0]
+    assert np.array_equal(a.torque(q, dq), b.torque(q, dq))
+    with pytest.raises(ValueError, match="kp must be >= 0"):
+        b.kp = -1.0
+
+
+def test_core_chain_subtask_rejects_bad_shapes():
+    from dangerfield import _core
+
+    chain = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]])
+    jac = np.zeros((6, 2))
+    ps, ss = np.ones((3, 2)), np.ones((2, 2))
+    args = [np.zeros((1, 3)), None, chain, jac, np.zeros(2), ps, ss, 1.0, 1.0, 1.0, 1.0, 0]
+    out = _core.chain_subtask(*args)
+    assert [a.shape for a in out] == [(1, 2, 3), (1, 3), (1,), (1,), (1, 3), (2,)]
+    for i, bad, match in [
+        (0, np.zeros((1, 2)), "obstacles must have shape"),
+        (1, np.zeros(2), "radii must have one entry per obstacle"),
+        (2, chain[:1], "at least 2 points"),
+        (3, np.zeros((5, 2)), r"jacobian must have shape \(6, nv\)"),
+        (4, np.zeros(3), "dq must have one entry per Jacobian column"),
+        (5, np.ones((2, 2)), r"point_support must have shape \(3, 2\)"),
+        (6, np.ones((3, 2)), r"segment_support must have shape \(2, 2\)"),
+        (7, -1.0, "k_F must be"),
+        (8, math.nan, "k1 must be"),
+        (11, 7, "weighting must be"),
+    ]:
+        bad_args = list(args)
+        bad_args[i] = bad
+        with pytest.raises(ValueError, match=match):
+            _core.chain_subtask(*bad_args)

@@ -521,3 +521,24 @@ def test_field_methods_defaults_and_errors_follow_the_field_functions(loaded):
             method(robot.q_home, np.zeros(6), [1.0, 0.0])
         with pytest.raises(ValueError, match=r"dq must have shape \(6,\)"):
             method(robot.q_home, np.zeros(5), [1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", ["puma560", "panda", "ur5"])
+def test_chain_points_reproduce_segment_points(loaded, name):
+    robot = loaded[name]
+    chain = robot.chain_points
+    assert isinstance(chain, tuple) and len(chain) == robot.n_segments + 1
+    assert chain[0][0] == 0
+    for j, off in chain:
+        assert isinstance(j, int) and 0 <= j < robot.model.njoints
+        assert off.shape == (3,) and off.dtype == np.float64 and not off.flags.writeable
+    # Only the tool point may be off its joint's origin.
+    assert all(not np.any(off) for _, off in chain[:-1])
+    data = robot.model.createData()
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        q = robot.q_home + 0.5 * rng.normal(size=robot.nq)
+        pin.forwardKinematics(robot.model, data, q)
+        pts = np.array([data.oMi[j].act(off) for j, off in chain])
+        assert np.allclose(pts, robot.segment_points(q), atol=1e-15)
+        assert np.allclose(pts[-1], robot.tool_point(q), atol=1e-15)

@@ -72,14 +72,22 @@ filter ``dt`` is not needed and ``m`` is exactly 0 or 1.
 
 Cost
 ----
-One :meth:`~DangerFieldController.torque` call runs five Pinocchio algorithms
-(``crba``, ``computeMinverse``, ``nonLinearEffects``, ``forwardKinematics``
-with ``q̈ = 0`` and ``computeJointJacobians`` on its result), one batch call of the
-Rust field kernel for all obstacles, and a fixed number of small numpy
-operations; nothing loops over obstacles and the only loop over links reads
-the L + 1 joint placements. The controller owns a copy of the robot's model
-(with a frame added at the tool point) and its own ``pinocchio.Data``, so it
-does not disturb ``robot.data``; use one controller per thread.
+One :meth:`~DangerFieldController.torque` call runs Pinocchio's ``crba``,
+``computeMinverse``, ``nonLinearEffects``, ``forwardKinematics`` with
+``q̈ = 0`` and ``computeJointJacobians`` on its result, reads the L + 1 chain
+points (:attr:`dangerfield.robots.Robot.chain_points`) from the joint
+placements, makes one call of the Rust core for the whole subtask
+(``_core.chain_subtask``: chain point velocities, closest points, the spheres'
+nearest points, CDF and ∇CDF, CDF⃗ and T_subtask of eq. 19), and solves the
+3 × 3 task-space system by cofactors; about ten small numpy operations in all
+(≈ 30 µs for the Panda with 3 obstacles, ≈ 9 times the bare Pinocchio pass of
+a torque controller; ``benches/test_bench_control.py``). Float64 arrays of the
+right shapes are not scanned for NaN up front: Pinocchio propagates it, the
+Rust core rejects non-finite obstacles and radii, and a failed call re-checks
+the inputs so that the ``ValueError`` names the bad one. The controller owns
+a copy of the robot's model (with a frame added at the tool point) and its own
+``pinocchio.Data``, so it does not disturb ``robot.data``; use one controller
+per thread.
 """
 
 from __future__ import annotations
@@ -99,12 +107,6 @@ from .field import _params
 __all__ = ["DangerFieldController", "TaskModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-# The Levi-Civita symbol: einsum("ijk,...j,...k->...i", _EPS, a, b) is a × b,
-# several times faster than np.cross on small arrays.
-_EPS = np.zeros((3, 3, 3))
-_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
-_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
 #: Defaults (see :class:`DangerFieldController`).
 DEFAULT_THRESHOLD = 20.0
@@ -258,8 +260,8 @@ class DangerFieldController:
         self.weighting = weighting
         self.k_F = _nonneg(k_F, "k_F")
         self.thresholds = _thresholds(thresholds)
-        self.kp = _gain(kp, "kp")
-        self.kd = 2.0 * np.sqrt(self.kp) if kd is None else _gain(kd, "kd")
+        self.kp = kp
+        self.kd = 2.0 * np.sqrt(self.kp) if kd is None else kd
         self.damping = _nonneg(damping, "damping")
         self.m_filter = None if m_filter is None or float(m_filter) == 0.0 else _positive(
             m_filter, "m_filter"
@@ -285,16 +287,13 @@ class DangerFieldController:
         self.data = model.createData()
         self.nq, self.nv = robot.nq, robot.nv
 
-        # The chain (see robots.Robot): L + 1 points, each fixed in a joint's body.
-        try:
-            point_joints = [int(j) for j in robot._point_joints]
-            point_local = np.array(robot._point_local, dtype=float).reshape(-1, 3)
-        except AttributeError as exc:  # pragma: no cover - robots.py changed
-            raise TypeError(f"unsupported Robot object (no chain description): {exc}") from None
-        self._point_joints = point_joints
-        self._point_local = [None if not np.any(p) else p.copy() for p in point_local]
-        self._points = list(zip(self._point_joints, self._point_local))
-        self._n_points = len(point_joints)
+        # The chain (Robot.chain_points): L + 1 points, each fixed in a joint's body.
+        chain_points = robot.chain_points
+        self._points = [
+            (int(j), None if not np.any(off) else np.array(off, dtype=float))
+            for j, off in chain_points
+        ]
+        self._n_points = len(self._points)
         self.n_links = self._n_points - 1
         nv = self.nv
         support = np.zeros((model.njoints, nv))
@@ -302,22 +301,19 @@ class DangerFieldController:
             for s in model.supports[j][1:]:
                 jm = model.joints[s]
                 support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
-        self._point_support_T = np.ascontiguousarray(support[point_joints].T)  # (nv, P)
-        # (L, nv): which joints move each link
+        # (P, nv) / (L, nv): which dofs move each chain point / each link.
+        self._point_support = np.ascontiguousarray(support[[j for j, _ in self._points]])
         self._seg_support = np.ascontiguousarray(support[np.asarray(robot.segment_joints)])
-        self._seg_support_T = np.ascontiguousarray(self._seg_support.T)  # (nv, L)
-        self._seg_count = self._seg_support.sum(axis=0)  # (nv,)
 
         # Workspace.
-        P, L = self._n_points, self.n_links
-        self._pos = np.zeros((P, 3))
+        L = self.n_links
         self._zeros = np.zeros(nv)
         self._zeros.setflags(write=False)
         self._no_points = np.zeros((0, 3))
         self._no_values = np.zeros(0)
         self._no_closest = np.zeros((0, L, 3))
-        self._rows_cache = np.arange(1)
-        self._ones_cache = np.ones(1)
+        for a in (self._no_points, self._no_values, self._no_closest):
+            a.setflags(write=False)
         self._last_parts = None
         self.last_m = 1.0
         self.last_m_raw = 1.0
@@ -331,19 +327,36 @@ class DangerFieldController:
         self.last_x_error = np.zeros(3)
         self.last_tau_subtask = np.zeros(nv)
 
-        # The chain description is private to robots.py: check it once.
+        # The tool point frame must be the chain's last point.
         q0 = np.array(robot.q_home, dtype=float)
         pin.forwardKinematics(self.model, self.data, q0)
-        self._fill_positions()
         expected = robot.segment_points(q0)
-        if expected.shape != self._pos.shape or not np.allclose(expected, self._pos, atol=1e-12):
+        pos = self._chain_positions()
+        if expected.shape != pos.shape or not np.allclose(expected, pos, atol=1e-12):
             raise TypeError("unsupported Robot object: its chain points could not be reproduced")
         pin.updateFramePlacement(self.model, self.data, self._tool_frame)
         if not np.allclose(self.data.oMf[self._tool_frame].translation, expected[-1], atol=1e-12):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
-        # The distance between consecutive chain points does not depend on q.
-        e = self._pos[1:] - self._pos[:-1]
-        self._inv_len2 = 1.0 / np.einsum("lk,lk->l", e, e)
+
+    @property
+    def kp(self) -> NDArray[np.float64]:
+        """Task stiffness (3,), 1/s²; settable (a scalar or (3,), >= 0)."""
+        return self._kp
+
+    @kp.setter
+    def kp(self, value: ArrayLike) -> None:
+        self._kp = _gain(value, "kp")
+        self._kp3 = tuple(self._kp.tolist())
+
+    @property
+    def kd(self) -> NDArray[np.float64]:
+        """Task damping (3,), 1/s; settable (a scalar or (3,), >= 0)."""
+        return self._kd
+
+    @kd.setter
+    def kd(self, value: ArrayLike) -> None:
+        self._kd = _gain(value, "kd")
+        self._kd3 = tuple(self._kd.tolist())
 
     def __repr__(self) -> str:
         return (
@@ -360,15 +373,21 @@ class DangerFieldController:
         self._m_state = None
         self.x_desired = None if self._x_desired_init is None else self._x_desired_init.copy()
 
-    def _fill_positions(self) -> None:
+    def _chain_positions(self) -> NDArray[np.float64]:
+        """The chain points (P, 3) from ``data.oMi`` (kinematics already run)."""
         # tolist() once: indexing the placements one by one costs ~1 µs each.
-        oMi, pos = self.data.oMi.tolist(), self._pos
-        for i, (j, loc) in enumerate(self._points):
-            pos[i] = oMi[j].translation if loc is None else oMi[j].act(loc)
+        oMi = self.data.oMi.tolist()
+        return np.array([oMi[j].translation if loc is None else oMi[j].act(loc)
+                         for j, loc in self._points])
 
     # ------------------------------------------------------------------ inputs
 
-    def _obstacles(self, obstacles, radii):
+    def _obstacles(self, obstacles, radii, *, lean: bool = False):
+        """Checked (N, 3) obstacles and (N,) radii or None.
+
+        With ``lean``, float64 arrays of the right shapes pass without the
+        finiteness and sign checks (see :meth:`torque`).
+        """
         if obstacles is None:
             pts = self._no_points
         elif (
@@ -376,7 +395,7 @@ class DangerFieldController:
             and obstacles.dtype == np.float64
             and obstacles.ndim == 2
             and obstacles.shape[1] == 3
-            and math.isfinite(obstacles.sum())
+            and (lean or math.isfinite(obstacles.sum()))
         ):
             pts = obstacles
         else:
@@ -397,8 +416,7 @@ class DangerFieldController:
             type(radii) is np.ndarray
             and radii.dtype == np.float64
             and radii.shape == (n,)
-            and radii.min(initial=0.0) >= 0.0
-            and math.isfinite(radii.sum())
+            and (lean or (radii.min(initial=0.0) >= 0.0 and math.isfinite(radii.sum())))
         ):
             r = _robots._real_array(np.atleast_1d(radii), "radii")
             if r.shape == (1,) and np.ndim(radii) == 0:
@@ -479,13 +497,14 @@ class DangerFieldController:
             A wrong shape or a non-finite value in q, dq, obstacles, radii or
             x_desired (the message names it), or a filter without a period.
         """
+        # Float64 arrays of the right shapes pass unchecked for finiteness (and
+        # radii for sign): Pinocchio propagates NaN, the Rust core rejects
+        # non-finite obstacles, radii, velocities and Jacobians, and the torque
+        # is checked. Only when something fails are the inputs checked in full,
+        # for a message that names the bad one.
         q = _check_shape(q, "q", self.nq)
         dq = _check_shape(dq, "dq", self.nv)
-        # q @ q is NaN or inf iff q is not finite (barring |q| > 1e154), and cheap.
-        if not (math.isfinite(q @ q) and math.isfinite(dq @ dq)):
-            q = _robots._vector(q, "q", self.nq)
-            dq = _robots._vector(dq, "dq", self.nv)
-        pts, radii = self._obstacles(obstacles, radii)
+        pts, radii = self._obstacles(obstacles, radii, lean=True)
         if x_desired is not None:
             x_desired = _robots._vector(x_desired, "x_desired", 3)
         if dt is None:
@@ -496,91 +515,58 @@ class DangerFieldController:
             raise ValueError(
                 "m_filter needs the control period: give dt= to the constructor or to torque()"
             )
+        try:
+            return self._torque(q, dq, pts, radii, x_desired, dt)
+        except ValueError:
+            _recheck(q, dq, pts, radii)  # raises for a non-finite input
+            raise
 
+    def _torque(
+        self,
+        q: NDArray[np.float64],
+        dq: NDArray[np.float64],
+        pts: NDArray[np.float64],
+        radii: Optional[NDArray[np.float64]],
+        x_desired: Optional[NDArray[np.float64]],
+        dt: Optional[float],
+    ) -> NDArray[np.float64]:
+        """:meth:`torque` on checked inputs (the simulation's fast path).
+
+        ``q`` (nq,), ``dq`` (nv,) finite float64; ``pts`` (N, 3) finite float64
+        (N matching the thresholds); ``radii`` None or (N,) finite, >= 0;
+        ``x_desired`` None or (3,) finite; ``dt`` None or > 0 (not None with a
+        filter). Nothing here re-checks them.
+        """
         model, data = self.model, self.data
         # Dynamics first (they rewrite the kinematics in data with q̈ = 0 and
         # gravity), then the kinematics with q̈ = 0 (data.a = bias
-        # accelerations) and the world-frame joint Jacobians data.J.
+        # accelerations) and the world-frame joint Jacobians data.J. Pinocchio
+        # returns M, M⁻¹ and b + g as fresh arrays.
         M = pin.crba(model, data, q)
         Minv = pin.computeMinverse(model, data, q)
         nle = pin.nonLinearEffects(model, data, q, dq)
         pin.forwardKinematics(model, data, q, dq, self._zeros)
-        self._fill_positions()
+        pos = self._chain_positions()
         f = self._tool_frame
         dJdq = pin.getFrameClassicalAcceleration(model, data, f, _LWA).linear
         pin.computeJointJacobians(model, data)
-        Jw = data.J  # (6, nv), world frame
         J = pin.getFrameJacobian(model, data, f, _LWA)[:3]  # (3, nv)
-        JT = J.T
 
-        pos = self._pos
-        x = pos[-1].copy()  # the tool point is the chain's last point
-        if self.x_desired is None:
-            self.x_desired = x.copy()
-        xd = self.x_desired if x_desired is None else x_desired
+        x = pos[-1]  # the tool point is the chain's last point
 
-        # ---- danger subtask (eqs. 10, 17, 19)
-        n_obs = pts.shape[0]
-        if n_obs:
-            # Chain point velocities: world twists of their bodies, v = v_O + ω × p.
-            tw = ((Jw * dq) @ self._point_support_T).T  # (P, 6)
-            vel = tw[:, :3] + np.einsum("ijk,pj,pk->pi", _EPS, tw[:, 3:], pos)
-            a = pos[:-1]
-            b = pos[1:]
-            e = b - a
-            # Closest point of every link to every obstacle point (or centre);
-            # the link lengths are constant, so 1/|e|² is precomputed.
-            t = np.einsum("nlk,lk->nl", pts[:, None, :] - a, e) * self._inv_len2
-            np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip is slower
-            closest = a + t[:, :, None] * e
-            diff = pts[:, None, :] - closest
-            dist2 = np.einsum("nlk,nlk->nl", diff, diff)
-            kmin = dist2.argmin(axis=1)
-            rows = self._rows(n_obs)
-            dmin = np.sqrt(dist2[rows, kmin])
-            if radii is None:
-                field_pts = pts
-                distance = dmin
-            else:
-                # Each sphere's point nearest the robot (on the robot if it touches).
-                step = np.minimum(radii, dmin)
-                if dmin.min() > 0.0:
-                    scale = step / dmin
-                else:
-                    scale = np.divide(step, dmin, out=np.zeros(n_obs), where=dmin > 0)
-                field_pts = pts - scale[:, None] * diff[rows, kmin]
-                distance = dmin - step
-            values, grads = _core.cumulative_field_gradient(
-                field_pts, a, vel[:-1], b, vel[1:], self.k1, self.k2, self.gamma, self._w
+        # ---- danger subtask (eqs. 10, 17, 19), in one call of the Rust core:
+        # chain point velocities, closest points, the spheres' nearest points,
+        # CDF and ∇CDF there, CDF⃗ and T_subtask = Σ_j Σ_k J(q, j, k)ᵀ k_F CDF⃗(r_j).
+        if pts.shape[0]:
+            closest, field_pts, distance, values, dvec, tau_sub = _core.chain_subtask(
+                pts, radii, pos, data.J, dq, self._point_support, self._seg_support,
+                self.k_F, self.k1, self.k2, self.gamma, self._w,
             )
-            if radii is not None and distance.min() <= 0.0:
-                # A sphere reaches the robot: its nearest point is on the robot.
-                touch = distance <= 0.0
-                values[touch] = math.inf
-                grads[touch] = 0.0
-            gnorm = np.sqrt(np.einsum("nk,nk->n", grads, grads))
-            if gnorm.min() > 0.0 and math.isfinite(values @ values):  # values >= 0
-                dvec = grads * (values / gnorm)[:, None]
-            else:  # on a link (+inf) or at a point of symmetry: no direction
-                scale = np.divide(
-                    values, gnorm, out=np.zeros(n_obs), where=(gnorm > 0) & np.isfinite(values)
-                )
-                dvec = grads * scale[:, None]
             th = self.thresholds
             if type(th) is float:
                 m_raw = 1.0 if values.max() <= th else 0.0
             else:
                 m_raw = 1.0 if bool((values <= th).all()) else 0.0
-            if self.k_F > 0.0:
-                F = self.k_F * dvec  # (N, 3), applied at each link's closest point
-                # T = Σ_k (support of link k) ⊙ Jwᵀ [Σ_j F_j; Σ_j c_jk × F_j]
-                # (wrenches about the world origin, world-frame Jacobian).
-                mom = np.einsum("ijk,nlj,nk->li", _EPS, closest, F)  # (L, 3)
-                tau_sub = ((self._ones(n_obs) @ F) @ Jw[:3]) * self._seg_count + np.einsum(
-                    "lc,lc->c", mom @ Jw[3:], self._seg_support
-                )
-            else:
-                tau_sub = self._zeros
         else:
             field_pts = pts
             values = self._no_values
@@ -599,21 +585,29 @@ class DangerFieldController:
         self._m_state = m
 
         # ---- task (eqs. 14–16) and the law (18), as
-        # T = b + g + m Jᵀ A (ẍ* − J̇q̇) + [(1 − m) I + m Nᵀ](T_subtask − D q̇)
-        MiJt = Minv @ JT  # (n, 3)
-        A = _inv3(J @ MiJt)
-        Jbar = MiJt @ A
+        # T = b + g + u + m Jᵀ A (ẍ* − J̇q̇ − J M⁻¹ u),  u = T_subtask − D q̇
+        # (J̄ᵀ u = A J M⁻¹ u, so [(1 − m) I + m Nᵀ] u = u − m Jᵀ A J M⁻¹ u).
+        if self.x_desired is None:
+            self.x_desired = x.copy()
+        xd = self.x_desired if x_desired is None else x_desired
+        MiJt = Minv @ J.T  # (n, 3)
+        S = J @ MiJt  # A⁻¹
         err = xd - x
-        xdd = self.kp * err - self.kd * (J @ dq)
-        tau_x = JT @ (A @ (xdd - dJdq))  # Jᵀ(A ẍ* + h + p) − Jᵀ J̄ᵀ (b + g)
+        # ẍ* − J̇q̇ = Kp e − Kd ẋ − J̇q̇, in Python floats (3-vectors).
+        kp0, kp1, kp2 = self._kp3
+        kd0, kd1, kd2 = self._kd3
+        e0, e1, e2 = err.tolist()
+        v0, v1, v2 = (J @ dq).tolist()
+        a0, a1, a2 = dJdq.tolist()
+        w0 = (kp0 * e0 - kd0 * v0 - a0, kp1 * e1 - kd1 * v1 - a1, kp2 * e2 - kd2 * v2 - a2)
         d_dq = self.damping * (M @ dq)  # D q̇
-        u = tau_sub - d_dq  # T_subtask − D q̇
-        if m == 1.0:
-            tau = nle + tau_x + (u - JT @ (u @ Jbar))
-        elif m == 0.0:
+        u = tau_sub - d_dq
+        if m == 0.0:
             tau = nle + u
         else:
-            tau = nle + m * (tau_x + (u - JT @ (u @ Jbar))) + (1.0 - m) * u
+            s0, s1, s2 = (u @ MiJt).tolist()  # J M⁻¹ u
+            y = _solve3(S, w0[0] - s0, w0[1] - s1, w0[2] - s2)  # A (ẍ* − J̇q̇ − J M⁻¹ u)
+            tau = nle + u + (J.T @ y if m == 1.0 else m * (J.T @ y))
         if not math.isfinite(tau @ tau):
             raise ValueError(
                 "the torque is not finite although q, dq and the obstacles are: the state or "
@@ -630,7 +624,7 @@ class DangerFieldController:
         self.last_x = x
         self.last_x_error = err
         self.last_tau_subtask = tau_sub
-        self._last_parts = (nle.copy(), tau_x, d_dq, JT.copy(), Jbar)
+        self._last_parts = (nle, J, MiJt, S, w0, d_dq)
         return tau
 
     @property
@@ -638,23 +632,26 @@ class DangerFieldController:
         """T_task of the last call: Jᵀ(A ẍ* + h + p) + Nᵀ(b + g − D q̇), (n,)."""
         if self._last_parts is None:
             return np.zeros(self.nv)
-        nle, tau_x, d_dq, JT, Jbar = self._last_parts
-        # Jᵀ(h + p) + Nᵀ(b + g) = b + g, and tau_x = Jᵀ A (ẍ* − J̇q̇).
-        return nle + tau_x - (d_dq - JT @ (d_dq @ Jbar))
-
-    def _ones(self, n: int) -> NDArray[np.float64]:
-        if self._ones_cache.shape[0] != n:
-            self._ones_cache = np.ones(n)
-        return self._ones_cache
-
-    def _rows(self, n: int) -> NDArray[np.intp]:
-        if self._rows_cache.shape[0] != n:
-            self._rows_cache = np.arange(n)
-        return self._rows_cache
+        nle, J, MiJt, S, w0, d_dq = self._last_parts
+        # Jᵀ(h + p) + Nᵀ(b + g) = b + g, and Nᵀ D q̇ = D q̇ − Jᵀ A J M⁻¹ D q̇.
+        s0, s1, s2 = (d_dq @ MiJt).tolist()
+        return nle - d_dq + J.T @ _solve3(S, w0[0] + s0, w0[1] + s1, w0[2] + s2)
 
 
-def _inv3(S: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Inverse of a 3 × 3 matrix by cofactors (half the cost of np.linalg.inv here).
+def _recheck(q, dq, pts, radii) -> None:
+    """Raise the ValueError of the first non-finite (or negative radius) input."""
+    _robots._real_array(q, "q")
+    _robots._real_array(dq, "dq")
+    _robots._real_array(pts, "obstacles")
+    if radii is not None:
+        r = _robots._real_array(radii, "radii")
+        if np.any(r < 0):
+            raise ValueError(f"radii must be >= 0, got {r.tolist()}")
+
+
+def _solve3(S: NDArray[np.float64], x: float, y: float, z: float) -> NDArray[np.float64]:
+    """``S⁻¹ (x, y, z)`` for a 3 × 3 ``S`` by cofactors, in Python floats (a
+    fraction of the cost of ``np.linalg.solve`` on so small a system).
 
     ``S = J M⁻¹ Jᵀ`` is symmetric positive definite away from singularities;
     a singular ``S`` (the tool point at a kinematic singularity) raises
@@ -673,9 +670,9 @@ def _inv3(S: NDArray[np.float64]) -> NDArray[np.float64]:
     r = 1.0 / det
     return np.array(
         [
-            [A * r, (c * h - b * i) * r, (b * f - c * e) * r],
-            [B * r, (a * i - c * g) * r, (c * d - a * f) * r],
-            [C * r, (b * g - a * h) * r, (a * e - b * d) * r],
+            (A * x + (c * h - b * i) * y + (b * f - c * e) * z) * r,
+            (B * x + (a * i - c * g) * y + (c * d - a * f) * z) * r,
+            (C * x + (b * g - a * h) * y + (a * e - b * d) * z) * r,
         ]
     )
 

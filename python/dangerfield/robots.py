@@ -152,6 +152,9 @@ class Robot:
         ``L``, the number of segments (fixed for a robot).
     segment_joints : (L,) ndarray of int
         Joint whose body carries each segment (0: fixed to the base).
+    chain_points : tuple of (int, (3,) ndarray)
+        The L + 1 chain points as (joint id, offset in that joint's frame);
+        see :attr:`chain_points`.
     """
 
     def __init__(
@@ -213,6 +216,10 @@ class Robot:
         self._point_joints = [full[i][0] for i in kept]
         self._point_local = np.array([full[i][1] for i in kept], dtype=float).reshape(-1, 3)
         self._point_is_origin = [not np.any(full[i][1]) for i in kept]
+        offsets = [self._point_local[i].copy() for i in range(len(kept))]
+        for o in offsets:
+            o.setflags(write=False)
+        self._chain_points = tuple(zip(self._point_joints, offsets))
         self.segment_joints = np.array([full[i - 1][0] for i in kept[1:]], dtype=np.intp)
         self.segment_joints.setflags(write=False)
         self.n_segments = len(self.segment_joints)
@@ -230,6 +237,21 @@ class Robot:
             f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tip_frame={self.tip_frame_name!r}, "
             f"tool_offset={self.tool_offset.tolist()}, segments={self.n_segments})"
         )
+
+    @property
+    def chain_points(self) -> Tuple[Tuple[int, NDArray[np.float64]], ...]:
+        """The L + 1 chain points as ``(joint id, offset)`` pairs, base to tool point.
+
+        Point i is fixed in the body of joint ``joint id`` (0: the universe) at
+        ``offset`` (3,), metres, in that joint's frame: its world position is
+        ``data.oMi[joint].act(offset)`` after Pinocchio's forward kinematics
+        (the rows of :meth:`segment_points`). The offsets are zero except for
+        the tool point (the tip frame's placement applied to the tool offset),
+        and read-only. Segment k runs from point k to point k + 1 and is carried
+        by the body of ``segment_joints[k]`` (which may differ from the joint
+        of point k when chain points were merged).
+        """
+        return self._chain_points
 
     # ---- checks
 

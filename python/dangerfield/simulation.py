@@ -405,53 +405,56 @@ def _run(
 
     K = len(t) - 1
     nq, nv = robot.nq, robot.nv
-    q_log = np.empty((K + 1, nq))
-    dq_log = np.empty((K + 1, nv))
-    tau_log = np.empty((K + 1, nv))
-    pt_log = np.empty((K + 1, 3))
-    danger = np.empty(K + 1)
-    m_log = np.empty(K + 1)
-    ee = np.empty((K + 1, 3))
-
     q0 = params.get("q0")
     q = np.array(robot.q_home if q0 is None else _robots._vector(q0, "q0", nq), dtype=float)
     dq = np.zeros(nv)
-    centres3 = centres.reshape(K + 1, 1, 3)
+    # Checked once here, so the loop can use the controller's unchecked fast path.
+    centres3 = _robots._real_array(centres, "obstacle path").reshape(K + 1, 1, 3)
+    controller._obstacles(centres3[0], radius)  # the radius, and one obstacle per threshold
+    torque = controller._torque
+    aba, integrate = pin.aba, pin.integrate
+    # Per step, references to the fresh arrays each call returns (stacked at the end).
+    qs, dqs, taus, pts, dangers, ms, ees = [], [], [], [], [], [], []
     step_every = 100
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
         for k in range(K + 1):
-            if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-                raise SimulationDivergedError(
-                    f"{label}the simulation diverged: the state is not finite at step {k} "
-                    f"(t = {t[k]:.3f} s); the gains are too high for dt = {dt:g} s or the "
-                    "obstacle hit the robot",
-                    k,
-                    float(t[k]),
-                )
             try:
-                tau = controller.torque(q, dq, centres3[k], radii=radius)
+                tau = torque(q, dq, centres3[k], radius, None, dt)
             except ValueError as exc:
+                # A state that is no longer finite makes the controller fail.
+                if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+                    raise SimulationDivergedError(
+                        f"{label}the simulation diverged: the state is not finite at step {k} "
+                        f"(t = {t[k]:.3f} s); the gains are too high for dt = {dt:g} s or the "
+                        "obstacle hit the robot",
+                        k,
+                        float(t[k]),
+                    ) from None
                 raise SimulationDivergedError(
                     f"{label}the controller failed at step {k} (t = {t[k]:.3f} s): {exc}",
                     k,
                     float(t[k]),
                 ) from None
-            q_log[k] = q
-            dq_log[k] = dq
-            tau_log[k] = tau
-            pt_log[k] = controller.last_points[0]
-            danger[k] = controller.last_danger[0]
-            m_log[k] = controller.last_m
-            ee[k] = controller.last_x
+            qs.append(q)
+            dqs.append(dq)
+            taus.append(tau)
+            pts.append(controller.last_points)
+            dangers.append(controller.last_danger)
+            ms.append(controller.last_m)
+            ees.append(controller.last_x)
             if k == K:
                 break
-            ddq = pin.aba(model, data, q, dq, tau)
-            dq = dq + dt * ddq
-            q = pin.integrate(model, q, dq * dt)
+            dq = dq + dt * aba(model, data, q, dq, tau)
+            q = integrate(model, q, dq * dt)
             if bar is not None and (k + 1) % step_every == 0:
                 bar.update(step_every)
     if bar is not None:
         bar.update(K - (K // step_every) * step_every)
+    q_log, dq_log, tau_log = np.array(qs), np.array(dqs), np.array(taus)
+    pt_log = np.concatenate(pts)
+    danger = np.concatenate(dangers)
+    m_log = np.array(ms, dtype=float)
+    ee = np.array(ees)
     if not np.all(np.isfinite(tau_log)):
         bad = int(np.argmax(~np.all(np.isfinite(tau_log), axis=1)))
         raise SimulationDivergedError(

@@ -5,6 +5,7 @@
 //! `python` is the one binding layer, compiled only with the `python` feature.
 
 pub mod batch;
+pub mod chain;
 pub mod dd;
 pub mod kernel;
 pub mod real;

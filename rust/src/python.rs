@@ -4,11 +4,12 @@
 //! extension safe when it is called directly.
 
 use numpy::ndarray::ArrayView2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::batch;
+use crate::chain;
 use crate::kernel::{self, Link, Params};
 
 type ValuesAndGradients<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
@@ -219,6 +220,123 @@ fn elementary_field<'py>(
     Ok(out.into_pyarray(py))
 }
 
+/// Rows of a (rows, cols) array as a row-major Vec (any strides).
+fn row_major(a: ArrayView2<'_, f64>, rows: usize, cols: usize, name: &str) -> PyResult<Vec<f64>> {
+    if a.nrows() != rows || a.ncols() != cols {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape ({rows}, {cols}), got ({}, {})",
+            a.nrows(),
+            a.ncols()
+        )));
+    }
+    Ok(a.iter().copied().collect())
+}
+
+type SubtaskArrays<'py> = (
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// The controller's danger subtask on a chain (rust/src/chain.rs), for
+/// python/dangerfield/control.py: returns (closest (N, L, 3), field points
+/// (N, 3), distances (N,), values (N,), danger vectors (N, 3), torque (nv,)).
+#[pyfunction]
+#[pyo3(signature = (obstacles, radii, chain, jacobian, dq, point_support, segment_support, k_f, k1, k2, gamma, weighting))]
+#[allow(clippy::too_many_arguments)]
+fn chain_subtask<'py>(
+    py: Python<'py>,
+    obstacles: PyReadonlyArray2<'py, f64>,
+    radii: Option<PyReadonlyArray1<'py, f64>>,
+    chain: PyReadonlyArray2<'py, f64>,
+    jacobian: PyReadonlyArray2<'py, f64>,
+    dq: PyReadonlyArray1<'py, f64>,
+    point_support: PyReadonlyArray2<'py, f64>,
+    segment_support: PyReadonlyArray2<'py, f64>,
+    k_f: f64,
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+    weighting: u8,
+) -> PyResult<SubtaskArrays<'py>> {
+    let obs = rows3(obstacles.as_array(), "obstacles")?;
+    let pts = rows3(chain.as_array(), "chain")?;
+    if pts.len() < 2 {
+        return Err(PyValueError::new_err(format!(
+            "the chain must have at least 2 points (one segment), got {}",
+            pts.len()
+        )));
+    }
+    let jac = jacobian.as_array();
+    if jac.nrows() != 6 {
+        return Err(PyValueError::new_err(format!(
+            "jacobian must have shape (6, nv), got ({}, {})",
+            jac.nrows(),
+            jac.ncols()
+        )));
+    }
+    let nv = jac.ncols();
+    let mut cols = Vec::with_capacity(nv);
+    for c in 0..nv {
+        let col: chain::Column = std::array::from_fn(|i| jac[[i, c]]);
+        if !col.iter().all(|x| x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "jacobian must be finite, got {col:?} in column {c}"
+            )));
+        }
+        cols.push(col);
+    }
+    let dq: Vec<f64> = dq.as_array().iter().copied().collect();
+    if !dq.iter().all(|x| x.is_finite()) {
+        return Err(PyValueError::new_err("dq must be finite"));
+    }
+    let ps = row_major(point_support.as_array(), pts.len(), nv, "point_support")?;
+    let l = pts.len().saturating_sub(1);
+    let ss = row_major(segment_support.as_array(), l, nv, "segment_support")?;
+    let radii: Option<Vec<f64>> = radii.map(|r| r.as_array().iter().copied().collect());
+    if let Some(r) = &radii {
+        if !r.iter().all(|x| x.is_finite()) {
+            return Err(PyValueError::new_err("radii must be finite"));
+        }
+    }
+    let p = params(k1, k2, gamma, weighting)?;
+    let err = |e: chain::ChainError| PyValueError::new_err(e.0);
+    let s = py
+        .detach(|| {
+            let vel = chain::point_velocities(&pts, &cols, &dq, &ps)?;
+            chain::subtask(&obs, radii.as_deref(), &pts, &vel, &cols, &ss, k_f, &p)
+        })
+        .map_err(err)?;
+    let n = obs.len();
+    let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+    let closest = numpy::ndarray::Array3::from_shape_vec(
+        (n, l, 3),
+        s.closest.into_iter().flatten().collect(),
+    )
+    .map_err(shape)?;
+    let field_points = numpy::ndarray::Array2::from_shape_vec(
+        (n, 3),
+        s.field_points.into_iter().flatten().collect(),
+    )
+    .map_err(shape)?;
+    let dvec = numpy::ndarray::Array2::from_shape_vec(
+        (n, 3),
+        s.danger_vectors.into_iter().flatten().collect(),
+    )
+    .map_err(shape)?;
+    Ok((
+        closest.into_pyarray(py),
+        field_points.into_pyarray(py),
+        s.distances.into_pyarray(py),
+        s.values.into_pyarray(py),
+        dvec.into_pyarray(py),
+        s.torque.into_pyarray(py),
+    ))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(link_integrals, m)?)?;
@@ -226,5 +344,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cumulative_field_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(danger_vector, m)?)?;
     m.add_function(wrap_pyfunction!(elementary_field, m)?)?;
+    m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
     Ok(())
 }
