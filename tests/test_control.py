@@ -273,7 +273,13 @@ def test_m_switches_at_the_threshold(loaded):
     robot = loaded["panda"]
     q, dq = robot.q_home, np.full(robot.nv, 0.1)
     obs = obstacles_near(robot, q, 3, seed=8)
-    danger = robot.field(q, dq, obs)
+    # The danger the controller computes (in one Rust call over its own chain)
+    # is the field of the robot's segments, up to rounding ...
+    probe = DangerFieldController(robot, thresholds=math.inf)
+    probe.torque(q, dq, obs)
+    danger = probe.last_danger.copy()
+    np.testing.assert_allclose(danger, robot.field(q, dq, obs), rtol=1e-13)
+    # ... and eq. (17) compares exactly that value with the threshold.
     ctrl = DangerFieldController(robot, thresholds=danger.max())  # CDF <= Δ: m = 1
     ctrl.torque(q, dq, obs)
     assert ctrl.last_m == 1.0 and ctrl.last_m_raw == 1.0

@@ -7,6 +7,9 @@
 
 use rayon::prelude::*;
 
+mod simd;
+pub use simd::Isa;
+
 use crate::kernel::{link_field, Link, Params};
 use crate::real::Dual3;
 
@@ -80,8 +83,27 @@ fn run<O: Send>(
     }
 }
 
+/// Below this many points a batch is evaluated point by point by the scalar
+/// kernel; from it on in vector lanes (`simd`). Both give the same bits.
+const SIMD_MIN_POINTS: usize = 4;
+
+/// The field at every point (eq. 9). Points go through the vector lanes of
+/// `simd`, which give, point by point, the bits of [`field_at`].
 pub fn field(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [f64]) {
-    run(points, links, out, |r| field_at(r, links, p));
+    assert_eq!(points.len(), out.len());
+    if points.len() < SIMD_MIN_POINTS {
+        run(points, links, out, |r| field_at(r, links, p));
+        return;
+    }
+    let isa = simd::best_isa();
+    let work = points.len().saturating_mul(links.len().max(1));
+    if work < PARALLEL_WORK {
+        simd::field_chunk(points, links, p, out, isa);
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .for_each(|(oc, pc)| simd::field_chunk(pc, links, p, oc, isa));
+    }
 }
 
 pub fn field_gradient(
@@ -95,4 +117,31 @@ pub fn field_gradient(
 
 pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [[f64; 3]]) {
     run(points, links, out, |r| danger_vector_at(r, links, p));
+}
+
+/// [`field`] through the vector lanes of one instruction set, whatever the
+/// batch size; `None` if this CPU lacks it. For tests: every choice must give
+/// the bits of [`field_at`].
+#[doc(hidden)]
+pub fn field_with_isa(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [f64],
+    isa: Isa,
+) -> Option<()> {
+    #[cfg(target_arch = "x86_64")]
+    let ok = match isa {
+        Isa::Generic => true,
+        Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+        Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let ok = isa == Isa::Generic;
+    if ok {
+        simd::field_chunk(points, links, p, out, isa);
+        Some(())
+    } else {
+        None
+    }
 }

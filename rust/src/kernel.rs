@@ -21,7 +21,7 @@ use crate::real::{Dual3, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
-const FAR_RATIO: f64 = 8.0;
+pub(crate) const FAR_RATIO: f64 = 8.0;
 /// Terms of the far-field series: at FAR_RATIO each term is ≤ 16⁻ᵏ of the first.
 pub const FAR_TERMS: usize = 16;
 
@@ -33,30 +33,36 @@ pub struct Link {
     pub va: [f64; 3],
     pub vb: [f64; 3],
     /// r_b − r_a exactly, as double-double.
-    e_dd: [dd::DD; 3],
-    e: [f64; 3],
+    pub(crate) e_dd: [dd::DD; 3],
+    pub(crate) e: [f64; 3],
     pub len: f64,
-    u: [f64; 3],
+    pub(crate) u: [f64; 3],
     /// Velocity gradient along the link, (v_b − v_a)/L (zero for L = 0).
-    omega_vec: [f64; 3],
+    pub(crate) omega_vec: [f64; 3],
     /// v_b − v_a exactly, its direction, and |v_a| + |v_b|.
-    w_dd: [dd::DD; 3],
-    w_hat: [f64; 3],
-    speed_scale: f64,
-    omega: f64,
-    kappa: f64,
+    pub(crate) w_dd: [dd::DD; 3],
+    pub(crate) w_hat: [f64; 3],
+    pub(crate) speed_scale: f64,
+    pub(crate) omega: f64,
+    pub(crate) kappa: f64,
     /// σ ± a at both ends, a = Ω(s − s_v): r-independent, computed without cancellation.
-    sp0: f64,
-    sm0: f64,
-    sp1: f64,
-    sm1: f64,
+    pub(crate) sp0: f64,
+    pub(crate) sm0: f64,
+    pub(crate) sp1: f64,
+    pub(crate) sm1: f64,
     /// Ω² ∫ ds/σ over the link (the first term of L·I2).
-    omega2_j0: f64,
+    pub(crate) omega2_j0: f64,
     /// ∫₀¹ |v| dt, for zero-length links.
-    mean_speed: f64,
-    at_rest: bool,
+    pub(crate) mean_speed: f64,
+    pub(crate) at_rest: bool,
+    /// 1/L, 1/L² and 1/Ω (zero where L or Ω vanishes): the kernel multiplies
+    /// by these instead of dividing (a division costs as much as ten
+    /// multiplications in the vector lanes of batch/simd.rs).
+    pub(crate) inv_len: f64,
+    pub(crate) inv_l2: f64,
+    pub(crate) inv_omega: f64,
     /// Speed moments for the far-field series, computed on first use.
-    moments: OnceLock<[f64; FAR_TERMS + 1]>,
+    pub(crate) moments: OnceLock<[f64; FAR_TERMS + 1]>,
 }
 
 #[inline(always)]
@@ -94,6 +100,19 @@ fn triangle_gap<T: Real>(rho0: T, rho1: T, s0: T, s1: T, h2: T) -> T {
 #[inline(always)]
 fn potential<T: Real>(len: f64, gap: T) -> T {
     (gap.recip() * (2.0 * len)).ln_1p()
+}
+
+/// ∫ ds/√(s²+h²) over the segment for a field point: ln1p(2L/gap) with the
+/// gap of [`triangle_gap`] over a common denominator, so that one division
+/// gives 2L/gap: gap = [h²(d0 + d1) + 2(max(s0,0) + max(−s1,0)) d0 d1]/(d0 d1),
+/// d_i = ρ_i + |s_i|. Every term is non-negative: nothing cancels.
+#[inline(always)]
+fn point_potential<T: Real>(len: f64, rho0: T, rho1: T, s0: T, s1: T, h2: T) -> T {
+    let d0 = rho0 + s0.abs();
+    let d1 = rho1 + s1.abs();
+    let m = (s0.max0() + (-s1).max0()) * 2.0;
+    let d01 = d0 * d1;
+    (d01 * (2.0 * len) / (h2 * (d0 + d1) + m * d01)).ln_1p()
 }
 
 /// ln(m1/m0) for positive m0, m1 given their difference m1 − m0, accurate
@@ -210,6 +229,9 @@ impl Link {
             omega2_j0,
             mean_speed,
             at_rest,
+            inv_len: if len > 0.0 { 1.0 / len } else { 0.0 },
+            inv_l2: if len > 0.0 { 1.0 / (len * len) } else { 0.0 },
+            inv_omega: if omega > 0.0 { 1.0 / omega } else { 0.0 },
             moments: OnceLock::new(),
         }
     }
@@ -267,12 +289,11 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
             dd::cross(&d, &link.e_dd)
         }
     };
-    let l2 = link.len * link.len;
     let nvec = {
         let t = cross(&link.e, &c);
-        [t[0] / l2, t[1] / l2, t[2] / l2]
+        [t[0] * link.inv_l2, t[1] * link.inv_l2, t[2] * link.inv_l2]
     };
-    let h = norm(&c) / link.len;
+    let h = norm(&c) * link.inv_len;
     let hg = if h > 0.0 {
         [nvec[0] / h, nvec[1] / h, nvec[2] / h]
     } else {
@@ -301,7 +322,7 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // point where the link's velocity vanishes it is the small difference
     // of large numbers, and I2, I3 depend on it divided by h: recompute it
     // from the exact differences in double-double there.
-    let t0 = dot(&dv, &link.e) / l2;
+    let t0 = dot(&dv, &link.e) * link.inv_l2;
     let w = sub(&link.vb, &link.va);
     let mut vf = [
         link.va[0] + t0 * w[0],
@@ -364,9 +385,8 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
         return [inf, i2, T::cst(0.0)];
     }
     let h2 = g.h * g.h;
-    let gap = triangle_gap(rho0, rho1, s0, s1, h2);
-    let pot = potential(len, gap);
-    let i1 = pot / len;
+    let pot = point_potential(len, rho0, rho1, s0, s1, h2);
+    let i1 = pot * link.inv_len;
     if link.at_rest {
         return [i1, T::cst(0.0), T::cst(0.0)];
     }
@@ -390,15 +410,17 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
     let beta = n_om - s0 * gam - dot(&link.u, &link.va);
     // 1/ρ0 − 1/ρ1 = (s1² − s0²)/(ρ0 ρ1 (ρ0 + ρ1)), s1 − s0 = L.
     let inv_rho_diff = (s0 + s1) * len / (rho0 * rho1 * (rho0 + rho1));
-    // ∫ ds/ρ³ = [s/(h²ρ)]: divided by h² only where the two ends do not cancel.
+    // ∫ ds/ρ³ = [s/(h²ρ)]: divided by h² only where the two ends do not
+    // cancel. Inside, s1/ρ1 − s0/ρ0 = (s1ρ0 − s0ρ1)/(ρ0ρ1), a sum of
+    // non-negative terms (s0 ≤ 0 ≤ s1): one division either way.
     let inv_rho3 = if foot_inside {
-        (s1 / rho1 - s0 / rho0) / h2
+        (s1 * rho0 - s0 * rho1) / (rho0 * rho1 * h2)
     } else {
         (s0 + s1) * len / ((s1 * rho0 + s0 * rho1) * rho0 * rho1)
     };
-    let i3 = (pot * gam + beta * inv_rho_diff + (alpha - h2 * gam) * inv_rho3) / len;
+    let i3 = (pot * gam + beta * inv_rho_diff + (alpha - h2 * gam) * inv_rho3) * link.inv_len;
 
-    let i2 = speed_integral(link, &g) / len;
+    let i2 = speed_integral(link, &g, g.h.recip()) * link.inv_len;
     [i1, i2, i3]
 }
 
@@ -432,9 +454,10 @@ fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
     for k in 0..=FAR_TERMS {
         s2 = s2 + a * mu[k];
         s3 = s3 + b * (c0 * TAU_MOMENT[k] + c1 * TAU_MOMENT[k + 1] + c2 * TAU_MOMENT[k + 2]);
-        let kf = k as f64;
-        let a_next = (p1 * a * (-1.0 - kf) + p2 * a_prev * (-1.0 - kf)) / (kf + 1.0);
-        let b_next = (p1 * b * (-1.5 - kf) + p2 * b_prev * (-2.0 - kf)) / (kf + 1.0);
+        // α = 1: (−1 − k)/(k + 1) = −1. The constant factors are applied to
+        // p1, p2 off the dependency chain through a and b.
+        let a_next = -(a * p1 + a_prev * p2);
+        let b_next = b * (p1 * FAR_B1[k]) + b_prev * (p2 * FAR_B2[k]);
         a_prev = a;
         a = a_next;
         b_prev = b;
@@ -443,8 +466,23 @@ fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
     (s2 * inv, s3 * inv / rho)
 }
 
+/// (−3/2 − k)/(k + 1) and (−2 − k)/(k + 1): the coefficients of the series'
+/// recurrence for α = 3/2.
+pub(crate) const FAR_B1: [f64; FAR_TERMS + 1] = far_coefficients(-1.5);
+pub(crate) const FAR_B2: [f64; FAR_TERMS + 1] = far_coefficients(-2.0);
+
+const fn far_coefficients(c: f64) -> [f64; FAR_TERMS + 1] {
+    let mut m = [0.0; FAR_TERMS + 1];
+    let mut k = 0;
+    while k <= FAR_TERMS {
+        m[k] = (c - k as f64) / (k as f64 + 1.0);
+        k += 1;
+    }
+    m
+}
+
 /// ∫_{−½}^{½} τ^n dτ.
-const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
+pub(crate) const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
 const TAU_MOMENT_LONG: [f64; 64 + FAR_TERMS + 1] = tau_moments();
 
 const fn tau_moments<const N: usize>() -> [f64; N] {
@@ -483,7 +521,7 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 /// (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} − (k−1) C μ_{k−2},
 /// which amplifies rounding by (2|v_m|/|w|)^k: in f64 where that stays
 /// below 1.2^k, in double-double (up to 4^k) otherwise.
-fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
+pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     let vm = mid(&link.va, &link.vb);
     let w = sub(&link.vb, &link.va);
     let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
@@ -633,7 +671,7 @@ fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
 /// the division by h stays exact as h → 0 (a point on the line through the
 /// link, outside it).
 #[inline(always)]
-fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
+fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
     let (s0, s1, h) = (g.s0, g.s1, g.h);
     let om = link.omega;
     let kap = link.kappa;
@@ -642,10 +680,10 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
         // velocities, an end at rest, a link turning about an axis that
         // crosses it): if the least speed κ is negligible at the point's
         // distance from where the speed vanishes, σ = Ω|s − s_v| exactly.
-        let sv = -g.beta_re / om;
+        let sv = -g.beta_re * link.inv_omega;
         let dist2 = h.val() * h.val() + sv.val() * sv.val();
         if kap * kap <= 1e-17 * om * om * dist2 {
-            return abs_linear_integral(link.len, s0, s1, h, sv) * om;
+            return abs_linear_integral(link.len, s0, s1, h, inv_h, sv) * om;
         }
     }
     let kap2 = kap * kap;
@@ -669,12 +707,12 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
     } else {
         let im_abs = ((q_abs - q_re) * 0.5).sqrt();
         let im = if q_imh.val() < 0.0 { -im_abs } else { im_abs };
-        (h * q_imh / (im * 2.0), im / h)
+        (h * q_imh / (im * 2.0), im * inv_h)
     };
     // λ ± β: the one that does not cancel directly, the other as κ² over it.
     let small = |re: T, imh: T| {
-        let n = re * re + h2 * imh * imh;
-        (re * kap2 / n, -(imh * kap2) / n)
+        let f = (re * re + h2 * imh * imh).recip() * kap2;
+        (re * f, -(imh * f))
     };
     let (lp, lm) = if b_re.val() >= 0.0 {
         let p = (l_re + b_re, l_imh + om);
@@ -691,46 +729,47 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>) -> T {
         let r1 = c.0 + sa1;
         let im2 = h2 * c.1 * c.1;
         let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
-        (ln_mod, atan2_over_h(-(c.1 * dp), r0 * r1 + im2, h))
+        (ln_mod, atan2_over_h(-(c.1 * dp), r0 * r1 + im2, h, inv_h))
     };
     let (lnp, argp) = term(link.sp0, link.sp1, lm);
     let (lnm, argm) = term(link.sm0, link.sm1, lp);
     // ln((s1 − z)/(s0 − z)): modulus from ln_ratio, argument rises by θ.
     let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
-    let theta_h = atan2_over_h(T::cst(link.len), s0 * s1 + h2, h);
+    let theta_h = atan2_over_h(T::cst(link.len), s0 * s1 + h2, h, inv_h);
     let re_ln = lnp + lnm - ls;
     let im_ln_h = argp + argm - theta_h;
     T::cst(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
-/// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0).
+/// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0);
+/// `inv_h` = 1/h.
 #[inline(always)]
-fn atan2_over_h<T: Real>(y: T, x: T, h: T) -> T {
+fn atan2_over_h<T: Real>(y: T, x: T, h: T, inv_h: T) -> T {
     if x.val() > 0.0 {
         let ratio = y / x;
         let u = h * ratio;
         let uv = u.val();
-        // atan(u)/u, by its series where the division would lose digits.
-        let atanc = if uv.abs() < 1e-3 {
+        // (y/x)·atan(u)/u, by the series of atan(u)/u where dividing by h
+        // would lose digits (and, for the gradient, cancel like 1/u²).
+        if uv.abs() < 1e-3 {
             let u2 = u * u;
-            T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0)))
+            ratio * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))))
         } else {
-            u.atan2(T::cst(1.0)) / u
-        };
-        ratio * atanc
+            u.atan2(T::cst(1.0)) * inv_h
+        }
     } else {
-        (h * y).atan2(x) / h
+        (h * y).atan2(x) * inv_h
     }
 }
 
 /// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.
 #[inline(always)]
-fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, sv: T) -> T {
+fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, inv_h: T, sv: T) -> T {
     // ∫_a^b (s − s_v)/(s² + h²) ds = ½ ln((b²+h²)/(a²+h²)) − s_v θ(a, b)/h.
     let piece = |a: T, b: T, width: T| -> T {
         let h2 = h * h;
         let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
-        let theta_over_h = atan2_over_h(width, h2 + a * b, h);
+        let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
         half_ln - sv * theta_over_h
     };
     let whole = T::cst(len);

@@ -97,6 +97,17 @@ fn params(k1: f64, k2: f64, gamma: f64, weighting: u8) -> PyResult<Params> {
     })
 }
 
+/// Runs the kernel without the GIL when the batch is large enough for other
+/// Python threads to gain from it; a small call (a control loop's few points)
+/// is cheaper holding it than releasing and re-acquiring it.
+fn run_kernel<T: Send>(py: Python<'_>, work: usize, f: impl FnOnce() -> T + Send) -> T {
+    if work >= 4096 {
+        py.detach(f)
+    } else {
+        f()
+    }
+}
+
 #[pyfunction]
 fn link_integrals(
     point: PyReadonlyArray1<'_, f64>,
@@ -133,7 +144,7 @@ fn cumulative_field<'py>(
     let pts = rows3(points.as_array(), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let out = py.detach(|| {
+    let out = run_kernel(py, pts.len() * links.len(), || {
         let mut out = vec![0.0; pts.len()];
         batch::field(&pts, &links, &p, &mut out);
         out
@@ -158,7 +169,7 @@ fn cumulative_field_gradient<'py>(
     let pts = rows3(points.as_array(), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let (vals, grads) = py.detach(|| {
+    let (vals, grads) = run_kernel(py, pts.len() * links.len(), || {
         let mut out = vec![(0.0, [0.0; 3]); pts.len()];
         batch::field_gradient(&pts, &links, &p, &mut out);
         let vals: Vec<f64> = out.iter().map(|o| o.0).collect();
@@ -188,7 +199,7 @@ fn danger_vector<'py>(
     let pts = rows3(points.as_array(), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let flat = py.detach(|| {
+    let flat = run_kernel(py, pts.len() * links.len(), || {
         let mut out = vec![[0.0; 3]; pts.len()];
         batch::danger_vector(&pts, &links, &p, &mut out);
         out.into_iter().flatten().collect::<Vec<f64>>()

@@ -29,7 +29,10 @@ use proptest::test_runner::{Config, RngSeed};
 /// PROPTEST_CASES and PROPTEST_RNG_SEED override both.
 fn cases(default: u32) -> Config {
     let mut c = Config::default();
-    c.cases = std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default);
+    c.cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default);
     c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
     if std::env::var("PROPTEST_RNG_SEED").is_err() {
         c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D0);
@@ -128,12 +131,32 @@ fn on_segment(r: &[f64; 3], ra: &[f64; 3], rb: &[f64; 3]) -> bool {
 fn exact_predicate_self_check() {
     let (ra, rb) = ([0.1, 0.2, 0.3], [0.7, -0.5, 1.9]);
     assert!(on_segment(&ra, &ra, &rb) && on_segment(&rb, &ra, &rb));
-    assert!(on_segment(&[1.0, 2.0, 3.0], &[0.0, 0.0, 0.0], &[2.0, 4.0, 6.0]));
-    assert!(!on_segment(&[1.0, 2.0, 3.0 + 4e-16], &[0.0, 0.0, 0.0], &[2.0, 4.0, 6.0]));
-    assert!(!on_segment(&[3.0, 6.0, 9.0], &[0.0, 0.0, 0.0], &[2.0, 4.0, 6.0]));
-    assert!(on_segment(&[0.0, 0.0, 1e-12], &[0.0, 0.0, -1e6], &[0.0, 0.0, 1e6]));
+    assert!(on_segment(
+        &[1.0, 2.0, 3.0],
+        &[0.0, 0.0, 0.0],
+        &[2.0, 4.0, 6.0]
+    ));
+    assert!(!on_segment(
+        &[1.0, 2.0, 3.0 + 4e-16],
+        &[0.0, 0.0, 0.0],
+        &[2.0, 4.0, 6.0]
+    ));
+    assert!(!on_segment(
+        &[3.0, 6.0, 9.0],
+        &[0.0, 0.0, 0.0],
+        &[2.0, 4.0, 6.0]
+    ));
+    assert!(on_segment(
+        &[0.0, 0.0, 1e-12],
+        &[0.0, 0.0, -1e6],
+        &[0.0, 0.0, 1e6]
+    ));
     // 0.1 + 0.2 ≠ 0.3 in binary: the rounded midpoint is off the line.
-    assert!(!on_segment(&[0.5, 0.30000000000000004, 0.0], &[0.0, 0.1, 0.0], &[1.0, 0.5, 0.0]));
+    assert!(!on_segment(
+        &[0.5, 0.30000000000000004, 0.0],
+        &[0.0, 0.1, 0.0],
+        &[1.0, 0.5, 0.0]
+    ));
 }
 
 // ---------------------------------------------------------------------------
@@ -160,7 +183,11 @@ fn scale(a: &[f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 fn lerp(a: &[f64; 3], b: &[f64; 3], t: f64) -> [f64; 3] {
-    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])]
+    [
+        a[0] + t * (b[0] - a[0]),
+        a[1] + t * (b[1] - a[1]),
+        a[2] + t * (b[2] - a[2]),
+    ]
 }
 
 /// (ra, rb): general, zero-length, tiny, or axis-aligned.
@@ -252,7 +279,12 @@ fn params() -> impl Strategy<Value = Params> {
         prop_oneof![Just(1.0), 1.0f64..5.0],
         any::<bool>(),
     )
-        .prop_map(|(k1, k2, gamma, length_weighted)| Params { k1, k2, gamma, length_weighted })
+        .prop_map(|(k1, k2, gamma, length_weighted)| Params {
+            k1,
+            k2,
+            gamma,
+            length_weighted,
+        })
 }
 
 fn case() -> impl Strategy<Value = (LinkIn, [f64; 3])> {
@@ -287,28 +319,63 @@ fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> 
     let [i1, i2, i3] = link_integrals::<f64>(&link, r);
     let [d1, d2, d3] = link_integrals::<Dual3>(&link, r);
     for (k, (x, d)) in [(i1, d1), (i2, d2), (i3, d3)].iter().enumerate() {
-        prop_assert!(!x.is_nan() && !d.v.is_nan(), "I{} is NaN: {} / {}", k + 1, x, d.v);
-        prop_assert!(x.to_bits() == d.v.to_bits(), "I{}: f64 {} vs Dual3 {}", k + 1, x, d.v);
-        prop_assert!(d.g.iter().all(|g| g.is_finite()), "∇I{} not finite: {:?}", k + 1, d.g);
+        prop_assert!(
+            !x.is_nan() && !d.v.is_nan(),
+            "I{} is NaN: {} / {}",
+            k + 1,
+            x,
+            d.v
+        );
+        prop_assert!(
+            x.to_bits() == d.v.to_bits(),
+            "I{}: f64 {} vs Dual3 {}",
+            k + 1,
+            x,
+            d.v
+        );
+        prop_assert!(
+            d.g.iter().all(|g| g.is_finite()),
+            "∇I{} not finite: {:?}",
+            k + 1,
+            d.g
+        );
         prop_assert!(*x > f64::NEG_INFINITY, "I{} = -inf", k + 1);
     }
     if on {
         prop_assert!(i1 == f64::INFINITY, "point on link but I1 = {}", i1);
         let moving_here = !(l.va == [0.0; 3] && l.vb == [0.0; 3]);
-        prop_assert!(i2 == if moving_here { f64::INFINITY } else { 0.0 }, "on link: I2 = {}", i2);
+        prop_assert!(
+            i2 == if moving_here { f64::INFINITY } else { 0.0 },
+            "on link: I2 = {}",
+            i2
+        );
         prop_assert!(i3 == 0.0, "on link: I3 = {}", i3);
     } else {
-        prop_assert!(i1.is_finite() && i2.is_finite() && i3.is_finite(), "off link but I = {:?}", [i1, i2, i3]);
+        prop_assert!(
+            i1.is_finite() && i2.is_finite() && i3.is_finite(),
+            "off link but I = {:?}",
+            [i1, i2, i3]
+        );
         prop_assert!(i1 > 0.0, "I1 = {} <= 0", i1);
         prop_assert!(i2 >= 0.0, "I2 = {} < 0", i2);
         // |I3| ≤ I2 exactly; a few ulps of slack for the rounding of each.
-        prop_assert!(i3.abs() <= i2 * (1.0 + 1e-13), "|I3| = {} > I2 = {}", i3.abs(), i2);
+        prop_assert!(
+            i3.abs() <= i2 * (1.0 + 1e-13),
+            "|I3| = {} > I2 = {}",
+            i3.abs(),
+            i2
+        );
     }
 
     let v = link_field::<f64>(&link, r, p);
     let dv = link_field::<Dual3>(&link, r, p);
     prop_assert!(!v.is_nan(), "field NaN");
-    prop_assert!(v.to_bits() == dv.v.to_bits(), "field f64 {} vs Dual3 {}", v, dv.v);
+    prop_assert!(
+        v.to_bits() == dv.v.to_bits(),
+        "field f64 {} vs Dual3 {}",
+        v,
+        dv.v
+    );
     let weighted_zero = p.length_weighted && link.len == 0.0;
     if on && !weighted_zero {
         prop_assert!(v == f64::INFINITY, "point on link, field {}", v);
@@ -316,7 +383,13 @@ fn check_one(l: &LinkIn, r: &[f64; 3], p: &Params) -> Result<(), TestCaseError> 
         prop_assert!(v.is_finite(), "field {} off link", v);
         prop_assert!(dv.g.iter().all(|g| g.is_finite()), "gradient {:?}", dv.g);
         let slack = sign_slack(l, r, p);
-        prop_assert!(v >= -slack, "field {} < 0 (slack {}, gamma = {})", v, slack, p.gamma);
+        prop_assert!(
+            v >= -slack,
+            "field {} < 0 (slack {}, gamma = {})",
+            v,
+            slack,
+            p.gamma
+        );
     }
     Ok(())
 }
@@ -338,10 +411,14 @@ fn bits(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
 }
 fn bits_g(x: &[(f64, [f64; 3])]) -> Vec<[u64; 4]> {
-    x.iter().map(|(v, g)| [v.to_bits(), g[0].to_bits(), g[1].to_bits(), g[2].to_bits()]).collect()
+    x.iter()
+        .map(|(v, g)| [v.to_bits(), g[0].to_bits(), g[1].to_bits(), g[2].to_bits()])
+        .collect()
 }
 fn bits_v(x: &[[f64; 3]]) -> Vec<[u64; 3]> {
-    x.iter().map(|g| [g[0].to_bits(), g[1].to_bits(), g[2].to_bits()]).collect()
+    x.iter()
+        .map(|g| [g[0].to_bits(), g[1].to_bits(), g[2].to_bits()])
+        .collect()
 }
 
 struct Out {
@@ -362,7 +439,11 @@ fn run_all(pts: &[[f64; 3]], links: &[Link], p: &Params) -> Out {
 }
 
 fn run_chunked(pts: &[[f64; 3]], links: &[Link], p: &Params, cut: usize) -> Out {
-    let mut o = Out { f: Vec::new(), g: Vec::new(), dv: Vec::new() };
+    let mut o = Out {
+        f: Vec::new(),
+        g: Vec::new(),
+        dv: Vec::new(),
+    };
     for c in pts.chunks(cut.max(1)) {
         let part = run_all(c, links, p);
         o.f.extend(part.f);
@@ -373,10 +454,18 @@ fn run_chunked(pts: &[[f64; 3]], links: &[Link], p: &Params, cut: usize) -> Out 
 }
 
 fn pool(n: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap()
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
 }
 
-fn check_batch(ls: &[LinkIn], pts: &[[f64; 3]], p: &Params, cut: usize) -> Result<(), TestCaseError> {
+fn check_batch(
+    ls: &[LinkIn],
+    pts: &[[f64; 3]],
+    p: &Params,
+    cut: usize,
+) -> Result<(), TestCaseError> {
     let links: Vec<Link> = ls.iter().map(LinkIn::link).collect();
     let whole = run_all(pts, &links, p);
     // Per point, in link order: the definition of the batch result.
@@ -385,15 +474,32 @@ fn check_batch(ls: &[LinkIn], pts: &[[f64; 3]], p: &Params, cut: usize) -> Resul
         for l in &links {
             acc += link_field::<f64>(l, r, p);
         }
-        prop_assert!(acc.to_bits() == whole.f[i].to_bits(), "point {}: {} vs batch {}", i, acc, whole.f[i]);
+        prop_assert!(
+            acc.to_bits() == whole.f[i].to_bits(),
+            "point {}: {} vs batch {}",
+            i,
+            acc,
+            whole.f[i]
+        );
         prop_assert!(batch::field_at(r, &links, p).to_bits() == acc.to_bits());
         let on_any = ls
             .iter()
             .zip(&links)
             .any(|(li, l)| on_segment(r, &li.ra, &li.rb) && !(p.length_weighted && l.len == 0.0));
         let (v, g) = whole.g[i];
-        prop_assert!(!v.is_nan() && g.iter().all(|x| x.is_finite()), "point {}: {} {:?}", i, v, g);
-        prop_assert!(v.to_bits() == acc.to_bits(), "gradient path value {} vs {}", v, acc);
+        prop_assert!(
+            !v.is_nan() && g.iter().all(|x| x.is_finite()),
+            "point {}: {} {:?}",
+            i,
+            v,
+            g
+        );
+        prop_assert!(
+            v.to_bits() == acc.to_bits(),
+            "gradient path value {} vs {}",
+            v,
+            acc
+        );
         prop_assert!(whole.dv[i].iter().all(|x| x.is_finite()));
         if on_any {
             prop_assert!(v == f64::INFINITY && g == [0.0; 3] && whole.dv[i] == [0.0; 3]);
@@ -406,10 +512,22 @@ fn check_batch(ls: &[LinkIn], pts: &[[f64; 3]], p: &Params, cut: usize) -> Resul
     let chunked = run_chunked(pts, &links, p, cut);
     let one = pool(1).install(|| run_all(pts, &links, p));
     let two = pool(2).install(|| run_all(pts, &links, p));
-    for (name, o) in [("chunked", &chunked), ("1 thread", &one), ("2 threads", &two)] {
+    for (name, o) in [
+        ("chunked", &chunked),
+        ("1 thread", &one),
+        ("2 threads", &two),
+    ] {
         prop_assert!(bits(&o.f) == bits(&whole.f), "field differs: {}", name);
-        prop_assert!(bits_g(&o.g) == bits_g(&whole.g), "gradient differs: {}", name);
-        prop_assert!(bits_v(&o.dv) == bits_v(&whole.dv), "danger vector differs: {}", name);
+        prop_assert!(
+            bits_g(&o.g) == bits_g(&whole.g),
+            "gradient differs: {}",
+            name
+        );
+        prop_assert!(
+            bits_v(&o.dv) == bits_v(&whole.dv),
+            "danger vector differs: {}",
+            name
+        );
     }
     Ok(())
 }
@@ -433,7 +551,11 @@ fn batch_points(ls: &[LinkIn], n: usize, seed: u64) -> Vec<[f64; 3]> {
                     let t = rnd() * 3.0 - 1.0;
                     let p = lerp(&l.ra, &l.rb, t);
                     let w = 10f64.powf(rnd() * 8.0 - 6.0);
-                    [p[0] + w * (rnd() - 0.5), p[1] + w * (rnd() - 0.5), p[2] + w * (rnd() - 0.5)]
+                    [
+                        p[0] + w * (rnd() - 0.5),
+                        p[1] + w * (rnd() - 0.5),
+                        p[2] + w * (rnd() - 0.5),
+                    ]
                 }
             }
         })
@@ -494,7 +616,12 @@ fn batch_bit_identical_robot() {
         })
         .collect();
     let pts = batch_points(&ls, 20_000, 0x9E37_79B9_7F4A_7C15);
-    let p = Params { k1: 1.0, k2: 0.5, gamma: 2.0, length_weighted: false };
+    let p = Params {
+        k1: 1.0,
+        k2: 0.5,
+        gamma: 2.0,
+        length_weighted: false,
+    };
     check_batch(&ls, &pts, &p, 1000).unwrap();
 }
 
@@ -508,11 +635,26 @@ fn i2_short_link_fast_varying_velocity() {
     // (L, v_a, v_b, point); reference: Gauss–Legendre (|v| has its kink, if
     // any, at t = ½, a panel boundary).
     let cases = [
-        (1e-9, [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634]),
-        (1e-6, [0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, -0.9730278550800694, -0.7158250554413634]),
+        (
+            1e-9,
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [0.0, -0.9730278550800694, -0.7158250554413634],
+        ),
+        (
+            1e-6,
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [0.0, -0.9730278550800694, -0.7158250554413634],
+        ),
         (1e-4, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]),
         (1e-1, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.05, -10.0, 3.0]),
-        (1e-9, [0.0, 762785.8550843416, 0.0], [0.0, 0.0, 55191.164546279615], [0.0, -1.0, 0.0]),
+        (
+            1e-9,
+            [0.0, 762785.8550843416, 0.0],
+            [0.0, 0.0, 55191.164546279615],
+            [0.0, -1.0, 0.0],
+        ),
     ];
     let mut worst: f64 = 0.0;
     for (len, va, vb, r) in cases {
@@ -528,13 +670,27 @@ fn i2_short_link_fast_varying_velocity() {
 
 /// ∫₀¹ |v|/|x|² dt by 64-panel 8-node Gauss–Legendre (smooth integrands only).
 fn gl_i2(l: &Link, r: &[f64; 3]) -> f64 {
-    const X: [f64; 4] = [0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363];
-    const W: [f64; 4] = [0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763];
+    const X: [f64; 4] = [
+        0.1834346424956498,
+        0.5255324099163290,
+        0.7966664774136267,
+        0.9602898564975363,
+    ];
+    const W: [f64; 4] = [
+        0.3626837833783620,
+        0.3137066458778873,
+        0.2223810344533745,
+        0.1012285362903763,
+    ];
     let n = 64;
     let mut acc = 0.0;
     for k in 0..n {
         for j in 0..8 {
-            let (x, w) = if j < 4 { (-X[j], W[j]) } else { (X[j - 4], W[j - 4]) };
+            let (x, w) = if j < 4 {
+                (-X[j], W[j])
+            } else {
+                (X[j - 4], W[j - 4])
+            };
             let t = (k as f64 + 0.5 + 0.5 * x) / n as f64;
             let p = lerp(&l.ra, &l.rb, t);
             let v = lerp(&l.va, &l.vb, t);

@@ -34,7 +34,10 @@ use proptest::test_runner::{Config, RngSeed};
 
 fn cases(default: u32) -> Config {
     let mut c = Config::default();
-    c.cases = std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(default);
+    c.cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default);
     c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
     if std::env::var("PROPTEST_RNG_SEED").is_err() {
         c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D1);
@@ -60,17 +63,29 @@ fn norm(a: &V) -> f64 {
     dot(a, a).sqrt()
 }
 fn lerp(a: &V, b: &V, t: f64) -> V {
-    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])]
+    [
+        a[0] + t * (b[0] - a[0]),
+        a[1] + t * (b[1] - a[1]),
+        a[2] + t * (b[2] - a[2]),
+    ]
 }
 fn cross(a: &V, b: &V) -> V {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// Distance from r to the segment [ra, rb].
 fn seg_dist(r: &V, ra: &V, rb: &V) -> f64 {
     let e = sub(rb, ra);
     let l2 = dot(&e, &e);
-    let t = if l2 == 0.0 { 0.0 } else { (dot(&sub(r, ra), &e) / l2).clamp(0.0, 1.0) };
+    let t = if l2 == 0.0 {
+        0.0
+    } else {
+        (dot(&sub(r, ra), &e) / l2).clamp(0.0, 1.0)
+    };
     norm(&sub(r, &lerp(ra, rb, t)))
 }
 
@@ -168,7 +183,13 @@ fn close(what: &str, a: f64, b: f64, scale: f64, tol: f64) -> Result<(), TestCas
 fn close3(what: &str, a: [f64; 3], b: [f64; 3], tol: f64) -> Result<(), TestCaseError> {
     close(&format!("{} I1", what), a[0], b[0], b[0].abs(), tol)?;
     close(&format!("{} I2", what), a[1], b[1], b[1].abs(), tol)?;
-    close(&format!("{} I3", what), a[2], b[2], b[2].abs().max(b[1]), tol)?;
+    close(
+        &format!("{} I3", what),
+        a[2],
+        b[2],
+        b[2].abs().max(b[1]),
+        tol,
+    )?;
     Ok(())
 }
 
@@ -288,7 +309,12 @@ proptest! {
 
 fn scaled(c: &Case, lam: f64, mu: f64) -> (Link, V) {
     (
-        Link::new(scale(&c.ra, lam), scale(&c.va, mu), scale(&c.rb, lam), scale(&c.vb, mu)),
+        Link::new(
+            scale(&c.ra, lam),
+            scale(&c.va, mu),
+            scale(&c.rb, lam),
+            scale(&c.vb, mu),
+        ),
         scale(&c.r, lam),
     )
 }
@@ -407,8 +433,18 @@ proptest! {
 // sanity check against quadrature
 // ---------------------------------------------------------------------------
 
-const GL_X: [f64; 4] = [0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363];
-const GL_W: [f64; 4] = [0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763];
+const GL_X: [f64; 4] = [
+    0.1834346424956498,
+    0.5255324099163290,
+    0.7966664774136267,
+    0.9602898564975363,
+];
+const GL_W: [f64; 4] = [
+    0.3626837833783620,
+    0.3137066458778873,
+    0.2223810344533745,
+    0.1012285362903763,
+];
 
 /// ∫_a^b by 8-node Gauss–Legendre on panels graded geometrically towards both
 /// ends (ratio 1/2, down to 2^-40 of the width): the split points below put
@@ -417,7 +453,11 @@ fn graded(a: f64, b: f64, f: &impl Fn(f64) -> [f64; 3]) -> [f64; 3] {
     let mut acc = [0.0; 3];
     let mut panel = |lo: f64, hi: f64| {
         for j in 0..8 {
-            let (x, w) = if j < 4 { (-GL_X[j], GL_W[j]) } else { (GL_X[j - 4], GL_W[j - 4]) };
+            let (x, w) = if j < 4 {
+                (-GL_X[j], GL_W[j])
+            } else {
+                (GL_X[j - 4], GL_W[j - 4])
+            };
             let y = f(0.5 * (lo + hi) + 0.5 * (hi - lo) * x);
             for k in 0..3 {
                 acc[k] += 0.5 * (hi - lo) * w * y[k];

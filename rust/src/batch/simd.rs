@@ -1,0 +1,975 @@
+//! The value path over blocks of points in vector lanes.
+//!
+//! `kernel::link_field::<f64>` is the definition. This module evaluates the
+//! same closed forms for N points at once, each lane running exactly the
+//! sequence of IEEE operations the scalar kernel runs for that point (same
+//! association, no FMA, the same branch-free ln1p/atan2 of `real`), so a lane
+//! gives the scalar kernel's bits. What the scalar kernel decides by a branch
+//! is computed for the whole block and selected per lane (both sides where
+//! both occur in the block); the regimes not written here are detected per
+//! lane and that lane is recomputed by the scalar kernel:
+//!
+//! * vectorised: the general closed forms (foot inside or outside), the
+//!   vanishing-speed form of I2 (`abs_linear_integral`), the far-field series,
+//!   links at rest;
+//! * scalar, per lane: the compensated cross product (h ≪ |r − r_a|), the
+//!   double-double foot velocity, singular points (on a link), any
+//!   non-finite lane; per link: zero-length links.
+//!
+//! A point's value therefore does not depend on its lane, its block, or
+//! whether it went through the vector or the scalar code.
+
+// Lane loops index every array by the lane number on purpose: one body, one
+// lane, the same operations as the scalar kernel.
+#![allow(clippy::needless_range_loop)]
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use crate::kernel::{
+    link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS, TAU_MOMENT,
+};
+use crate::real::{atan2_lanes, ln1p_lanes, log_split_bits, Lanes, SIGN_BIT};
+
+/// N f64 lanes.
+#[derive(Clone, Copy)]
+pub(crate) struct V<const N: usize>([f64; N]);
+/// A lane mask: all ones (true) or zero.
+#[derive(Clone, Copy)]
+pub(crate) struct M<const N: usize>([u64; N]);
+
+macro_rules! binop {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for V<N> {
+            type Output = V<N>;
+            #[inline(always)]
+            fn $f(self, o: V<N>) -> V<N> {
+                let mut r = [0.0; N];
+                for i in 0..N {
+                    r[i] = self.0[i] $op o.0[i];
+                }
+                V(r)
+            }
+        }
+        impl<const N: usize> $tr<f64> for V<N> {
+            type Output = V<N>;
+            #[inline(always)]
+            fn $f(self, o: f64) -> V<N> {
+                let mut r = [0.0; N];
+                for i in 0..N {
+                    r[i] = self.0[i] $op o;
+                }
+                V(r)
+            }
+        }
+    };
+}
+binop!(Add, add, +);
+binop!(Sub, sub, -);
+binop!(Mul, mul, *);
+binop!(Div, div, /);
+
+impl<const N: usize> Neg for V<N> {
+    type Output = V<N>;
+    #[inline(always)]
+    fn neg(self) -> V<N> {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = -self.0[i];
+        }
+        V(r)
+    }
+}
+
+macro_rules! cmp {
+    ($f:ident, $op:tt) => {
+        #[inline(always)]
+        fn $f(self, o: V<N>) -> M<N> {
+            let mut r = [0u64; N];
+            for i in 0..N {
+                r[i] = if self.0[i] $op o.0[i] { u64::MAX } else { 0 };
+            }
+            M(r)
+        }
+    };
+}
+
+impl<const N: usize> V<N> {
+    #[inline(always)]
+    fn s(v: f64) -> V<N> {
+        V([v; N])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> V<N> {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = self.0[i].sqrt();
+        }
+        V(r)
+    }
+    cmp!(gt, >);
+    cmp!(ge, >=);
+    cmp!(lt_, <);
+    cmp!(le_, <=);
+    cmp!(eq_, ==);
+    /// `Real::abs` of the kernel: −x where x < 0 (so −0 stays −0).
+    #[inline(always)]
+    fn rabs(self) -> V<N> {
+        sel(self.lt_(V::s(0.0)), -self, self)
+    }
+    /// `Real::max0` of the kernel.
+    #[inline(always)]
+    fn max0(self) -> V<N> {
+        sel(self.gt(V::s(0.0)), self, V::s(0.0))
+    }
+}
+
+impl<const N: usize> M<N> {
+    #[inline(always)]
+    fn and(self, o: M<N>) -> M<N> {
+        let mut r = [0u64; N];
+        for i in 0..N {
+            r[i] = self.0[i] & o.0[i];
+        }
+        M(r)
+    }
+    #[inline(always)]
+    fn or(self, o: M<N>) -> M<N> {
+        let mut r = [0u64; N];
+        for i in 0..N {
+            r[i] = self.0[i] | o.0[i];
+        }
+        M(r)
+    }
+    #[inline(always)]
+    fn not(self) -> M<N> {
+        let mut r = [0u64; N];
+        for i in 0..N {
+            r[i] = !self.0[i];
+        }
+        M(r)
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        let mut a = 0;
+        for i in 0..N {
+            a |= self.0[i];
+        }
+        a != 0
+    }
+    #[inline(always)]
+    fn none() -> M<N> {
+        M([0; N])
+    }
+}
+
+#[inline(always)]
+fn sel<const N: usize>(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
+    let mut r = [0.0; N];
+    for i in 0..N {
+        r[i] = f64::from_bits((a.0[i].to_bits() & m.0[i]) | (b.0[i].to_bits() & !m.0[i]));
+    }
+    V(r)
+}
+
+impl<const N: usize> Lanes for V<N> {
+    type Mask = M<N>;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        V([v; N])
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> M<N> {
+        self.lt_(o)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> M<N> {
+        self.le_(o)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> M<N> {
+        self.eq_(o)
+    }
+    #[inline(always)]
+    fn and(a: M<N>, b: M<N>) -> M<N> {
+        a.and(b)
+    }
+    #[inline(always)]
+    fn select(m: M<N>, a: Self, b: Self) -> Self {
+        sel(m, a, b)
+    }
+    #[inline(always)]
+    fn abs_bits(self) -> Self {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = f64::from_bits(self.0[i].to_bits() & !SIGN_BIT);
+        }
+        V(r)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = f64::from_bits(
+                (self.0[i].to_bits() & !SIGN_BIT) | (sign.0[i].to_bits() & SIGN_BIT),
+            );
+        }
+        V(r)
+    }
+    #[inline(always)]
+    fn log_split(self) -> (Self, Self, Self) {
+        let (mut k, mut m, mut p) = ([0.0; N], [0.0; N], [0.0; N]);
+        for i in 0..N {
+            (k[i], m[i], p[i]) = log_split_bits(self.0[i]);
+        }
+        (V(k), V(m), V(p))
+    }
+}
+
+#[inline(always)]
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline(always)]
+fn dotv<const N: usize>(a: &[V<N>; 3], b: &[f64; 3]) -> V<N> {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline(always)]
+fn dotvv<const N: usize>(a: &[V<N>; 3], b: &[V<N>; 3]) -> V<N> {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `kernel::ln_ratio`: ln(m1/m0) given m1 − m0.
+#[inline(always)]
+fn ln_ratio<const N: usize>(m0: V<N>, m1: V<N>, diff: V<N>) -> V<N> {
+    let up = m1.ge(m0);
+    let y = ln1p_lanes(sel(up, diff, -diff) / sel(up, m0, m1));
+    sel(up, y, -y)
+}
+
+/// `kernel::atan2_over_h`: atan2(h·y, x)/h, one atan2 per lane.
+#[inline(always)]
+fn atan2_over_h<const N: usize>(y: V<N>, x: V<N>, h: V<N>, inv_h: V<N>) -> V<N> {
+    let pos = x.gt(V::s(0.0));
+    let ratio = y / x;
+    let u = h * ratio;
+    let small = pos.and(u.abs_bits().lt_(V::s(1e-3)));
+    let u2 = u * u;
+    let series = V::s(1.0) - u2 * (V::s(1.0 / 3.0) - u2 * (V::s(0.2) - u2 * (1.0 / 7.0)));
+    let a = atan2_lanes(sel(pos, u, h * y), sel(pos, V::s(1.0), x));
+    sel(small, ratio * series, a * inv_h)
+}
+
+/// Per-link constants, in the form the scalar kernel computes them.
+struct K<'a> {
+    link: &'a Link,
+    /// Weight of the link (1, or L under length weighting).
+    w: f64,
+    wv: [f64; 3],
+    speed_thr: f64,
+    far2: f64,
+    mid: [f64; 3],
+    gam: f64,
+    u_va: f64,
+    kap2: f64,
+    /// 1e-17 Ω² (as the kernel multiplies it).
+    abs_thr: f64,
+    om2: f64,
+    two_om: f64,
+    vm: [f64; 3],
+    c1k: f64,
+    c2: f64,
+}
+
+impl<'a> K<'a> {
+    fn new(link: &'a Link, p: &Params) -> K<'a> {
+        let len = link.len;
+        let om = link.omega;
+        let sub = |a: &[f64; 3], b: &[f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let mid = |a: &[f64; 3], b: &[f64; 3]| {
+            [
+                0.5 * (a[0] + b[0]),
+                0.5 * (a[1] + b[1]),
+                0.5 * (a[2] + b[2]),
+            ]
+        };
+        let wv = sub(&link.vb, &link.va);
+        let vm = mid(&link.va, &link.vb);
+        K {
+            link,
+            w: if p.length_weighted { len } else { 1.0 },
+            wv,
+            speed_thr: 1e-3 * link.speed_scale,
+            far2: (FAR_RATIO * len) * (FAR_RATIO * len),
+            mid: mid(&link.ra, &link.rb),
+            gam: -dot3(&link.u, &link.omega_vec),
+            u_va: dot3(&link.u, &link.va),
+            kap2: link.kappa * link.kappa,
+            abs_thr: 1e-17 * om * om,
+            om2: om * om,
+            two_om: 2.0 * om,
+            vm,
+            c1k: dot3(&link.e, &vm),
+            c2: -dot3(&link.e, &wv),
+        }
+    }
+}
+
+/// `dd::two_diff(a, b)` rounded back: a − b as hi + lo, summed.
+#[inline(always)]
+fn diff_sum<const N: usize>(a: V<N>, b: f64) -> V<N> {
+    let s = a - b;
+    let bb = s - a;
+    let err = (a - (s - bb)) - (bb + b);
+    s + err
+}
+
+/// One link's contribution for N points, and the lanes to redo in scalar.
+#[inline(always)]
+fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) {
+    let link = k.link;
+    let len = link.len;
+    // --- geometry (kernel::geometry) ---
+    let dv = [
+        diff_sum(r[0], link.ra[0]),
+        diff_sum(r[1], link.ra[1]),
+        diff_sum(r[2], link.ra[2]),
+    ];
+    let d1v = [
+        diff_sum(r[0], link.rb[0]),
+        diff_sum(r[1], link.rb[1]),
+        diff_sum(r[2], link.rb[2]),
+    ];
+    let e = &link.e;
+    let c = [
+        dv[1] * e[2] - dv[2] * e[1],
+        dv[2] * e[0] - dv[0] * e[2],
+        dv[0] * e[1] - dv[1] * e[0],
+    ];
+    let dd = dotvv(&dv, &dv);
+    let cross_ok = dotvv(&c, &c).gt(dd * 0.01 * len * len);
+    let il2 = link.inv_l2;
+    let nvec = [
+        (c[2] * e[1] - c[1] * e[2]) * il2,
+        (c[0] * e[2] - c[2] * e[0]) * il2,
+        (c[1] * e[0] - c[0] * e[1]) * il2,
+    ];
+    let h = dotvv(&c, &c).sqrt() * link.inv_len;
+    let rho0 = dd.sqrt();
+    let rho1 = dotvv(&d1v, &d1v).sqrt();
+    let t0 = dotv(&dv, e) * il2;
+    let vf = [
+        t0 * k.wv[0] + link.va[0],
+        t0 * k.wv[1] + link.va[1],
+        t0 * k.wv[2] + link.va[2],
+    ];
+    let vf_ok = dotvv(&vf, &vf).sqrt().ge(V::s(k.speed_thr));
+    let s0 = -dotv(&dv, &link.u);
+    let s1 = -dotv(&d1v, &link.u);
+    // --- link_integrals ---
+    let zero = V::s(0.0);
+    let foot_inside = s0.le_(zero).and(s1.ge(zero));
+    let singular = rho0
+        .eq_(zero)
+        .or(rho1.eq_(zero))
+        .or(h.eq_(zero).and(foot_inside));
+    let mut redo = cross_ok.and(vf_ok).not().or(singular);
+    let h2 = h * h;
+    // kernel::point_potential
+    let d0 = rho0 + s0.rabs();
+    let d1 = rho1 + s1.rabs();
+    let mx = (s0.max0() + (-s1).max0()) * 2.0;
+    let d01 = d0 * d1;
+    let pot = ln1p_lanes(d01 * (2.0 * len) / (h2 * (d0 + d1) + mx * d01));
+    let i1 = pot * link.inv_len;
+    let (i2, i3) = if link.at_rest {
+        (zero, zero)
+    } else {
+        let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+        let far = dotvv(&dc, &dc).ge(V::s(k.far2));
+        let (mut i2, mut i3) = (zero, zero);
+        if far.any() {
+            (i2, i3) = far_field(k, &dc);
+        }
+        let near = far.not();
+        if near.any() {
+            let alpha = dotvv(&nvec, &vf);
+            let beta_re = dotv(&vf, &link.w_hat);
+            // I3
+            let om = &link.omega_vec;
+            let n_om = dotv(&nvec, om);
+            let beta = n_om - s0 * k.gam - k.u_va;
+            let sum_l = (s0 + s1) * len;
+            let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+            let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+                / sel(
+                    foot_inside,
+                    rho0 * rho1 * h2,
+                    (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+                );
+            let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3)
+                * link.inv_len;
+            let inv_h = V::s(1.0) / h;
+            // I2
+            let mut abs_lin = M::none();
+            let mut sv = zero;
+            let omg = link.omega;
+            if omg > 0.0 {
+                sv = -beta_re * link.inv_omega;
+                let dist2 = h2 + sv * sv;
+                abs_lin = V::s(k.kap2).le_(dist2 * k.abs_thr).and(near);
+            }
+            let general = near.and(abs_lin.not());
+            let mut li2 = zero;
+            if general.any() {
+                li2 = speed_integral(k, h, h2, inv_h, s0, s1, beta_re);
+            }
+            if abs_lin.any() {
+                li2 = sel(
+                    abs_lin,
+                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * omg,
+                    li2,
+                );
+            }
+            i2 = sel(near, li2 * link.inv_len, i2);
+            i3 = sel(near, i3n, i3);
+        }
+        (i2, i3)
+    };
+    redo = redo.or(i1.eq_(V::s(f64::INFINITY)));
+    let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
+    // NaN or ±inf: let the definition decide. x − x is 0 exactly when x is finite.
+    #[allow(clippy::eq_op)]
+    let finite = (val - val).eq_(zero);
+    (val, redo.or(finite.not()))
+}
+
+/// `kernel::speed_integral` (general branch): L·I2.
+#[inline(always)]
+fn speed_integral<const N: usize>(
+    k: &K,
+    h: V<N>,
+    h2: V<N>,
+    inv_h: V<N>,
+    s0: V<N>,
+    s1: V<N>,
+    b_re: V<N>,
+) -> V<N> {
+    let link = k.link;
+    let om = link.omega;
+    let kap2 = k.kap2;
+    let q_re = b_re * b_re - h2 * k.om2 + kap2;
+    let q_imh = b_re * k.two_om;
+    let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
+    let qpos = q_re.ge(V::s(0.0));
+    let root = ((q_abs + sel(qpos, q_re, -q_re)) * 0.5).sqrt();
+    // q_re ≥ 0: λ = (root, q_imh/(2 root)) (0 if root = 0);
+    // q_re < 0: Im λ = ±root, Re λ = h q_imh/(2 Im λ).
+    let im = sel(q_imh.lt_(V::s(0.0)), -root, root);
+    let qd = sel(qpos, q_imh, h * q_imh) / (sel(qpos, root, im) * 2.0);
+    let l_re = sel(qpos, root, qd);
+    let l_imh = sel(qpos, sel(root.gt(V::s(0.0)), qd, V::s(0.0)), im * inv_h);
+    // λ ± β
+    let bpos = b_re.ge(V::s(0.0));
+    let cr = sel(bpos, l_re + b_re, l_re - b_re);
+    let ci = sel(bpos, l_imh + om, l_imh - om);
+    let f = V::s(1.0) / (cr * cr + h2 * ci * ci) * kap2;
+    let sr = cr * f;
+    let si = -(ci * f);
+    let (lp_r, lp_i) = (sel(bpos, cr, sr), sel(bpos, ci, si));
+    let (lm_r, lm_i) = (sel(bpos, sr, cr), sel(bpos, si, ci));
+    let (lnp, argp) = term(link.sp0, link.sp1, lm_r, lm_i, h, h2, inv_h);
+    let (lnm, argm) = term(link.sm0, link.sm1, lp_r, lp_i, h, h2, inv_h);
+    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
+    let theta_h = atan2_over_h(V::s(link.len), s0 * s1 + h2, h, inv_h);
+    let re_ln = lnp + lnm - ls;
+    let im_ln_h = argp + argm - theta_h;
+    V::s(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// The change of ln P± over the link (`term` in kernel::speed_integral).
+#[inline(always)]
+fn term<const N: usize>(
+    sa0: f64,
+    sa1: f64,
+    c_r: V<N>,
+    c_i: V<N>,
+    h: V<N>,
+    h2: V<N>,
+    inv_h: V<N>,
+) -> (V<N>, V<N>) {
+    let dp = sa1 - sa0;
+    let r0 = c_r + sa0;
+    let r1 = c_r + sa1;
+    let im2 = h2 * c_i * c_i;
+    let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
+    (ln_mod, atan2_over_h(-(c_i * dp), r0 * r1 + im2, h, inv_h))
+}
+
+/// One piece of `kernel::abs_linear_integral`: ∫_a^b (s − s_v)/(s² + h²) ds.
+#[inline(always)]
+fn piece<const N: usize>(
+    a: V<N>,
+    b: V<N>,
+    width: V<N>,
+    h: V<N>,
+    h2: V<N>,
+    inv_h: V<N>,
+    sv: V<N>,
+) -> V<N> {
+    let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
+    let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
+    half_ln - sv * theta_over_h
+}
+
+/// `kernel::abs_linear_integral`: ∫ |s − s_v|/(s² + h²) ds over [s0, s1].
+#[inline(always)]
+fn abs_linear_integral<const N: usize>(
+    len: f64,
+    s0: V<N>,
+    s1: V<N>,
+    h: V<N>,
+    h2: V<N>,
+    inv_h: V<N>,
+    sv: V<N>,
+) -> V<N> {
+    let before = sv.le_(s0);
+    let after = sv.ge(s1);
+    let inside = before.or(after).not();
+    let pa = piece(
+        sel(inside, sv, s0),
+        s1,
+        sel(inside, s1 - sv, V::s(len)),
+        h,
+        h2,
+        inv_h,
+        sv,
+    );
+    let pb = if inside.any() {
+        piece(s0, sv, sv - s0, h, h2, inv_h, sv)
+    } else {
+        V::s(0.0)
+    };
+    sel(before, pa, sel(after, -pa, pa - pb))
+}
+
+/// `kernel::far_field`: (I2, I3) by the series about the link's midpoint.
+#[inline(always)]
+fn far_field<const N: usize>(k: &K, dc: &[V<N>; 3]) -> (V<N>, V<N>) {
+    let link = k.link;
+    let mu = link.moments.get_or_init(|| speed_moments(link));
+    let rho2 = dotvv(dc, dc);
+    let rho = rho2.sqrt();
+    let inv = V::s(1.0) / rho2;
+    let p1 = dotv(dc, &link.e) * inv * (-2.0);
+    let p2 = inv * (link.len * link.len);
+    let c0 = dotv(dc, &k.vm);
+    let c1 = dotv(dc, &k.wv) - k.c1k;
+    let c2 = V::s(k.c2);
+    let (mut a_prev, mut a) = (V::s(0.0), V::s(1.0));
+    let (mut b_prev, mut b) = (V::s(0.0), V::s(1.0));
+    let mut s2 = V::s(0.0);
+    let mut s3 = V::s(0.0);
+    for kk in 0..=FAR_TERMS {
+        s2 = s2 + a * mu[kk];
+        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + c2 * TAU_MOMENT[kk + 2]);
+        let a_next = -(a * p1 + a_prev * p2);
+        let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
+        a_prev = a;
+        a = a_next;
+        b_prev = b;
+        b = b_next;
+    }
+    (s2 * inv, s3 * inv / rho)
+}
+
+/// Points per group: each link's points are sorted into near and far ones
+/// within a group, so that a block of lanes rarely needs both closed forms.
+const GROUP: usize = 256;
+
+/// The field at `points` (eq. 9). For each group of points the links are
+/// taken in order, and each link's contribution is added to every point's
+/// running sum: per point, the same sum in the same order as `field_at`.
+#[inline(always)]
+fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
+    let mut acc = [0.0f64; GROUP];
+    let mut near = [0u16; GROUP];
+    let mut far = [0u16; GROUP];
+    for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
+        let n = pts.len();
+        acc[..n].fill(0.0);
+        for k in ks {
+            let link = k.link;
+            if k.w == 0.0 {
+                for a in &mut acc[..n] {
+                    *a += 0.0;
+                }
+                continue;
+            }
+            if link.len == 0.0 {
+                for (a, r) in acc[..n].iter_mut().zip(pts) {
+                    *a += link_field::<f64>(link, r, p);
+                }
+                continue;
+            }
+            // Sort by the kernel's far-field test (only a grouping: each
+            // lane decides its regime itself in link_block).
+            let (mut nn, mut nf) = (0, 0);
+            for (i, r) in pts.iter().enumerate() {
+                let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+                if !link.at_rest && dot3(&dc, &dc) >= k.far2 {
+                    far[nf] = i as u16;
+                    nf += 1;
+                } else {
+                    near[nn] = i as u16;
+                    nn += 1;
+                }
+            }
+            for idx in [&near[..nn], &far[..nf]] {
+                for blk in idx.chunks(N) {
+                    let cnt = blk.len();
+                    let mut r = [V::<N>::s(0.0); 3];
+                    for l in 0..N {
+                        // pad a partial block with copies of its last point
+                        let q = &pts[blk[l.min(cnt - 1)] as usize];
+                        r[0].0[l] = q[0];
+                        r[1].0[l] = q[1];
+                        r[2].0[l] = q[2];
+                    }
+                    let (v, redo) = link_block(k, p, &r);
+                    for l in 0..cnt {
+                        let i = blk[l] as usize;
+                        let val = if redo.0[l] != 0 {
+                            link_field::<f64>(link, &pts[i], p)
+                        } else {
+                            v.0[l]
+                        };
+                        acc[i] += val;
+                    }
+                }
+            }
+        }
+        out.copy_from_slice(&acc[..n]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn field_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
+    field_lanes::<8>(points, ks, p, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn field_avx2(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
+    field_lanes::<4>(points, ks, p, out)
+}
+
+fn field_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
+    field_lanes::<4>(points, ks, p, out)
+}
+
+/// Which lane width to use; all give the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    Generic,
+    Avx2,
+    Avx512,
+}
+
+/// The widest lanes this CPU runs.
+pub(crate) fn best_isa() -> Isa {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return Isa::Avx512;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Isa::Avx2;
+        }
+    }
+    Isa::Generic
+}
+
+/// The field at every point of `points` (a chunk), written to `out`.
+pub(crate) fn field_chunk(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [f64],
+    isa: Isa,
+) {
+    assert_eq!(points.len(), out.len());
+    let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the feature was detected at run time (best_isa).
+        Isa::Avx512 => unsafe { field_avx512(points, &ks, p, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx2 => unsafe { field_avx2(points, &ks, p, out) },
+        _ => field_generic(points, &ks, p, out),
+    }
+}
+
+/// The lanes against the scalar kernel: every point's value must be
+/// bit-identical to `batch::field_at` (and to the value of the gradient
+/// path), whatever the lane width, block position or batch, in every regime.
+#[cfg(test)]
+mod tests {
+
+    use crate::batch::{self, Isa};
+    use crate::kernel::{Link, Params};
+    use crate::real;
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn sym(&mut self) -> f64 {
+            2.0 * self.unit() - 1.0
+        }
+        fn v3(&mut self, s: f64) -> [f64; 3] {
+            [s * self.sym(), s * self.sym(), s * self.sym()]
+        }
+        fn mag(&mut self, lo: f64, hi: f64) -> f64 {
+            10f64.powf(lo + (hi - lo) * self.unit())
+        }
+        fn pick(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+    }
+
+    fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    }
+    fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+        [a[0] * s, a[1] * s, a[2] * s]
+    }
+    fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    }
+
+    /// A link in one of the kinematic situations the kernel distinguishes.
+    fn random_link(rng: &mut Rng) -> ([f64; 3], [f64; 3], [f64; 3], [f64; 3]) {
+        let ra = rng.v3(1.0);
+        let rb = match rng.pick(8) {
+            0 => ra, // zero length
+            1 => {
+                let d = rng.v3(1e-6);
+                add(ra, d)
+            } // very short
+            _ => {
+                let m = rng.mag(-1.0, 0.5);
+                add(ra, rng.v3(m))
+            }
+        };
+        let (va, vb) = match rng.pick(9) {
+            0 => ([0.0; 3], [0.0; 3]),    // at rest
+            1 => ([0.0; 3], rng.v3(1.0)), // one end at rest
+            2 => {
+                let v = rng.v3(1.0);
+                (v, v) // translation
+            }
+            3 => {
+                let v = rng.v3(1.0);
+                (v, scale(v, -0.7 * rng.unit())) // parallel, speed vanishing inside
+            }
+            4 => {
+                // rotation about an axis through a point of the link
+                let w = rng.v3(2.0);
+                let c = add(ra, scale(add(rb, scale(ra, -1.0)), rng.unit()));
+                (
+                    cross(w, add(ra, scale(c, -1.0))),
+                    cross(w, add(rb, scale(c, -1.0))),
+                )
+            }
+            5 => {
+                let w = rng.v3(2.0);
+                (cross(w, ra), cross(w, rb)) // rotation about the origin
+            }
+            6 => (rng.v3(1e3), rng.v3(1e-3)),
+            _ => (rng.v3(1.0), rng.v3(1.0)),
+        };
+        (ra, va, rb, vb)
+    }
+
+    fn random_point(rng: &mut Rng, links: &[([f64; 3], [f64; 3], [f64; 3], [f64; 3])]) -> [f64; 3] {
+        let (ra, _, rb, _) = links[rng.pick(links.len())];
+        let e = add(rb, scale(ra, -1.0));
+        let t = 2.0 * rng.sym() + 0.5;
+        let on_line = add(ra, scale(e, t));
+        match rng.pick(10) {
+            0 => on_line, // on the line (or the link)
+            1 => {
+                let m = rng.mag(-12.0, -3.0);
+                add(on_line, rng.v3(m))
+            } // next to it
+            2 => add(ra, scale(e, rng.unit())), // on the link
+            3 => {
+                if rng.pick(2) == 0 {
+                    ra
+                } else {
+                    rb
+                }
+            } // at an end
+            4 => {
+                let m = rng.mag(0.5, 6.0);
+                rng.v3(m)
+            } // far
+            5 => {
+                let m = rng.mag(-9.0, -1.0);
+                add(ra, rng.v3(m))
+            } // near an end
+            _ => rng.v3(2.0),
+        }
+    }
+
+    fn isas() -> Vec<Isa> {
+        vec![Isa::Generic, Isa::Avx2, Isa::Avx512]
+    }
+
+    fn bits(x: &[f64]) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    fn check_scene(pts: &[[f64; 3]], links: &[Link], p: &Params) {
+        let want: Vec<f64> = pts.iter().map(|r| batch::field_at(r, links, p)).collect();
+        let mut grad = vec![(0.0, [0.0; 3]); pts.len()];
+        batch::field_gradient(pts, links, p, &mut grad);
+        let gv: Vec<f64> = grad.iter().map(|g| g.0).collect();
+        assert_eq!(bits(&gv), bits(&want), "gradient path value vs field_at");
+        for isa in isas() {
+            let mut got = vec![0.0; pts.len()];
+            if batch::field_with_isa(pts, links, p, &mut got, isa).is_none() {
+                continue;
+            }
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "{isa:?}: point {i} {:?}: lanes {g:e}, scalar {w:e}",
+                    pts[i]
+                );
+            }
+            // every offset into a block: drop the first j points
+            for j in 1..9.min(pts.len()) {
+                let mut part = vec![0.0; pts.len() - j];
+                batch::field_with_isa(&pts[j..], links, p, &mut part, isa).unwrap();
+                assert_eq!(bits(&part), bits(&want[j..]), "{isa:?}: offset {j}");
+            }
+        }
+        let mut got = vec![0.0; pts.len()];
+        batch::field(pts, links, p, &mut got);
+        assert_eq!(bits(&got), bits(&want), "batch::field");
+    }
+
+    #[test]
+    fn lanes_match_scalar_kernel_in_every_regime() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        for scene in 0..300 {
+            let n_links = 1 + rng.pick(7);
+            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
+            let links: Vec<Link> = raw
+                .iter()
+                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+                .collect();
+            let n = 1 + rng.pick(70);
+            let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
+            let p = Params {
+                k1: [1.0, 0.0, 0.7][scene % 3],
+                k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
+                gamma: 1.0 + (scene % 5) as f64 * 0.4,
+                length_weighted: scene % 2 == 1,
+            };
+            check_scene(&pts, &links, &p);
+        }
+    }
+
+    /// The benchmark scene (benches/conftest.py): a 7-link arm turning about two
+    /// axes, points uniform over its workspace.
+    #[test]
+    fn lanes_match_scalar_kernel_on_robot_scene() {
+        let joints = [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.333],
+            [0.0, 0.1, 0.55],
+            [0.15, 0.1, 0.75],
+            [0.35, 0.05, 0.8],
+            [0.5, 0.0, 0.7],
+            [0.6, -0.05, 0.6],
+            [0.65, -0.05, 0.5],
+        ];
+        let (w1, w2) = ([0.2, -0.3, 1.0], [0.5, 0.8, -0.2]);
+        let v: Vec<[f64; 3]> = joints
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                let mut v = cross(w1, p);
+                if i >= 3 {
+                    v = add(v, cross(w2, add(p, scale(joints[3], -1.0))));
+                }
+                v
+            })
+            .collect();
+        let links: Vec<Link> = (0..7)
+            .map(|i| Link::new(joints[i], v[i], joints[i + 1], v[i + 1]))
+            .collect();
+        let mut rng = Rng(7);
+        let pts: Vec<[f64; 3]> = (0..5000)
+            .map(|_| {
+                [
+                    -0.8 + 2.0 * rng.unit(),
+                    -1.0 + 2.0 * rng.unit(),
+                    -0.2 + 1.7 * rng.unit(),
+                ]
+            })
+            .collect();
+        for lw in [false, true] {
+            let p = Params {
+                length_weighted: lw,
+                ..Params::default()
+            };
+            check_scene(&pts, &links, &p);
+        }
+    }
+
+    /// The branch-free ln1p and atan2 the kernel uses against libm.
+    #[test]
+    fn elementary_functions_match_libm() {
+        let ulps = |a: f64, b: f64| {
+            if a == b {
+                0.0
+            } else {
+                (a - b).abs() / (f64::EPSILON * a.abs().max(b.abs()))
+            }
+        };
+        let mut rng = Rng(99);
+        for _ in 0..1_000_000 {
+            let x = rng.mag(-300.0, 300.0);
+            assert!(ulps(real::ln1p(x), x.ln_1p()) <= 1.0, "ln1p({x:e})");
+            let x = -rng.mag(-300.0, -1e-15);
+            assert!(ulps(real::ln1p(x), x.ln_1p()) <= 1.0, "ln1p({x:e})");
+            let (y, x) = (
+                rng.sym() * rng.mag(-200.0, 200.0),
+                rng.sym() * rng.mag(-200.0, 200.0),
+            );
+            assert!(
+                ulps(real::atan2(y, x), y.atan2(x)) <= 1.5,
+                "atan2({y:e}, {x:e})"
+            );
+            let u = rng.sym() * rng.mag(-30.0, 30.0);
+            assert!(ulps(real::atan2(u, 1.0), u.atan()) <= 1.5, "atan({u:e})");
+        }
+    }
+}
