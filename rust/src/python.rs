@@ -4,7 +4,9 @@
 //! extension safe when it is called directly.
 
 use numpy::ndarray::ArrayView2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -35,6 +37,17 @@ fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
     Ok(out)
 }
 
+/// A read-only view of a float64 array without numpy's borrow tracking.
+///
+/// Safe here because every array is copied into Rust-owned memory
+/// (`rows3`) before the GIL can be released, and no Python code runs while
+/// the view lives, so nothing can write to the array in between. This saves
+/// the borrow-table bookkeeping that dominates a small call.
+fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
+    // SAFETY: see above; the view does not outlive this call's GIL hold.
+    unsafe { a.as_array() }
+}
+
 fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
     let a = a.as_array();
     if a.len() != 3 || !a.iter().all(|x| x.is_finite()) {
@@ -46,15 +59,15 @@ fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
 }
 
 fn links(
-    ra: PyReadonlyArray2<'_, f64>,
-    va: PyReadonlyArray2<'_, f64>,
-    rb: PyReadonlyArray2<'_, f64>,
-    vb: PyReadonlyArray2<'_, f64>,
+    ra: &Bound<'_, PyArray2<f64>>,
+    va: &Bound<'_, PyArray2<f64>>,
+    rb: &Bound<'_, PyArray2<f64>>,
+    vb: &Bound<'_, PyArray2<f64>>,
 ) -> PyResult<Vec<Link>> {
-    let ra = rows3(ra.as_array(), "r_a")?;
-    let va = rows3(va.as_array(), "v_a")?;
-    let rb = rows3(rb.as_array(), "r_b")?;
-    let vb = rows3(vb.as_array(), "v_b")?;
+    let ra = rows3(view2(ra), "r_a")?;
+    let va = rows3(view2(va), "v_a")?;
+    let rb = rows3(view2(rb), "r_b")?;
+    let vb = rows3(view2(vb), "v_b")?;
     for (name, n) in [("v_a", va.len()), ("r_b", rb.len()), ("v_b", vb.len())] {
         if n != ra.len() {
             return Err(PyValueError::new_err(format!(
@@ -131,17 +144,17 @@ fn link_integrals(
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
-    r_a: PyReadonlyArray2<'py, f64>,
-    v_a: PyReadonlyArray2<'py, f64>,
-    r_b: PyReadonlyArray2<'py, f64>,
-    v_b: PyReadonlyArray2<'py, f64>,
+    points: &Bound<'py, PyArray2<f64>>,
+    r_a: &Bound<'py, PyArray2<f64>>,
+    v_a: &Bound<'py, PyArray2<f64>>,
+    r_b: &Bound<'py, PyArray2<f64>>,
+    v_b: &Bound<'py, PyArray2<f64>>,
     k1: f64,
     k2: f64,
     gamma: f64,
     weighting: u8,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let pts = rows3(points.as_array(), "points")?;
+    let pts = rows3(view2(points), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
     let out = run_kernel(py, pts.len() * links.len(), || {
@@ -156,17 +169,17 @@ fn cumulative_field<'py>(
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field_gradient<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
-    r_a: PyReadonlyArray2<'py, f64>,
-    v_a: PyReadonlyArray2<'py, f64>,
-    r_b: PyReadonlyArray2<'py, f64>,
-    v_b: PyReadonlyArray2<'py, f64>,
+    points: &Bound<'py, PyArray2<f64>>,
+    r_a: &Bound<'py, PyArray2<f64>>,
+    v_a: &Bound<'py, PyArray2<f64>>,
+    r_b: &Bound<'py, PyArray2<f64>>,
+    v_b: &Bound<'py, PyArray2<f64>>,
     k1: f64,
     k2: f64,
     gamma: f64,
     weighting: u8,
 ) -> PyResult<ValuesAndGradients<'py>> {
-    let pts = rows3(points.as_array(), "points")?;
+    let pts = rows3(view2(points), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
     let (vals, grads) = run_kernel(py, pts.len() * links.len(), || {
@@ -186,17 +199,17 @@ fn cumulative_field_gradient<'py>(
 #[allow(clippy::too_many_arguments)]
 fn danger_vector<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
-    r_a: PyReadonlyArray2<'py, f64>,
-    v_a: PyReadonlyArray2<'py, f64>,
-    r_b: PyReadonlyArray2<'py, f64>,
-    v_b: PyReadonlyArray2<'py, f64>,
+    points: &Bound<'py, PyArray2<f64>>,
+    r_a: &Bound<'py, PyArray2<f64>>,
+    v_a: &Bound<'py, PyArray2<f64>>,
+    r_b: &Bound<'py, PyArray2<f64>>,
+    v_b: &Bound<'py, PyArray2<f64>>,
     k1: f64,
     k2: f64,
     gamma: f64,
     weighting: u8,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let pts = rows3(points.as_array(), "points")?;
+    let pts = rows3(view2(points), "points")?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
     let flat = run_kernel(py, pts.len() * links.len(), || {
