@@ -3,7 +3,7 @@
 
     python benches/run_benchmarks.py [extra pytest args]
 
-1. Runs ``pytest benches --benchmark-enable --benchmark-json=…`` in a
+1. Runs ``pytest benches/test_bench_field.py --benchmark-enable --benchmark-json=…`` in a
    subprocess (the environment is passed through unchanged) and prints one
    table: case, implementation, mean time (and the minimum, a guide on a
    shared machine), ns per link-point and ratio vs dangerfield (both from the
@@ -59,7 +59,7 @@ def run_pytest(extra) -> dict:
             sys.executable,
             "-m",
             "pytest",
-            str(HERE),
+            str(HERE / "test_bench_field.py"),
             "--benchmark-enable",
             f"--benchmark-json={path}",
             "-q",
@@ -78,6 +78,8 @@ def timing_table(data: dict):
     rows = {}
     for b in data["benchmarks"]:
         info = b["extra_info"]
+        if "link_points" not in info:
+            continue
         rows.setdefault(info["case"], []).append(
             (info["implementation"], b["stats"]["mean"], b["stats"]["min"], info["link_points"])
         )
