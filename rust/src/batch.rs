@@ -53,6 +53,12 @@ pub fn field_gradient_at(r: &[f64; 3], links: &[Link], p: &Params) -> (f64, [f64
 #[inline]
 pub fn danger_vector_at(r: &[f64; 3], links: &[Link], p: &Params) -> [f64; 3] {
     let (v, g) = field_gradient_at(r, links, p);
+    danger_from(v, g)
+}
+
+/// CDF ∇CDF/|∇CDF| from the field and its gradient (see [`danger_vector_at`]).
+#[inline(always)]
+fn danger_from(v: f64, g: [f64; 3]) -> [f64; 3] {
     let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     if !v.is_finite() || n == 0.0 {
         return [0.0; 3];
@@ -106,17 +112,90 @@ pub fn field(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [f64]) {
     }
 }
 
+/// The field and its gradient at every point. Points go through the vector
+/// lanes of `simd`, which give, point by point, the bits of
+/// [`field_gradient_at`] (whose values are those of [`field_at`]).
 pub fn field_gradient(
     points: &[[f64; 3]],
     links: &[Link],
     p: &Params,
     out: &mut [(f64, [f64; 3])],
 ) {
-    run(points, links, out, |r| field_gradient_at(r, links, p));
+    assert_eq!(points.len(), out.len());
+    if points.len() < SIMD_MIN_POINTS {
+        run(points, links, out, |r| field_gradient_at(r, links, p));
+        return;
+    }
+    let isa = simd::best_isa();
+    let work = points.len().saturating_mul(links.len().max(1));
+    if work < PARALLEL_WORK {
+        simd::gradient_chunk(points, links, p, out, isa);
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .for_each(|(oc, pc)| simd::gradient_chunk(pc, links, p, oc, isa));
+    }
 }
 
+/// The danger vector at every point: [`danger_vector_at`]'s bits, from the
+/// gradients of [`field_gradient`].
 pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [[f64; 3]]) {
-    run(points, links, out, |r| danger_vector_at(r, links, p));
+    assert_eq!(points.len(), out.len());
+    if points.len() < SIMD_MIN_POINTS {
+        run(points, links, out, |r| danger_vector_at(r, links, p));
+        return;
+    }
+    let isa = simd::best_isa();
+    let chunk = |pc: &[[f64; 3]], oc: &mut [[f64; 3]]| {
+        let mut fg = [(0.0, [0.0; 3]); CHUNK];
+        for (pp, oo) in pc.chunks(CHUNK).zip(oc.chunks_mut(CHUNK)) {
+            let fg = &mut fg[..pp.len()];
+            simd::gradient_chunk(pp, links, p, fg, isa);
+            for (o, &(v, g)) in oo.iter_mut().zip(fg.iter()) {
+                *o = danger_from(v, g);
+            }
+        }
+    };
+    let work = points.len().saturating_mul(links.len().max(1));
+    if work < PARALLEL_WORK {
+        chunk(points, out);
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .for_each(|(oc, pc)| chunk(pc, oc));
+    }
+}
+
+/// Whether this CPU runs the vector lanes of `isa`.
+fn isa_available(isa: Isa) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    let ok = match isa {
+        Isa::Generic => true,
+        Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+        Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let ok = isa == Isa::Generic;
+    ok
+}
+
+/// [`field_gradient`] through the vector lanes of one instruction set,
+/// whatever the batch size; `None` if this CPU lacks it. For tests: every
+/// choice must give the bits of [`field_gradient_at`].
+#[doc(hidden)]
+pub fn field_gradient_with_isa(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [(f64, [f64; 3])],
+    isa: Isa,
+) -> Option<()> {
+    if isa_available(isa) {
+        simd::gradient_chunk(points, links, p, out, isa);
+        Some(())
+    } else {
+        None
+    }
 }
 
 /// [`field`] through the vector lanes of one instruction set, whatever the
@@ -130,15 +209,7 @@ pub fn field_with_isa(
     out: &mut [f64],
     isa: Isa,
 ) -> Option<()> {
-    #[cfg(target_arch = "x86_64")]
-    let ok = match isa {
-        Isa::Generic => true,
-        Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-        Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let ok = isa == Isa::Generic;
-    if ok {
+    if isa_available(isa) {
         simd::field_chunk(points, links, p, out, isa);
         Some(())
     } else {

@@ -17,7 +17,8 @@
 //!   non-finite lane; per link: zero-length links.
 //!
 //! A point's value therefore does not depend on its lane, its block, or
-//! whether it went through the vector or the scalar code.
+//! whether it went through the vector or the scalar code. The gradient path
+//! (`grad`) does the same for `kernel::link_field::<Dual3>`.
 
 // Lane loops index every array by the lane number on purpose: one body, one
 // lane, the same operations as the scalar kernel.
@@ -29,6 +30,9 @@ use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS, TAU_MOMENT,
 };
 use crate::real::{atan2_lanes, ln1p_lanes, log_split_bits, Lanes, SIGN_BIT};
+
+mod grad;
+pub(crate) use grad::gradient_chunk;
 
 /// N f64 lanes.
 #[derive(Clone, Copy)]
@@ -872,6 +876,55 @@ mod tests {
         let mut got = vec![0.0; pts.len()];
         batch::field(pts, links, p, &mut got);
         assert_eq!(bits(&got), bits(&want), "batch::field");
+        check_gradient(pts, links, p);
+    }
+
+    fn gbits(x: &[(f64, [f64; 3])]) -> Vec<[u64; 4]> {
+        x.iter()
+            .map(|(v, g)| [v.to_bits(), g[0].to_bits(), g[1].to_bits(), g[2].to_bits()])
+            .collect()
+    }
+
+    /// The gradient lanes against `batch::field_gradient_at` (scalar `Dual3`),
+    /// bit for bit, for every lane width and block offset; the danger vector
+    /// against `batch::danger_vector_at`.
+    fn check_gradient(pts: &[[f64; 3]], links: &[Link], p: &Params) {
+        let want: Vec<(f64, [f64; 3])> = pts
+            .iter()
+            .map(|r| batch::field_gradient_at(r, links, p))
+            .collect();
+        let wb = gbits(&want);
+        for isa in isas() {
+            let mut got = vec![(0.0, [0.0; 3]); pts.len()];
+            if batch::field_gradient_with_isa(pts, links, p, &mut got, isa).is_none() {
+                continue;
+            }
+            for (i, (g, w)) in gbits(&got).iter().zip(&wb).enumerate() {
+                assert_eq!(
+                    g, w,
+                    "{isa:?}: gradient at point {i} {:?}: lanes {:?}, scalar {:?}",
+                    pts[i], got[i], want[i]
+                );
+            }
+            for j in 1..9.min(pts.len()) {
+                let mut part = vec![(0.0, [0.0; 3]); pts.len() - j];
+                batch::field_gradient_with_isa(&pts[j..], links, p, &mut part, isa).unwrap();
+                assert_eq!(gbits(&part), wb[j..], "{isa:?}: gradient offset {j}");
+            }
+        }
+        let mut got = vec![(0.0, [0.0; 3]); pts.len()];
+        batch::field_gradient(pts, links, p, &mut got);
+        assert_eq!(gbits(&got), wb, "batch::field_gradient");
+        let mut dv = vec![[0.0; 3]; pts.len()];
+        batch::danger_vector(pts, links, p, &mut dv);
+        for (i, d) in dv.iter().enumerate() {
+            let w = batch::danger_vector_at(&pts[i], links, p);
+            assert_eq!(
+                d.map(f64::to_bits),
+                w.map(f64::to_bits),
+                "danger vector {i}"
+            );
+        }
     }
 
     #[test]

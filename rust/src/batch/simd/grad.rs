@@ -1,0 +1,666 @@
+//! The gradient path over blocks of points in vector lanes.
+//!
+//! `kernel::link_field::<Dual3>` is the definition. As the value lanes of the
+//! parent module do for `f64`, this evaluates the closed forms for N points
+//! at once with [`D`], N lanes of `Dual3`: each lane runs exactly the IEEE
+//! operations `Dual3` runs for that point (value and three partials, same
+//! association, constants carried as duals with zero gradient where the
+//! kernel carries them so, no FMA), so a lane gives the scalar gradient's
+//! bits. Branches of the kernel are selects; the lanes the parent module
+//! hands to the scalar kernel (and any lane with a non-finite value or
+//! partial) are recomputed by `link_field::<Dual3>`. The value part is the
+//! value path's value, so both paths return the same bits.
+
+// Lane loops index every array by the lane number on purpose.
+#![allow(clippy::needless_range_loop)]
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use super::{diff_sum, dotv, dotvv, sel, Isa, GROUP, K, M, V};
+use crate::kernel::{
+    link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
+};
+use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes};
+
+/// N lanes of [`Dual3`]: values and the three partials.
+#[derive(Clone, Copy)]
+struct D<const N: usize> {
+    v: V<N>,
+    g: [V<N>; 3],
+}
+
+impl<const N: usize> D<N> {
+    /// `Dual3::cst`.
+    #[inline(always)]
+    fn c(x: f64) -> D<N> {
+        D {
+            v: V::s(x),
+            g: [V::s(0.0); 3],
+        }
+    }
+    /// A lane value with a gradient common to all lanes.
+    #[inline(always)]
+    fn seed(v: V<N>, g: [f64; 3]) -> D<N> {
+        D {
+            v,
+            g: [V::s(g[0]), V::s(g[1]), V::s(g[2])],
+        }
+    }
+    #[inline(always)]
+    fn chain(self, v: V<N>, d: V<N>) -> D<N> {
+        D {
+            v,
+            g: [self.g[0] * d, self.g[1] * d, self.g[2] * d],
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> D<N> {
+        let s = self.v.sqrt();
+        self.chain(s, V::s(0.5) / s)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> D<N> {
+        self.chain(ln1p_lanes(self.v), V::s(1.0) / (V::s(1.0) + self.v))
+    }
+    /// `Dual3::atan2` (self = y).
+    #[inline(always)]
+    fn atan2(self, x: D<N>) -> D<N> {
+        let r2 = x.v * x.v + self.v * self.v;
+        let (a, b) = (x.v / r2, -self.v / r2);
+        D {
+            v: atan2_lanes(self.v, x.v),
+            g: [
+                a * self.g[0] + b * x.g[0],
+                a * self.g[1] + b * x.g[1],
+                a * self.g[2] + b * x.g[2],
+            ],
+        }
+    }
+    /// `Real::abs`.
+    #[inline(always)]
+    fn abs(self) -> D<N> {
+        dsel(self.v.lt_(V::s(0.0)), -self, self)
+    }
+    /// `Real::max0`.
+    #[inline(always)]
+    fn max0(self) -> D<N> {
+        dsel(self.v.gt(V::s(0.0)), self, D::c(0.0))
+    }
+    /// `Real::recip`: cst(1) / self.
+    #[inline(always)]
+    fn recip(self) -> D<N> {
+        D::c(1.0) / self
+    }
+    /// Lanes whose value and partials are all finite.
+    #[inline(always)]
+    #[allow(clippy::eq_op)]
+    fn finite(self) -> M<N> {
+        let z = V::s(0.0);
+        (self.v - self.v)
+            .eq_(z)
+            .and((self.g[0] - self.g[0]).eq_(z))
+            .and((self.g[1] - self.g[1]).eq_(z))
+            .and((self.g[2] - self.g[2]).eq_(z))
+    }
+}
+
+#[inline(always)]
+fn dsel<const N: usize>(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
+    D {
+        v: sel(m, a.v, b.v),
+        g: [
+            sel(m, a.g[0], b.g[0]),
+            sel(m, a.g[1], b.g[1]),
+            sel(m, a.g[2], b.g[2]),
+        ],
+    }
+}
+
+impl<const N: usize> Add for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn add(self, o: D<N>) -> D<N> {
+        D {
+            v: self.v + o.v,
+            g: [self.g[0] + o.g[0], self.g[1] + o.g[1], self.g[2] + o.g[2]],
+        }
+    }
+}
+impl<const N: usize> Sub for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn sub(self, o: D<N>) -> D<N> {
+        D {
+            v: self.v - o.v,
+            g: [self.g[0] - o.g[0], self.g[1] - o.g[1], self.g[2] - o.g[2]],
+        }
+    }
+}
+impl<const N: usize> Mul for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn mul(self, o: D<N>) -> D<N> {
+        D {
+            v: self.v * o.v,
+            g: [
+                self.g[0] * o.v + self.v * o.g[0],
+                self.g[1] * o.v + self.v * o.g[1],
+                self.g[2] * o.v + self.v * o.g[2],
+            ],
+        }
+    }
+}
+impl<const N: usize> Div for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn div(self, o: D<N>) -> D<N> {
+        let q = self.v / o.v;
+        let inv = V::s(1.0) / o.v;
+        D {
+            v: q,
+            g: [
+                (self.g[0] - q * o.g[0]) * inv,
+                (self.g[1] - q * o.g[1]) * inv,
+                (self.g[2] - q * o.g[2]) * inv,
+            ],
+        }
+    }
+}
+impl<const N: usize> Neg for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn neg(self) -> D<N> {
+        D {
+            v: -self.v,
+            g: [-self.g[0], -self.g[1], -self.g[2]],
+        }
+    }
+}
+impl<const N: usize> Add<f64> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn add(self, o: f64) -> D<N> {
+        D {
+            v: self.v + o,
+            g: self.g,
+        }
+    }
+}
+impl<const N: usize> Sub<f64> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn sub(self, o: f64) -> D<N> {
+        D {
+            v: self.v - o,
+            g: self.g,
+        }
+    }
+}
+impl<const N: usize> Mul<f64> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn mul(self, o: f64) -> D<N> {
+        self.chain(self.v * o, V::s(o))
+    }
+}
+impl<const N: usize> Div<f64> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn div(self, o: f64) -> D<N> {
+        self.chain(self.v / o, V::s(1.0 / o))
+    }
+}
+
+/// `kernel::dot_t`.
+#[inline(always)]
+fn dot_t<const N: usize>(a: &[D<N>; 3], b: &[f64; 3]) -> D<N> {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `kernel::ln_ratio`.
+#[inline(always)]
+fn ln_ratio<const N: usize>(m0: D<N>, m1: D<N>, diff: D<N>) -> D<N> {
+    let up = m1.v.ge(m0.v);
+    let y = (dsel(up, diff, -diff) / dsel(up, m0, m1)).ln_1p();
+    dsel(up, y, -y)
+}
+
+/// `kernel::atan2_over_h`.
+#[inline(always)]
+fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> {
+    let pos = x.v.gt(V::s(0.0));
+    let ratio = y / x;
+    let u = h * ratio;
+    let small = pos.and(u.v.abs_bits().lt_(V::s(1e-3)));
+    let u2 = u * u;
+    let series = D::c(1.0) - u2 * (D::c(1.0 / 3.0) - u2 * (D::c(0.2) - u2 * (1.0 / 7.0)));
+    let a = dsel(pos, u, h * y).atan2(dsel(pos, D::c(1.0), x));
+    dsel(small, ratio * series, a * inv_h)
+}
+
+/// `term` in `kernel::speed_integral`.
+#[inline(always)]
+fn term<const N: usize>(
+    sa0: f64,
+    sa1: f64,
+    c_r: D<N>,
+    c_i: D<N>,
+    h: D<N>,
+    h2: D<N>,
+    inv_h: D<N>,
+) -> (D<N>, D<N>) {
+    let dp = sa1 - sa0;
+    let r0 = c_r + sa0;
+    let r1 = c_r + sa1;
+    let im2 = h2 * c_i * c_i;
+    let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
+    (ln_mod, atan2_over_h(-(c_i * dp), r0 * r1 + im2, h, inv_h))
+}
+
+/// `kernel::speed_integral`, general branch: L·I2.
+#[inline(always)]
+fn speed_integral<const N: usize>(
+    k: &K,
+    h: D<N>,
+    h2: D<N>,
+    inv_h: D<N>,
+    s0: D<N>,
+    s1: D<N>,
+    b_re: D<N>,
+) -> D<N> {
+    let link = k.link;
+    let om = link.omega;
+    let kap2 = k.kap2;
+    let zero = V::s(0.0);
+    let q_re = b_re * b_re - h2 * k.om2 + kap2;
+    let q_imh = b_re * k.two_om;
+    let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
+    let qpos = q_re.v.ge(zero);
+    let root = ((q_abs + dsel(qpos, q_re, -q_re)) * 0.5).sqrt();
+    let im = dsel(q_imh.v.lt_(zero), -root, root);
+    let qd = dsel(qpos, q_imh, h * q_imh) / (dsel(qpos, root, im) * 2.0);
+    let l_re = dsel(qpos, root, qd);
+    let l_imh = dsel(qpos, dsel(root.v.gt(zero), qd, D::c(0.0)), im * inv_h);
+    let bpos = b_re.v.ge(zero);
+    let cr = dsel(bpos, l_re + b_re, l_re - b_re);
+    let ci = dsel(bpos, l_imh + om, l_imh - om);
+    let f = (cr * cr + h2 * ci * ci).recip() * kap2;
+    let sr = cr * f;
+    let si = -(ci * f);
+    let (lp_r, lp_i) = (dsel(bpos, cr, sr), dsel(bpos, ci, si));
+    let (lm_r, lm_i) = (dsel(bpos, sr, cr), dsel(bpos, si, ci));
+    let (lnp, argp) = term(link.sp0, link.sp1, lm_r, lm_i, h, h2, inv_h);
+    let (lnm, argm) = term(link.sm0, link.sm1, lp_r, lp_i, h, h2, inv_h);
+    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
+    let theta_h = atan2_over_h(D::c(link.len), s0 * s1 + h2, h, inv_h);
+    let re_ln = lnp + lnm - ls;
+    let im_ln_h = argp + argm - theta_h;
+    D::c(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// One piece of `kernel::abs_linear_integral`.
+#[inline(always)]
+fn piece<const N: usize>(
+    a: D<N>,
+    b: D<N>,
+    width: D<N>,
+    h: D<N>,
+    h2: D<N>,
+    inv_h: D<N>,
+    sv: D<N>,
+) -> D<N> {
+    let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
+    let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
+    half_ln - sv * theta_over_h
+}
+
+/// `kernel::abs_linear_integral`.
+#[inline(always)]
+fn abs_linear_integral<const N: usize>(
+    len: f64,
+    s0: D<N>,
+    s1: D<N>,
+    h: D<N>,
+    h2: D<N>,
+    inv_h: D<N>,
+    sv: D<N>,
+) -> D<N> {
+    let before = sv.v.le_(s0.v);
+    let after = sv.v.ge(s1.v);
+    let inside = before.or(after).not();
+    let pa = piece(
+        dsel(inside, sv, s0),
+        s1,
+        dsel(inside, s1 - sv, D::c(len)),
+        h,
+        h2,
+        inv_h,
+        sv,
+    );
+    let pb = if inside.any() {
+        piece(s0, sv, sv - s0, h, h2, inv_h, sv)
+    } else {
+        D::c(0.0)
+    };
+    dsel(before, pa, dsel(after, -pa, pa - pb))
+}
+
+/// `kernel::far_field`.
+#[inline(always)]
+fn far_field<const N: usize>(k: &K, dc: &[D<N>; 3]) -> (D<N>, D<N>) {
+    let link = k.link;
+    let mu = link.moments.get_or_init(|| speed_moments(link));
+    let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
+    let rho = rho2.sqrt();
+    let inv = rho2.recip();
+    let p1 = dot_t(dc, &link.e) * inv * (-2.0);
+    let p2 = inv * (link.len * link.len);
+    let c0 = dot_t(dc, &k.vm);
+    let c1 = dot_t(dc, &k.wv) - k.c1k;
+    let c2 = k.c2;
+    let (mut a_prev, mut a) = (D::c(0.0), D::c(1.0));
+    let (mut b_prev, mut b) = (D::c(0.0), D::c(1.0));
+    let mut s2 = D::c(0.0);
+    let mut s3 = D::c(0.0);
+    for kk in 0..=FAR_TERMS {
+        s2 = s2 + a * mu[kk];
+        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + c2 * TAU_MOMENT[kk + 2]);
+        let a_next = -(a * p1 + a_prev * p2);
+        let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
+        a_prev = a;
+        a = a_next;
+        b_prev = b;
+        b = b_next;
+    }
+    (s2 * inv, s3 * inv / rho)
+}
+
+/// One link's contribution and its gradient for N points, and the lanes to
+/// redo in scalar (those of the value path, and any non-finite lane).
+#[inline(always)]
+fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (D<N>, M<N>) {
+    let link = k.link;
+    let len = link.len;
+    let zero = V::s(0.0);
+    // --- geometry (kernel::geometry) ---
+    let dv = [
+        diff_sum(r[0], link.ra[0]),
+        diff_sum(r[1], link.ra[1]),
+        diff_sum(r[2], link.ra[2]),
+    ];
+    let d1v = [
+        diff_sum(r[0], link.rb[0]),
+        diff_sum(r[1], link.rb[1]),
+        diff_sum(r[2], link.rb[2]),
+    ];
+    let e = &link.e;
+    let c = [
+        dv[1] * e[2] - dv[2] * e[1],
+        dv[2] * e[0] - dv[0] * e[2],
+        dv[0] * e[1] - dv[1] * e[0],
+    ];
+    let dd = dotvv(&dv, &dv);
+    let cc = dotvv(&c, &c);
+    let cross_ok = cc.gt(dd * 0.01 * len * len);
+    let il2 = link.inv_l2;
+    let nvec = [
+        (c[2] * e[1] - c[1] * e[2]) * il2,
+        (c[0] * e[2] - c[2] * e[0]) * il2,
+        (c[1] * e[0] - c[0] * e[1]) * il2,
+    ];
+    let hv = cc.sqrt() * link.inv_len;
+    let hpos = hv.gt(zero);
+    let hg = [
+        sel(hpos, nvec[0] / hv, zero),
+        sel(hpos, nvec[1] / hv, zero),
+        sel(hpos, nvec[2] / hv, zero),
+    ];
+    let rho0v = dd.sqrt();
+    let rho1v = dotvv(&d1v, &d1v).sqrt();
+    let p0 = rho0v.gt(zero);
+    let p1 = rho1v.gt(zero);
+    let g0 = [
+        sel(p0, dv[0] / rho0v, zero),
+        sel(p0, dv[1] / rho0v, zero),
+        sel(p0, dv[2] / rho0v, zero),
+    ];
+    let g1 = [
+        sel(p1, d1v[0] / rho1v, zero),
+        sel(p1, d1v[1] / rho1v, zero),
+        sel(p1, d1v[2] / rho1v, zero),
+    ];
+    let t0 = dotv(&dv, e) * il2;
+    let vf = [
+        t0 * k.wv[0] + link.va[0],
+        t0 * k.wv[1] + link.va[1],
+        t0 * k.wv[2] + link.va[2],
+    ];
+    let vf_ok = dotvv(&vf, &vf).sqrt().ge(V::s(k.speed_thr));
+    let u = &link.u;
+    let om_vec = &link.omega_vec;
+    let n_om_v = dotv(&nvec, om_vec);
+    let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
+    let alpha_g = [
+        vf[0] - uvf * u[0] + n_om_v * u[0],
+        vf[1] - uvf * u[1] + n_om_v * u[1],
+        vf[2] - uvf * u[2] + n_om_v * u[2],
+    ];
+    let omg = link.omega;
+    let alpha = D {
+        v: dotvv(&nvec, &vf),
+        g: alpha_g,
+    };
+    let beta_re = D::seed(dotv(&vf, &link.w_hat), [omg * u[0], omg * u[1], omg * u[2]]);
+    let mu = [-u[0], -u[1], -u[2]];
+    let s0 = D::seed(-dotv(&dv, u), mu);
+    let s1 = D::seed(-dotv(&d1v, u), mu);
+    let h = D { v: hv, g: hg };
+    let rho0 = D { v: rho0v, g: g0 };
+    let rho1 = D { v: rho1v, g: g1 };
+    let proj = |i: usize| {
+        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
+        g[i] += 1.0;
+        g
+    };
+    let n = [
+        D::seed(nvec[0], proj(0)),
+        D::seed(nvec[1], proj(1)),
+        D::seed(nvec[2], proj(2)),
+    ];
+    // --- link_integrals ---
+    let foot_inside = s0.v.le_(zero).and(s1.v.ge(zero));
+    let singular = rho0v
+        .eq_(zero)
+        .or(rho1v.eq_(zero))
+        .or(hv.eq_(zero).and(foot_inside));
+    let mut redo = cross_ok.and(vf_ok).not().or(singular);
+    let h2 = h * h;
+    // kernel::point_potential
+    let d0 = rho0 + s0.abs();
+    let d1 = rho1 + s1.abs();
+    let mx = (s0.max0() + (-s1).max0()) * 2.0;
+    let d01 = d0 * d1;
+    let pot = (d01 * (2.0 * len) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
+    let i1 = pot * link.inv_len;
+    let (i2, i3) = if link.at_rest {
+        (D::c(0.0), D::c(0.0))
+    } else {
+        let dcv = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+        let far = dotvv(&dcv, &dcv).ge(V::s(k.far2));
+        let (mut i2, mut i3) = (D::c(0.0), D::c(0.0));
+        if far.any() {
+            let dc = [
+                D::seed(dcv[0], [1.0, 0.0, 0.0]),
+                D::seed(dcv[1], [0.0, 1.0, 0.0]),
+                D::seed(dcv[2], [0.0, 0.0, 1.0]),
+            ];
+            (i2, i3) = far_field(k, &dc);
+        }
+        let near = far.not();
+        if near.any() {
+            // I3
+            let n_om = dot_t(&n, om_vec);
+            let beta = n_om - s0 * k.gam - k.u_va;
+            let sum_l = (s0 + s1) * len;
+            let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+            let inv_rho3 = dsel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+                / dsel(
+                    foot_inside,
+                    rho0 * rho1 * h2,
+                    (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+                );
+            let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3)
+                * link.inv_len;
+            let inv_h = h.recip();
+            // I2
+            let mut abs_lin = M::none();
+            let mut sv = D::c(0.0);
+            if omg > 0.0 {
+                sv = -beta_re * link.inv_omega;
+                let dist2 = hv * hv + sv.v * sv.v;
+                abs_lin = V::s(k.kap2).le_(dist2 * k.abs_thr).and(near);
+            }
+            let general = near.and(abs_lin.not());
+            let mut li2 = D::c(0.0);
+            if general.any() {
+                li2 = speed_integral(k, h, h2, inv_h, s0, s1, beta_re);
+            }
+            if abs_lin.any() {
+                li2 = dsel(
+                    abs_lin,
+                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * omg,
+                    li2,
+                );
+            }
+            i2 = dsel(near, li2 * link.inv_len, i2);
+            i3 = dsel(near, i3n, i3);
+        }
+        (i2, i3)
+    };
+    redo = redo.or(i1.v.eq_(V::s(f64::INFINITY)));
+    let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
+    (val, redo.or(val.finite().not()))
+}
+
+/// Adds one link's `Dual3` contribution to a point's sums as
+/// `batch::field_gradient_at` does.
+#[inline(always)]
+fn accumulate(v: &mut f64, g: &mut [f64; 3], d: Dual3) {
+    *v += d.v;
+    if d.v.is_finite() {
+        g[0] += d.g[0];
+        g[1] += d.g[1];
+        g[2] += d.g[2];
+    }
+}
+
+/// The field and its gradient at `points`: per point, the same sums in the
+/// same order as `batch::field_gradient_at`.
+#[inline(always)]
+fn gradient_lanes<const N: usize>(
+    points: &[[f64; 3]],
+    ks: &[K],
+    p: &Params,
+    out: &mut [(f64, [f64; 3])],
+) {
+    let mut acc = [0.0f64; GROUP];
+    let mut accg = [[0.0f64; 3]; GROUP];
+    let mut near = [0u16; GROUP];
+    let mut far = [0u16; GROUP];
+    for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
+        let n = pts.len();
+        acc[..n].fill(0.0);
+        accg[..n].fill([0.0; 3]);
+        for k in ks {
+            let link = k.link;
+            if k.w == 0.0 || link.len == 0.0 {
+                for i in 0..n {
+                    let d = link_field::<Dual3>(link, &pts[i], p);
+                    accumulate(&mut acc[i], &mut accg[i], d);
+                }
+                continue;
+            }
+            let (mut nn, mut nf) = (0, 0);
+            for (i, r) in pts.iter().enumerate() {
+                let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+                if !link.at_rest && super::dot3(&dc, &dc) >= k.far2 {
+                    far[nf] = i as u16;
+                    nf += 1;
+                } else {
+                    near[nn] = i as u16;
+                    nn += 1;
+                }
+            }
+            for idx in [&near[..nn], &far[..nf]] {
+                for blk in idx.chunks(N) {
+                    let cnt = blk.len();
+                    let mut r = [V::<N>::s(0.0); 3];
+                    for l in 0..N {
+                        let q = &pts[blk[l.min(cnt - 1)] as usize];
+                        r[0].0[l] = q[0];
+                        r[1].0[l] = q[1];
+                        r[2].0[l] = q[2];
+                    }
+                    let (d, redo) = link_block(k, p, &r);
+                    for l in 0..cnt {
+                        let i = blk[l] as usize;
+                        if redo.0[l] != 0 {
+                            let s = link_field::<Dual3>(link, &pts[i], p);
+                            accumulate(&mut acc[i], &mut accg[i], s);
+                        } else {
+                            acc[i] += d.v.0[l];
+                            accg[i][0] += d.g[0].0[l];
+                            accg[i][1] += d.g[1].0[l];
+                            accg[i][2] += d.g[2].0[l];
+                        }
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            let g = if acc[i] == f64::INFINITY {
+                [0.0; 3]
+            } else {
+                accg[i]
+            };
+            out[i] = (acc[i], g);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn gradient_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
+    gradient_lanes::<8>(points, ks, p, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gradient_avx2(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
+    gradient_lanes::<4>(points, ks, p, out)
+}
+
+fn gradient_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
+    gradient_lanes::<4>(points, ks, p, out)
+}
+
+/// The field and its gradient at every point of `points` (a chunk).
+pub(crate) fn gradient_chunk(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [(f64, [f64; 3])],
+    isa: Isa,
+) {
+    assert_eq!(points.len(), out.len());
+    let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the feature was detected at run time (best_isa).
+        Isa::Avx512 => unsafe { gradient_avx512(points, &ks, p, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx2 => unsafe { gradient_avx2(points, &ks, p, out) },
+        _ => gradient_generic(points, &ks, p, out),
+    }
+}
