@@ -4,10 +4,10 @@ validation."""
 
 from __future__ import annotations
 
+import inspect
 import os
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
@@ -370,25 +370,20 @@ def test_batch_split_bit_identical(weighting):
         _bytes_equal((v, g), (whole_v[i], whole_g[i]))
 
 
-_SCRIPT = textwrap.dedent(
-    """
-    import sys
-    import numpy as np
-    import dangerfield as df
-    rng = np.random.default_rng(2024)
-    pts = rng.uniform(-2, 2, size=(50_000, 3))
-    r_a = rng.uniform(-1, 1, size=(6, 3))
-    r_b = r_a + rng.normal(size=(6, 3))
-    v_a = rng.normal(size=(6, 3))
-    v_b = rng.normal(size=(6, 3))
-    t = rng.uniform(-0.5, 1.5, size=(200, 1))
-    k = rng.integers(0, 6, size=200)
-    pts[:200] = r_a[k] + t * (r_b[k] - r_a[k]) + rng.normal(size=(200, 3)) * 1e-7
-    pts[200] = r_a[0]
-    v, g = df.cumulative_field_gradient(pts, r_a, v_a, r_b, v_b, k1=0.8, k2=1.3, gamma=1.7)
-    d = df.danger_vector(pts, r_a, v_a, r_b, v_b, k1=0.8, k2=1.3, gamma=1.7)
-    sys.stdout.buffer.write(v.tobytes() + g.tobytes() + d.tobytes())
-    """
+# The subprocess evaluates the very configuration of _big_config (its source is
+# sent along), so the in-process comparison below cannot drift from it.
+_SCRIPT = "\n".join(
+    [
+        "import sys",
+        "import numpy as np",
+        "import dangerfield as df",
+        inspect.getsource(_big_config),
+        "pts, r_a, v_a, r_b, v_b = _big_config()",
+        f"kw = {KW!r}",
+        "v, g = df.cumulative_field_gradient(pts, r_a, v_a, r_b, v_b, **kw)",
+        "d = df.danger_vector(pts, r_a, v_a, r_b, v_b, **kw)",
+        "sys.stdout.buffer.write(v.tobytes() + g.tobytes() + d.tobytes())",
+    ]
 )
 
 
