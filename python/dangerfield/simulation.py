@@ -663,9 +663,8 @@ def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots
         idx = np.append(idx, int(np.argmax(err)))
     idx = np.unique(idx)
     chains = [robot.segment_points(result.q[k]) for k in idx]
-    for i, (k, pts) in enumerate(zip(idx, chains)):
-        if 0 < i < len(idx) - 1:
-            ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-", color="0.6", lw=1.0, alpha=0.8)
+    for pts in chains[1:-1]:
+        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-", color="0.6", lw=1.0, alpha=0.8)
     for pts, colour, label, dz in (
         (chains[0], "tab:blue", "q(0)", 0.05),
         (chains[-1], "tab:red", "q(t_f)", -0.09),
