@@ -67,8 +67,16 @@ def _reversed_view(a):
     return rev
 
 
+def _read_only(a):
+    ro = a.copy()
+    ro.flags.writeable = False
+    return ro
+
+
 VARIANTS = {
     "list": lambda a: a.tolist(),
+    "big_endian": lambda a: a.astype(">f8"),
+    "read_only": _read_only,
     "fortran": np.asfortranarray,
     "strided": _strided,
     "negative_strides": _reversed_view,

@@ -1,23 +1,38 @@
-"""Type stub of the private Rust extension; call the wrappers in dangerfield.field."""
+"""Type stub of the private Rust extension; call the documented wrappers in
+dangerfield.field. Arguments are array-likes, validated here (ValueError naming
+the argument); weighting is "parameter" or "length"."""
 
-from typing import Tuple
+from typing import Tuple, Union
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 _F = NDArray[np.float64]
+_Real = Union[float, int, np.floating, np.integer]
 
-def link_integrals(point: _F, r_a: _F, v_a: _F, r_b: _F, v_b: _F) -> Tuple[float, float, float]: ...
+def field_params(
+    k1: _Real, k2: _Real, gamma: _Real, weighting: str
+) -> Tuple[float, float, float, int]: ...
+def link_integrals(
+    point: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike
+) -> Tuple[float, float, float]: ...
 def cumulative_field(
-    points: _F, r_a: _F, v_a: _F, r_b: _F, v_b: _F,
-    k1: float, k2: float, gamma: float, weighting: int,
-) -> _F: ...
+    points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
+    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
+) -> Union[_F, float]: ...
 def cumulative_field_gradient(
-    points: _F, r_a: _F, v_a: _F, r_b: _F, v_b: _F,
-    k1: float, k2: float, gamma: float, weighting: int,
-) -> Tuple[_F, _F]: ...
+    points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
+    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
+) -> Tuple[Union[_F, float], _F]: ...
 def danger_vector(
-    points: _F, r_a: _F, v_a: _F, r_b: _F, v_b: _F,
-    k1: float, k2: float, gamma: float, weighting: int,
+    points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
+    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
 ) -> _F: ...
-def elementary_field(points: _F, r_t: _F, v_t: _F, k1: float, k2: float, gamma: float) -> _F: ...
+def elementary_field(
+    points: ArrayLike, r_t: ArrayLike, v_t: ArrayLike, k1: _Real, k2: _Real, gamma: _Real
+) -> Union[_F, float]: ...
+def chain_subtask(
+    obstacles: _F, radii: _F | None, chain: _F, jacobian: _F, dq: _F,
+    point_support: _F, segment_support: _F,
+    k_f: float, k1: float, k2: float, gamma: float, weighting: int,
+) -> Tuple[_F, _F, _F, _F, _F, _F]: ...

@@ -102,7 +102,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from . import robots as _robots
-from .field import _params
 
 __all__ = ["DangerFieldController", "TaskModel"]
 
@@ -256,7 +255,7 @@ class DangerFieldController:
                 f"robot must be a dangerfield Robot or a name, got {type(robot).__name__}"
             )
         self.robot = robot
-        self.k1, self.k2, self.gamma, self._w = _params(k1, k2, gamma, weighting)
+        self.k1, self.k2, self.gamma, self._w = _core.field_params(k1, k2, gamma, weighting)
         self.weighting = weighting
         self.k_F = _nonneg(k_F, "k_F")
         self.thresholds = _thresholds(thresholds)

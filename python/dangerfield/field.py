@@ -1,8 +1,10 @@
 """The kinetostatic danger field of moving line segments, in closed form.
 
-Every function here validates and converts its arguments, then hands plain
-float64 arrays to the Rust kernel (``dangerfield._core``), which evaluates the
-closed-form antiderivatives of eq. (12) of Lacevic & Rocco (IROS 2010). Units:
+Every function here hands its arguments to the Rust extension
+(``dangerfield._core``), which validates them (a ValueError naming the
+argument for anything amiss), reads float64 arrays in place (anything else
+array-like is converted first) and evaluates the closed-form antiderivatives
+of eq. (12) of Lacevic & Rocco (IROS 2010). Units:
 positions in metres, velocities in metres per second. With eq. (12) as
 printed (``weighting="parameter"``) I1 is in 1/m and I2, I3 in 1/(m·s), so
 the field has units k1·m⁻¹ + k2·m⁻¹·s⁻¹; with ``weighting="length"`` each
@@ -17,7 +19,6 @@ rest of a batch is unaffected. See ``docs/derivation.md`` (Singular points).
 
 from __future__ import annotations
 
-import math
 from typing import Literal, Tuple
 
 import numpy as np
@@ -26,15 +27,13 @@ from numpy.typing import ArrayLike, NDArray
 from . import _core
 
 Weighting = Literal["parameter", "length"]
-_WEIGHTINGS = {"parameter": 0, "length": 1}
-_LINK_NAMES = ("r_a", "v_a", "r_b", "v_b")
 
 
 def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    """float64 view or copy of an array-like. Finiteness is checked by the
-    kernel, which names the argument and the offending row."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value
+    """float64 view or copy of an array-like that is not a float64 ndarray.
+
+    Called by the extension (rust/src/python.rs) for such arguments; it checks
+    shapes, finiteness and the parameters itself, naming the argument."""
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
@@ -49,6 +48,7 @@ def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
 
 
 def _finite(arr: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+    """arr, checked finite (for the Python layers' own numpy work)."""
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(
@@ -58,77 +58,13 @@ def _finite(arr: NDArray[np.float64], name: str) -> NDArray[np.float64]:
 
 
 def _points(points: ArrayLike) -> Tuple[NDArray[np.float64], bool]:
+    """(N, 3) float64 points and whether a single (3,) point was given, checked finite."""
     arr = _as_float_array(points, "points")
-    if arr.ndim == 1:
-        if arr.shape != (3,):
-            raise ValueError(f"points must have shape (N, 3) or (3,), got {arr.shape}")
-        return arr.reshape(1, 3), True
+    if arr.ndim == 1 and arr.shape == (3,):
+        return _finite(arr.reshape(1, 3), "points"), True
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"points must have shape (N, 3) or (3,), got {arr.shape}")
-    return arr, False
-
-
-def _links(r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike):
-    # The common case of a control loop, checked in a few attribute reads.
-    if (
-        type(r_a) is np.ndarray
-        and type(v_a) is np.ndarray
-        and type(r_b) is np.ndarray
-        and type(v_b) is np.ndarray
-        and r_a.dtype == v_a.dtype == r_b.dtype == v_b.dtype == np.float64
-        and r_a.ndim == 2
-        and r_a.shape[1] == 3
-        and r_a.shape == v_a.shape == r_b.shape == v_b.shape
-    ):
-        return r_a, v_a, r_b, v_b
-    out = []
-    for name, value in zip(_LINK_NAMES, (r_a, v_a, r_b, v_b)):
-        arr = _as_float_array(value, name)
-        if arr.ndim != 2:
-            if arr.shape == (3,):
-                arr = arr.reshape(1, 3)
-            elif arr.shape == (0,):
-                arr = arr.reshape(0, 3)
-        if arr.ndim != 2 or arr.shape[1] != 3:
-            raise ValueError(f"{name} must have shape (L, 3), got {arr.shape}")
-        out.append(arr)
-    n = out[0].shape[0]
-    for name, arr in zip(("v_a", "r_b", "v_b"), out[1:]):
-        if arr.shape[0] != n:
-            raise ValueError(
-                f"{name} must have the same number of links as r_a ({n}), got {arr.shape[0]}"
-            )
-    return out
-
-
-def _real(value: float, name: str) -> float:
-    try:
-        as_float = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(as_float):
-        raise ValueError(f"{name} must be finite, got {as_float}")
-    return as_float
-
-
-def _params(k1: float, k2: float, gamma: float, weighting: str = "parameter"):
-    k1f, k2f, gf = _real(k1, "k1"), _real(k2, "k2"), _real(gamma, "gamma")
-    if k1f < 0:
-        raise ValueError(f"k1 must be >= 0, got {k1}")
-    if k2f < 0:
-        raise ValueError(f"k2 must be >= 0, got {k2}")
-    if gf < 1:
-        raise ValueError(
-            "gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), "
-            f"got {gamma}"
-        )
-    try:
-        code = _WEIGHTINGS[weighting]
-    except (KeyError, TypeError):
-        raise ValueError(
-            f"weighting must be 'parameter' (eq. 12) or 'length' (eq. 2), got {weighting!r}"
-        ) from None
-    return k1f, k2f, gf, code
+    return _finite(arr, "points"), False
 
 
 def link_integrals(
@@ -146,16 +82,7 @@ def link_integrals(
     when the link moves (0 at rest), and I3, whose sign has no limit there,
     is reported as 0, so that the field of eq. (12) is +inf and never NaN.
     """
-    pts, _ = _points(point)
-    if pts.shape[0] != 1:
-        raise ValueError(f"point must have shape (3,), got {np.shape(point)}")
-    vecs = []
-    for name, value in (("r_a", r_a), ("v_a", v_a), ("r_b", r_b), ("v_b", v_b)):
-        arr = _as_float_array(value, name)
-        if arr.shape != (3,):
-            raise ValueError(f"{name} must have shape (3,), got {arr.shape}")
-        vecs.append(_finite(arr, name))
-    return _core.link_integrals(pts[0], *vecs)
+    return _core.link_integrals(point, r_a, v_a, r_b, v_b)
 
 
 def cumulative_field(
@@ -169,7 +96,7 @@ def cumulative_field(
     k2: float = 1.0,
     gamma: float = 1.0,
     weighting: Weighting = "parameter",
-) -> NDArray[np.float64]:
+) -> NDArray[np.float64] | float:
     """Cumulative kinetostatic danger field CDF(r) of a chain of links (eqs. 9, 12).
 
     Parameters
@@ -191,14 +118,10 @@ def cumulative_field(
 
     Returns
     -------
-    (N,) ndarray, or a 0-d value for a single (3,) point. ``+inf`` where a
+    (N,) ndarray, or a float for a single (3,) point. ``+inf`` where a
     point lies on a link.
     """
-    pts, single = _points(points)
-    links = _links(r_a, v_a, r_b, v_b)
-    k1f, k2f, gf, w = _params(k1, k2, gamma, weighting)
-    values = _core.cumulative_field(pts, *links, k1f, k2f, gf, w)
-    return values[0] if single else values
+    return _core.cumulative_field(points, r_a, v_a, r_b, v_b, k1, k2, gamma, weighting)
 
 
 def cumulative_field_gradient(
@@ -212,20 +135,16 @@ def cumulative_field_gradient(
     k2: float = 1.0,
     gamma: float = 1.0,
     weighting: Weighting = "parameter",
-) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+) -> Tuple[NDArray[np.float64] | float, NDArray[np.float64]]:
     """The field and its exact gradient ∇CDF(r) with respect to the field point.
 
     Same arguments as :func:`cumulative_field`. Returns ``(values (N,),
-    gradients (N, 3))`` (``(), (3,)`` for a single point); the gradient is in
+    gradients (N, 3))`` (a float and a (3,) array for a single point); the gradient is in
     field units per metre and points towards rising danger. At a point on a
     link the value is ``+inf`` and the gradient is undefined: it is returned as
     zeros there, never NaN.
     """
-    pts, single = _points(points)
-    links = _links(r_a, v_a, r_b, v_b)
-    k1f, k2f, gf, w = _params(k1, k2, gamma, weighting)
-    values, grads = _core.cumulative_field_gradient(pts, *links, k1f, k2f, gf, w)
-    return (values[0], grads[0]) if single else (values, grads)
+    return _core.cumulative_field_gradient(points, r_a, v_a, r_b, v_b, k1, k2, gamma, weighting)
 
 
 def danger_vector(
@@ -246,11 +165,7 @@ def danger_vector(
     the gradient vanishes (a point of symmetry) or the point lies on a link the
     direction is undefined and the vector is returned as zeros.
     """
-    pts, single = _points(points)
-    links = _links(r_a, v_a, r_b, v_b)
-    k1f, k2f, gf, w = _params(k1, k2, gamma, weighting)
-    vec = _core.danger_vector(pts, *links, k1f, k2f, gf, w)
-    return vec[0] if single else vec
+    return _core.danger_vector(points, r_a, v_a, r_b, v_b, k1, k2, gamma, weighting)
 
 
 def elementary_field(
@@ -261,19 +176,10 @@ def elementary_field(
     k1: float = 1.0,
     k2: float = 1.0,
     gamma: float = 1.0,
-) -> NDArray[np.float64]:
+) -> NDArray[np.float64] | float:
     """The elementary kinetostatic danger field of one moving point, eq. (11).
 
     ``k1/|r − r_t| + k2 |v_t| (γ + cos∠(r − r_t, v_t)) / |r − r_t|²`` for each
     of the (N, 3) points; ``r_t`` and ``v_t`` are 3-vectors. ``+inf`` at r_t.
     """
-    pts, single = _points(points)
-    rt = _finite(_as_float_array(r_t, "r_t"), "r_t")
-    vt = _finite(_as_float_array(v_t, "v_t"), "v_t")
-    if rt.shape != (3,):
-        raise ValueError(f"r_t must have shape (3,), got {rt.shape}")
-    if vt.shape != (3,):
-        raise ValueError(f"v_t must have shape (3,), got {vt.shape}")
-    k1f, k2f, gf, _ = _params(k1, k2, gamma)
-    values = _core.elementary_field(pts, rt, vt, k1f, k2f, gf)
-    return values[0] if single else values
+    return _core.elementary_field(points, r_t, v_t, k1, k2, gamma)

@@ -47,6 +47,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
+from . import _core
 from . import field as _field
 
 __all__ = [
@@ -502,7 +503,7 @@ def _params_text(k1: float, k2: float, gamma: float) -> str:
 
 
 def _check_params(k1, k2, gamma, weighting="parameter"):
-    return _field._params(k1, k2, gamma, weighting)
+    return _core.field_params(k1, k2, gamma, weighting)
 
 
 def _speeds(speeds: Sequence[float]) -> List[float]:

@@ -109,9 +109,7 @@ def _vector(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
     return arr
 
 
-def _points(points: ArrayLike) -> Tuple[NDArray[np.float64], bool]:
-    arr, single = _field._points(points)
-    return _field._finite(arr, "points"), single
+_points = _field._points
 
 
 # --------------------------------------------------------------------------

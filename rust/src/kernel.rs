@@ -52,7 +52,8 @@ pub struct Link {
     pub(crate) sm1: f64,
     /// Ω² ∫ ds/σ over the link (the first term of L·I2).
     pub(crate) omega2_j0: f64,
-    /// ∫₀¹ |v| dt, for zero-length links.
+    /// ∫₀¹ |v| dt for a zero-length link (0 for the others, which do not
+    /// need it per point).
     pub(crate) mean_speed: f64,
     pub(crate) at_rest: bool,
     /// 1/L, 1/L² and 1/Ω (zero where L or Ω vanishes): the kernel multiplies
@@ -126,17 +127,19 @@ fn ln_ratio<T: Real>(m0: T, m1: T, diff: T) -> T {
     }
 }
 
-/// √(a² + k²) ± a without cancellation: the small one as k²/(the large one).
+/// (σ + a, σ − a) with σ = √(a² + k²), the small one as k²/(large one) so
+/// that neither cancels; and σ.
 #[inline(always)]
-fn hyp_pm(a: f64, k: f64) -> (f64, f64) {
+fn hyp_pm(a: f64, k: f64) -> (f64, f64, f64) {
     let s = (a * a + k * k).sqrt();
-    if a >= 0.0 {
+    let (p, m) = if a >= 0.0 {
         let p = s + a;
         (p, if p > 0.0 { k * k / p } else { 0.0 })
     } else {
         let m = s - a;
         (if m > 0.0 { k * k / m } else { 0.0 }, m)
-    }
+    };
+    (p, m, s)
 }
 
 impl Link {
@@ -174,38 +177,26 @@ impl Link {
             ([0.0; 3], 0.0, na)
         };
         // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
-        let (sp0, sm0) = hyp_pm(dot(&va, &wh), kappa);
-        let (sp1, sm1) = hyp_pm(dot(&vb, &wh), kappa);
+        let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
+        let (sp0, sm0, sa) = hyp_pm(a0, kappa);
+        let (sp1, sm1, sb) = hyp_pm(a1, kappa);
 
         // ∫₀¹ dt/|v| is the potential of the "velocity segment" v_a → v_b
         // seen from the origin: same closed form as I1.
         let omega2_j0 = if wn > 0.0 && len > 0.0 {
-            // End speeds consistent with the regularised κ (an end at rest
-            // then has speed κ, not 0, and the closed form stays finite).
-            let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
-            let (sa, sb) = (
-                (a0 * a0 + kappa * kappa).sqrt(),
-                (a1 * a1 + kappa * kappa).sqrt(),
-            );
+            // End speeds sa, sb consistent with the regularised κ (an end at
+            // rest then has speed κ, not 0, and the closed form stays finite).
             let gap = triangle_gap(sa, sb, a0, a1, kappa * kappa);
-            wn / len * potential(wn, gap)
+            omega * potential(wn, gap)
         } else {
             0.0
         };
-        let mean_speed = if wn == 0.0 {
-            na
+        // Per point only a zero-length link needs it (point_source); the
+        // far-field moments compute it once themselves.
+        let mean_speed = if len == 0.0 {
+            mean_speed(&va, &vb)
         } else {
-            // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
-            let kap = norm(&cross(&va, &wh));
-            let gap = triangle_gap(na, nb, dot(&va, &wh), dot(&vb, &wh), kap * kap);
-            0.5 * na
-                + dot(&wh, &vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
-                    / (2.0 * (na + nb))
-                + if kap > 0.0 {
-                    0.5 * kap * kap * potential(wn, gap) / wn
-                } else {
-                    0.0
-                }
+            0.0
         };
         Link {
             ra,
@@ -235,6 +226,28 @@ impl Link {
             moments: OnceLock::new(),
         }
     }
+}
+
+/// ∫₀¹ |v_a + t (v_b − v_a)| dt in closed form.
+fn mean_speed(va: &[f64; 3], vb: &[f64; 3]) -> f64 {
+    let w = sub(vb, va);
+    let wn = norm(&w);
+    let (na, nb) = (norm(va), norm(vb));
+    if wn == 0.0 {
+        return na;
+    }
+    let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
+    // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
+    let kap = norm(&cross(va, &wh));
+    let gap = triangle_gap(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
+    0.5 * na
+        + dot(&wh, vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
+            / (2.0 * (na + nb))
+        + if kap > 0.0 {
+            0.5 * kap * kap * potential(wn, gap) / wn
+        } else {
+            0.0
+        }
 }
 
 /// What the closed forms need of the field point, each with its gradient.
@@ -571,7 +584,7 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         // μ_0 = ∫|v| dt computed in closed form with the link.
         let (sa, sb) = (norm(&link.va), norm(&link.vb));
         let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
-        mu[0] = link.mean_speed;
+        mu[0] = mean_speed(&link.va, &link.vb);
         for k in 1..=FAR_TERMS {
             let p = 2f64.powi(1 - k as i32);
             let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };

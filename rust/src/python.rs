@@ -1,79 +1,220 @@
 //! The one binding layer: converts numpy arrays, validates, releases the GIL
-//! and calls the kernel. The public, documented API is python/dangerfield/field.py,
-//! which validates and converts array-likes first; the checks here keep the
-//! extension safe when it is called directly.
+//! and calls the kernel. The documented Python functions in
+//! python/dangerfield/field.py hand their arguments straight to these, so
+//! every check a user can trip is here, with a message that names the
+//! argument. A float64 ndarray is read in place; anything else (lists,
+//! other dtypes) is converted by `dangerfield.field._as_float_array` first.
 
 use numpy::ndarray::ArrayView2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyFloat, PyString};
 
 use crate::batch;
 use crate::chain;
 use crate::kernel::{self, Link, Params};
 
-type ValuesAndGradients<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+fn value_error<T>(msg: String) -> PyResult<T> {
+    Err(PyValueError::new_err(msg))
+}
 
-fn rows3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Vec<[f64; 3]>> {
-    if a.ncols() != 3 {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have shape (N, 3), got ({}, {})",
-            a.nrows(),
-            a.ncols()
-        )));
-    }
-    let mut out = Vec::with_capacity(a.nrows());
-    for (i, row) in a.rows().into_iter().enumerate() {
-        let v = [row[0], row[1], row[2]];
-        if !v.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "{name} must be finite, got {v:?} in row {i}"
-            )));
+/// Python's repr of a shape tuple: (), (4,), (3, 2).
+fn shape_repr(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => {
+            let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+            format!("({})", dims.join(", "))
         }
-        out.push(v);
     }
-    Ok(out)
+}
+
+/// A float64 array argument, as numpy gave it or as converted.
+enum Arg<'py> {
+    One(Bound<'py, PyArray1<f64>>),
+    Two(Bound<'py, PyArray2<f64>>),
+    /// Another number of dimensions: only its shape matters (for the error).
+    Other(Vec<usize>),
+}
+
+impl Arg<'_> {
+    fn shape(&self) -> String {
+        match self {
+            Arg::One(a) => shape_repr(a.shape()),
+            Arg::Two(a) => shape_repr(a.shape()),
+            Arg::Other(s) => shape_repr(s),
+        }
+    }
+}
+
+static AS_FLOAT_ARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+fn typed<'py>(obj: &Bound<'py, PyAny>) -> Option<Arg<'py>> {
+    if let Ok(a) = obj.cast::<PyArray2<f64>>() {
+        return Some(Arg::Two(a.clone()));
+    }
+    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+        return Some(Arg::One(a.clone()));
+    }
+    None
+}
+
+/// The argument as a float64 array: in place if it is one already, else
+/// through `dangerfield.field._as_float_array` (which raises the ValueError
+/// naming the argument for anything that is not an array of real numbers).
+fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
+    if let Some(a) = typed(obj) {
+        return Ok(a);
+    }
+    let py = obj.py();
+    let convert = AS_FLOAT_ARRAY.import(py, "dangerfield.field", "_as_float_array")?;
+    let arr = convert.call1((obj, name))?;
+    if let Some(a) = typed(&arr) {
+        return Ok(a);
+    }
+    let arr = arr.cast::<PyUntypedArray>()?;
+    Ok(Arg::Other(arr.shape().to_vec()))
 }
 
 /// A read-only view of a float64 array without numpy's borrow tracking.
 ///
 /// Safe here because every array is copied into Rust-owned memory
-/// (`rows3`) before the GIL can be released, and no Python code runs while
-/// the view lives, so nothing can write to the array in between. This saves
-/// the borrow-table bookkeeping that dominates a small call.
+/// (`rows3`, `vec3`) before the GIL can be released, and every argument is
+/// converted (the only Python code a call runs) before any view is taken, so
+/// nothing can write to the array while the view lives. This saves the
+/// borrow-table bookkeeping that dominates a small call.
 fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
     // SAFETY: see above; the view does not outlive this call's GIL hold.
     unsafe { a.as_array() }
 }
 
-fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
-    let a = a.as_array();
-    if a.len() != 3 || !a.iter().all(|x| x.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{name} must be a finite 3-vector"
-        )));
-    }
-    Ok([a[0], a[1], a[2]])
+/// The error for a non-finite row (found by the caller's cheap check).
+#[cold]
+fn not_finite(v: [f64; 3], name: &str, row: Option<usize>) -> PyErr {
+    let bad = v.iter().position(|x| !x.is_finite()).unwrap_or(0);
+    let at = match row {
+        Some(i) => format!("({i}, {bad})"),
+        None => format!("({bad},)"),
+    };
+    PyValueError::new_err(format!(
+        "{name} must be finite, got {} at index {at}",
+        v[bad]
+    ))
 }
 
+#[inline(always)]
+fn finite_row(v: [f64; 3], name: &str, row: Option<usize>) -> PyResult<[f64; 3]> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(not_finite(v, name, row))
+    }
+}
+
+/// Rows of an (n, 3) array argument, checked finite.
+fn rows3(a: &Bound<'_, PyArray2<f64>>, name: &str, what: &str) -> PyResult<Vec<[f64; 3]>> {
+    rows3_view(view2(a), name, what)
+}
+
+fn rows3_view(a: ArrayView2<'_, f64>, name: &str, what: &str) -> PyResult<Vec<[f64; 3]>> {
+    if a.ncols() != 3 {
+        return value_error(format!(
+            "{name} must have shape {what}, got ({}, {})",
+            a.nrows(),
+            a.ncols()
+        ));
+    }
+    let row = |(i, c): (usize, &[f64])| finite_row([c[0], c[1], c[2]], name, Some(i));
+    match a.as_slice() {
+        // C order: one pass over the memory (the common case, and the cheap one).
+        Some(flat) => flat.chunks_exact(3).enumerate().map(row).collect(),
+        None => a
+            .rows()
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| finite_row([r[0], r[1], r[2]], name, Some(i)))
+            .collect(),
+    }
+}
+
+/// A (3,) array, checked finite.
+fn vec3_of(a: &Bound<'_, PyArray1<f64>>) -> Option<[f64; 3]> {
+    // SAFETY: as for `view2`.
+    let a = unsafe { a.as_array() };
+    (a.len() == 3).then(|| [a[0], a[1], a[2]])
+}
+
+/// A finite 3-vector argument.
+fn vec3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
+    let a = arg(obj, name)?;
+    match &a {
+        Arg::One(v) => match vec3_of(v) {
+            Some(v) => finite_row(v, name, None),
+            None => value_error(format!("{name} must have shape (3,), got {}", a.shape())),
+        },
+        _ => value_error(format!("{name} must have shape (3,), got {}", a.shape())),
+    }
+}
+
+/// Field points: (N, 3), or one (3,) point (`true`).
+fn points(obj: &Bound<'_, PyAny>) -> PyResult<(Vec<[f64; 3]>, bool)> {
+    const WHAT: &str = "(N, 3) or (3,)";
+    let a = arg(obj, "points")?;
+    match &a {
+        Arg::Two(m) => Ok((rows3(m, "points", WHAT)?, false)),
+        Arg::One(v) => match vec3_of(v) {
+            Some(v) => Ok((vec![finite_row(v, "points", None)?], true)),
+            None => value_error(format!("points must have shape {WHAT}, got {}", a.shape())),
+        },
+        Arg::Other(_) => value_error(format!("points must have shape {WHAT}, got {}", a.shape())),
+    }
+}
+
+/// One of r_a, v_a, r_b, v_b: (L, 3); a (3,) vector is one link, (0,) none.
+fn link_rows(a: &Arg<'_>, name: &str) -> PyResult<Vec<[f64; 3]>> {
+    const WHAT: &str = "(L, 3)";
+    match a {
+        Arg::Two(m) => rows3(m, name, WHAT),
+        Arg::One(v) if v.len() == 0 => Ok(Vec::new()),
+        Arg::One(v) => match vec3_of(v) {
+            Some(v) => Ok(vec![finite_row(v, name, None)?]),
+            None => value_error(format!("{name} must have shape {WHAT}, got {}", a.shape())),
+        },
+        Arg::Other(_) => value_error(format!("{name} must have shape {WHAT}, got {}", a.shape())),
+    }
+}
+
+/// The links of a chain from its four (L, 3) arguments.
 fn links(
-    ra: &Bound<'_, PyArray2<f64>>,
-    va: &Bound<'_, PyArray2<f64>>,
-    rb: &Bound<'_, PyArray2<f64>>,
-    vb: &Bound<'_, PyArray2<f64>>,
+    r_a: &Bound<'_, PyAny>,
+    v_a: &Bound<'_, PyAny>,
+    r_b: &Bound<'_, PyAny>,
+    v_b: &Bound<'_, PyAny>,
 ) -> PyResult<Vec<Link>> {
-    let ra = rows3(view2(ra), "r_a")?;
-    let va = rows3(view2(va), "v_a")?;
-    let rb = rows3(view2(rb), "r_b")?;
-    let vb = rows3(view2(vb), "v_b")?;
+    // Convert all four before reading any (see `view2`).
+    let args = [
+        arg(r_a, "r_a")?,
+        arg(v_a, "v_a")?,
+        arg(r_b, "r_b")?,
+        arg(v_b, "v_b")?,
+    ];
+    let [ra, va, rb, vb] = [
+        link_rows(&args[0], "r_a")?,
+        link_rows(&args[1], "v_a")?,
+        link_rows(&args[2], "r_b")?,
+        link_rows(&args[3], "v_b")?,
+    ];
     for (name, n) in [("v_a", va.len()), ("r_b", rb.len()), ("v_b", vb.len())] {
         if n != ra.len() {
-            return Err(PyValueError::new_err(format!(
+            return value_error(format!(
                 "{name} must have the same number of links as r_a ({}), got {n}",
                 ra.len()
-            )));
+            ));
         }
     }
     Ok((0..ra.len())
@@ -81,33 +222,66 @@ fn links(
         .collect())
 }
 
-fn params(k1: f64, k2: f64, gamma: f64, weighting: u8) -> PyResult<Params> {
-    if !(k1.is_finite() && k1 >= 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "k1 must be finite and >= 0, got {k1}"
-        )));
+/// A real-number parameter: anything Python's float() of a number accepts.
+fn real(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    if let Ok(f) = obj.cast::<PyFloat>() {
+        return Ok(f.value());
     }
-    if !(k2.is_finite() && k2 >= 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "k2 must be finite and >= 0, got {k2}"
-        )));
+    if obj.is_instance_of::<PyString>() {
+        return value_error(format!("{name} must be a real number, got {}", obj.repr()?));
     }
-    if !(gamma.is_finite() && gamma >= 1.0) {
-        return Err(PyValueError::new_err(format!(
-            "gamma must be finite and >= 1, got {gamma}"
-        )));
+    match obj.extract::<f64>() {
+        Ok(v) => Ok(v),
+        Err(_) => value_error(format!("{name} must be a real number, got {}", obj.repr()?)),
     }
-    if weighting > 1 {
-        return Err(PyValueError::new_err(format!(
-            "weighting must be 0 (parameter) or 1 (length), got {weighting}"
-        )));
+}
+
+/// Checks the parameters of eq. (11).
+fn check_params(k1: f64, k2: f64, gamma: f64, length_weighted: bool) -> PyResult<Params> {
+    for (name, v) in [("k1", k1), ("k2", k2), ("gamma", gamma)] {
+        if !v.is_finite() {
+            return value_error(format!("{name} must be finite, got {v}"));
+        }
+    }
+    if k1 < 0.0 {
+        return value_error(format!("k1 must be >= 0, got {k1}"));
+    }
+    if k2 < 0.0 {
+        return value_error(format!("k2 must be >= 0, got {k2}"));
+    }
+    if gamma < 1.0 {
+        return value_error(format!(
+            "gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), \
+             got {gamma}"
+        ));
     }
     Ok(Params {
         k1,
         k2,
         gamma,
-        length_weighted: weighting == 1,
+        length_weighted,
     })
+}
+
+/// k1, k2, gamma and the weighting ("parameter" or "length") as Python gives them.
+fn params(
+    k1: &Bound<'_, PyAny>,
+    k2: &Bound<'_, PyAny>,
+    gamma: &Bound<'_, PyAny>,
+    weighting: &Bound<'_, PyAny>,
+) -> PyResult<Params> {
+    let (k1, k2, gamma) = (real(k1, "k1")?, real(k2, "k2")?, real(gamma, "gamma")?);
+    let length_weighted = match weighting.cast::<PyString>().ok().map(|s| s.to_cow()) {
+        Some(Ok(w)) if w == "parameter" => false,
+        Some(Ok(w)) if w == "length" => true,
+        _ => {
+            return value_error(format!(
+                "weighting must be 'parameter' (eq. 12) or 'length' (eq. 2), got {}",
+                weighting.repr()?
+            ))
+        }
+    };
+    check_params(k1, k2, gamma, length_weighted)
 }
 
 /// Runs the kernel without the GIL when the batch is large enough for other
@@ -121,20 +295,49 @@ fn run_kernel<T: Send>(py: Python<'_>, work: usize, f: impl FnOnce() -> T + Send
     }
 }
 
+/// An (n, 3) float64 array holding `rows`.
+fn rows_array<'py>(
+    py: Python<'py>,
+    rows: impl ExactSizeIterator<Item = [f64; 3]>,
+) -> Bound<'py, PyArray2<f64>> {
+    let n = rows.len();
+    // SAFETY: a fresh C-contiguous array, every element written below
+    // before it is handed to Python.
+    let arr = unsafe { PyArray2::<f64>::new(py, [n, 3], false) };
+    let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
+    for (o, r) in out.chunks_exact_mut(3).zip(rows) {
+        o.copy_from_slice(&r);
+    }
+    arr
+}
+
+/// The parameters as the controller and the other bindings take them:
+/// (k1, k2, gamma, weighting code 0 = parameter, 1 = length), validated.
+#[pyfunction]
+fn field_params(
+    k1: &Bound<'_, PyAny>,
+    k2: &Bound<'_, PyAny>,
+    gamma: &Bound<'_, PyAny>,
+    weighting: &Bound<'_, PyAny>,
+) -> PyResult<(f64, f64, f64, u8)> {
+    let p = params(k1, k2, gamma, weighting)?;
+    Ok((p.k1, p.k2, p.gamma, p.length_weighted as u8))
+}
+
 #[pyfunction]
 fn link_integrals(
-    point: PyReadonlyArray1<'_, f64>,
-    r_a: PyReadonlyArray1<'_, f64>,
-    v_a: PyReadonlyArray1<'_, f64>,
-    r_b: PyReadonlyArray1<'_, f64>,
-    v_b: PyReadonlyArray1<'_, f64>,
+    point: &Bound<'_, PyAny>,
+    r_a: &Bound<'_, PyAny>,
+    v_a: &Bound<'_, PyAny>,
+    r_b: &Bound<'_, PyAny>,
+    v_b: &Bound<'_, PyAny>,
 ) -> PyResult<(f64, f64, f64)> {
-    let r = vec3(&point, "point")?;
+    let r = vec3(point, "point")?;
     let link = Link::new(
-        vec3(&r_a, "r_a")?,
-        vec3(&v_a, "v_a")?,
-        vec3(&r_b, "r_b")?,
-        vec3(&v_b, "v_b")?,
+        vec3(r_a, "r_a")?,
+        vec3(v_a, "v_a")?,
+        vec3(r_b, "r_b")?,
+        vec3(v_b, "v_b")?,
     );
     let [i1, i2, i3] = kernel::link_integrals::<f64>(&link, &r);
     Ok((i1, i2, i3))
@@ -144,104 +347,121 @@ fn link_integrals(
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field<'py>(
     py: Python<'py>,
-    points: &Bound<'py, PyArray2<f64>>,
-    r_a: &Bound<'py, PyArray2<f64>>,
-    v_a: &Bound<'py, PyArray2<f64>>,
-    r_b: &Bound<'py, PyArray2<f64>>,
-    v_b: &Bound<'py, PyArray2<f64>>,
-    k1: f64,
-    k2: f64,
-    gamma: f64,
-    weighting: u8,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let pts = rows3(view2(points), "points")?;
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: &Bound<'py, PyAny>,
+    k2: &Bound<'py, PyAny>,
+    gamma: &Bound<'py, PyAny>,
+    weighting: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (pts, single) = self::points(points)?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let out = run_kernel(py, pts.len() * links.len(), || {
-        let mut out = vec![0.0; pts.len()];
+    if single {
+        let mut out = [0.0];
         batch::field(&pts, &links, &p, &mut out);
-        out
+        return Ok(PyFloat::new(py, out[0]).into_any());
+    }
+    // SAFETY: a fresh contiguous array, entirely written by the kernel
+    // before it is handed to Python.
+    let arr = unsafe { PyArray1::<f64>::new(py, pts.len(), false) };
+    let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
+    run_kernel(py, pts.len() * links.len(), || {
+        batch::field(&pts, &links, &p, out)
     });
-    Ok(out.into_pyarray(py))
+    Ok(arr.into_any())
 }
 
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field_gradient<'py>(
     py: Python<'py>,
-    points: &Bound<'py, PyArray2<f64>>,
-    r_a: &Bound<'py, PyArray2<f64>>,
-    v_a: &Bound<'py, PyArray2<f64>>,
-    r_b: &Bound<'py, PyArray2<f64>>,
-    v_b: &Bound<'py, PyArray2<f64>>,
-    k1: f64,
-    k2: f64,
-    gamma: f64,
-    weighting: u8,
-) -> PyResult<ValuesAndGradients<'py>> {
-    let pts = rows3(view2(points), "points")?;
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: &Bound<'py, PyAny>,
+    k2: &Bound<'py, PyAny>,
+    gamma: &Bound<'py, PyAny>,
+    weighting: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let (pts, single) = self::points(points)?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let (vals, grads) = run_kernel(py, pts.len() * links.len(), || {
+    let out = run_kernel(py, pts.len() * links.len(), || {
         let mut out = vec![(0.0, [0.0; 3]); pts.len()];
         batch::field_gradient(&pts, &links, &p, &mut out);
-        let vals: Vec<f64> = out.iter().map(|o| o.0).collect();
-        let grads: Vec<f64> = out.iter().flat_map(|o| o.1).collect();
-        (vals, grads)
+        out
     });
-    let n = vals.len();
-    let grads = numpy::ndarray::Array2::from_shape_vec((n, 3), grads)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    Ok((vals.into_pyarray(py), grads.into_pyarray(py)))
+    if single {
+        let (v, g) = out[0];
+        return Ok((
+            PyFloat::new(py, v).into_any(),
+            PyArray1::from_slice(py, &g).into_any(),
+        ));
+    }
+    let vals: Vec<f64> = out.iter().map(|o| o.0).collect();
+    Ok((
+        PyArray1::from_vec(py, vals).into_any(),
+        rows_array(py, out.iter().map(|o| o.1)).into_any(),
+    ))
 }
 
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 fn danger_vector<'py>(
     py: Python<'py>,
-    points: &Bound<'py, PyArray2<f64>>,
-    r_a: &Bound<'py, PyArray2<f64>>,
-    v_a: &Bound<'py, PyArray2<f64>>,
-    r_b: &Bound<'py, PyArray2<f64>>,
-    v_b: &Bound<'py, PyArray2<f64>>,
-    k1: f64,
-    k2: f64,
-    gamma: f64,
-    weighting: u8,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let pts = rows3(view2(points), "points")?;
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: &Bound<'py, PyAny>,
+    k2: &Bound<'py, PyAny>,
+    gamma: &Bound<'py, PyAny>,
+    weighting: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (pts, single) = self::points(points)?;
     let links = links(r_a, v_a, r_b, v_b)?;
     let p = params(k1, k2, gamma, weighting)?;
-    let flat = run_kernel(py, pts.len() * links.len(), || {
+    let out = run_kernel(py, pts.len() * links.len(), || {
         let mut out = vec![[0.0; 3]; pts.len()];
         batch::danger_vector(&pts, &links, &p, &mut out);
-        out.into_iter().flatten().collect::<Vec<f64>>()
+        out
     });
-    let n = pts.len();
-    let arr = numpy::ndarray::Array2::from_shape_vec((n, 3), flat)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    if single {
+        return Ok(PyArray1::from_slice(py, &out[0]).into_any());
+    }
+    Ok(rows_array(py, out.into_iter()).into_any())
 }
 
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 fn elementary_field<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
-    r_t: PyReadonlyArray1<'py, f64>,
-    v_t: PyReadonlyArray1<'py, f64>,
-    k1: f64,
-    k2: f64,
-    gamma: f64,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let pts = rows3(points.as_array(), "points")?;
-    let rt = vec3(&r_t, "r_t")?;
-    let vt = vec3(&v_t, "v_t")?;
-    let p = params(k1, k2, gamma, 0)?;
+    points: &Bound<'py, PyAny>,
+    r_t: &Bound<'py, PyAny>,
+    v_t: &Bound<'py, PyAny>,
+    k1: &Bound<'py, PyAny>,
+    k2: &Bound<'py, PyAny>,
+    gamma: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (pts, single) = self::points(points)?;
+    let rt = vec3(r_t, "r_t")?;
+    let vt = vec3(v_t, "v_t")?;
+    let p = params(k1, k2, gamma, &PyString::new(py, "parameter"))?;
     let out: Vec<f64> = pts
         .iter()
         .map(|r| kernel::elementary_field(r, &rt, &vt, &p))
         .collect();
-    Ok(out.into_pyarray(py))
+    if single {
+        return Ok(PyFloat::new(py, out[0]).into_any());
+    }
+    Ok(PyArray1::from_vec(py, out).into_any())
 }
 
 /// Rows of a (rows, cols) array as a row-major Vec (any strides).
@@ -286,8 +506,8 @@ fn chain_subtask<'py>(
     gamma: f64,
     weighting: u8,
 ) -> PyResult<SubtaskArrays<'py>> {
-    let obs = rows3(obstacles.as_array(), "obstacles")?;
-    let pts = rows3(chain.as_array(), "chain")?;
+    let obs = rows3_view(obstacles.as_array(), "obstacles", "(N, 3)")?;
+    let pts = rows3_view(chain.as_array(), "chain", "(N, 3)")?;
     if pts.len() < 2 {
         return Err(PyValueError::new_err(format!(
             "the chain must have at least 2 points (one segment), got {}",
@@ -326,7 +546,12 @@ fn chain_subtask<'py>(
             return Err(PyValueError::new_err("radii must be finite"));
         }
     }
-    let p = params(k1, k2, gamma, weighting)?;
+    if weighting > 1 {
+        return value_error(format!(
+            "weighting must be 0 (parameter) or 1 (length), got {weighting}"
+        ));
+    }
+    let p = check_params(k1, k2, gamma, weighting == 1)?;
     let err = |e: chain::ChainError| PyValueError::new_err(e.0);
     let s = py
         .detach(|| {
@@ -363,6 +588,7 @@ fn chain_subtask<'py>(
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(field_params, m)?)?;
     m.add_function(wrap_pyfunction!(link_integrals, m)?)?;
     m.add_function(wrap_pyfunction!(cumulative_field, m)?)?;
     m.add_function(wrap_pyfunction!(cumulative_field_gradient, m)?)?;
