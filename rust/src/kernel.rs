@@ -151,11 +151,9 @@ impl Link {
             e_dd[2].hi + e_dd[2].lo,
         ];
         let len = norm(&e);
-        let u = if len > 0.0 {
-            [e[0] / len, e[1] / len, e[2] / len]
-        } else {
-            [0.0; 3]
-        };
+        // Reciprocals once, multiplications after (zero where L or |w| is).
+        let inv_len = if len > 0.0 { 1.0 / len } else { 0.0 };
+        let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
         let w = sub(&vb, &va);
         let wn = norm(&w);
         let (na, nb) = (norm(&va), norm(&vb));
@@ -165,14 +163,15 @@ impl Link {
         // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
         // a κ far below every length scale of the problem leaves the integral
         // unchanged to double precision and keeps one closed form valid.
-        let wh = if wn > 0.0 {
-            [w[0] / wn, w[1] / wn, w[2] / wn]
-        } else {
-            [0.0; 3]
-        };
+        let inv_wn = if wn > 0.0 { 1.0 / wn } else { 0.0 };
+        let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
         let (omega_vec, omega, kappa) = if wn > 0.0 && len > 0.0 {
             let kappa = norm(&cross(&va, &wh)).max(1e-20 * wn);
-            ([w[0] / len, w[1] / len, w[2] / len], wn / len, kappa)
+            (
+                [w[0] * inv_len, w[1] * inv_len, w[2] * inv_len],
+                wn * inv_len,
+                kappa,
+            )
         } else {
             ([0.0; 3], 0.0, na)
         };
@@ -220,8 +219,8 @@ impl Link {
             omega2_j0,
             mean_speed,
             at_rest,
-            inv_len: if len > 0.0 { 1.0 / len } else { 0.0 },
-            inv_l2: if len > 0.0 { 1.0 / (len * len) } else { 0.0 },
+            inv_len,
+            inv_l2: inv_len * inv_len,
             inv_omega: if omega > 0.0 { 1.0 / omega } else { 0.0 },
             moments: OnceLock::new(),
         }
@@ -570,8 +569,9 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         }
         for (k, m) in mu.iter_mut().enumerate() {
             let mut acc = 0.0;
-            // ∫ τ^n dτ vanishes for odd n; sum from the small terms up.
-            for j in (0..used).rev() {
+            // ∫ τ^n dτ vanishes for odd n: only j of k's parity contribute.
+            // Summed from the small terms up.
+            for j in (k % 2..used).step_by(2).rev() {
                 acc += t[j] * TAU_MOMENT_LONG[j + k];
             }
             *m = acc;

@@ -129,17 +129,21 @@ fn rows3_view(a: ArrayView2<'_, f64>, name: &str, what: &str) -> PyResult<Vec<[f
             a.ncols()
         ));
     }
-    let row = |(i, c): (usize, &[f64])| finite_row([c[0], c[1], c[2]], name, Some(i));
+    let mut out = Vec::with_capacity(a.nrows());
     match a.as_slice() {
         // C order: one pass over the memory (the common case, and the cheap one).
-        Some(flat) => flat.chunks_exact(3).enumerate().map(row).collect(),
-        None => a
-            .rows()
-            .into_iter()
-            .enumerate()
-            .map(|(i, r)| finite_row([r[0], r[1], r[2]], name, Some(i)))
-            .collect(),
+        Some(flat) => {
+            for (i, c) in flat.chunks_exact(3).enumerate() {
+                out.push(finite_row([c[0], c[1], c[2]], name, Some(i))?);
+            }
+        }
+        None => {
+            for (i, r) in a.rows().into_iter().enumerate() {
+                out.push(finite_row([r[0], r[1], r[2]], name, Some(i))?);
+            }
+        }
     }
+    Ok(out)
 }
 
 /// A (3,) array, checked finite.
