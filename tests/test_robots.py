@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import inspect
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -264,7 +263,7 @@ def test_closest_point_jacobians_match_finite_differences_to_1e6(loaded, name):
         for k, j in enumerate(robot.segment_joints):
             local[:, k] = [data.oMi[int(j)].actInv(c) for c in closest[:, k]]
 
-        def material(qq):
+        def material(qq, local=local):
             pin.forwardKinematics(model, data, qq)
             out = np.empty_like(local)
             for k, j in enumerate(robot.segment_joints):

@@ -179,17 +179,49 @@ fn points(obj: &Bound<'_, PyAny>) -> PyResult<(Vec<[f64; 3]>, bool)> {
     }
 }
 
-/// One of r_a, v_a, r_b, v_b: (L, 3); a (3,) vector is one link, (0,) none.
-fn link_rows(a: &Arg<'_>, name: &str) -> PyResult<Vec<[f64; 3]>> {
-    const WHAT: &str = "(L, 3)";
-    match a {
-        Arg::Two(m) => rows3(m, name, WHAT),
-        Arg::One(v) if v.len() == 0 => Ok(Vec::new()),
-        Arg::One(v) => match vec3_of(v) {
-            Some(v) => Ok(vec![finite_row(v, name, None)?]),
-            None => value_error(format!("{name} must have shape {WHAT}, got {}", a.shape())),
-        },
-        Arg::Other(_) => value_error(format!("{name} must have shape {WHAT}, got {}", a.shape())),
+/// One of r_a, v_a, r_b, v_b, read in place: (L, 3) rows, a (3,) vector
+/// (one link) or a (0,) array (no link).
+enum LinkRows<'a> {
+    Rows(ArrayView2<'a, f64>),
+    One([f64; 3]),
+    Empty,
+}
+
+impl LinkRows<'_> {
+    fn new<'a>(a: &'a Arg<'_>, name: &str) -> PyResult<LinkRows<'a>> {
+        let bad = || value_error(format!("{name} must have shape (L, 3), got {}", a.shape()));
+        match a {
+            Arg::Two(m) => {
+                let v = view2(m);
+                if v.ncols() != 3 {
+                    return bad();
+                }
+                Ok(LinkRows::Rows(v))
+            }
+            Arg::One(v) if v.len() == 0 => Ok(LinkRows::Empty),
+            Arg::One(v) => match vec3_of(v) {
+                Some(v) => Ok(LinkRows::One(finite_row(v, name, None)?)),
+                None => bad(),
+            },
+            Arg::Other(_) => bad(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            LinkRows::Rows(v) => v.nrows(),
+            LinkRows::One(_) => 1,
+            LinkRows::Empty => 0,
+        }
+    }
+
+    /// Row i (< len), checked finite.
+    fn row(&self, i: usize, name: &str) -> PyResult<[f64; 3]> {
+        match self {
+            LinkRows::Rows(v) => finite_row([v[[i, 0]], v[[i, 1]], v[[i, 2]]], name, Some(i)),
+            LinkRows::One(r) => Ok(*r),
+            LinkRows::Empty => unreachable!("row of an empty link array"),
+        }
     }
 }
 
@@ -200,30 +232,41 @@ fn links(
     r_b: &Bound<'_, PyAny>,
     v_b: &Bound<'_, PyAny>,
 ) -> PyResult<Vec<Link>> {
+    const NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
     // Convert all four before reading any (see `view2`).
     let args = [
-        arg(r_a, "r_a")?,
-        arg(v_a, "v_a")?,
-        arg(r_b, "r_b")?,
-        arg(v_b, "v_b")?,
+        arg(r_a, NAMES[0])?,
+        arg(v_a, NAMES[1])?,
+        arg(r_b, NAMES[2])?,
+        arg(v_b, NAMES[3])?,
     ];
-    let [ra, va, rb, vb] = [
-        link_rows(&args[0], "r_a")?,
-        link_rows(&args[1], "v_a")?,
-        link_rows(&args[2], "r_b")?,
-        link_rows(&args[3], "v_b")?,
+    let rows = [
+        LinkRows::new(&args[0], NAMES[0])?,
+        LinkRows::new(&args[1], NAMES[1])?,
+        LinkRows::new(&args[2], NAMES[2])?,
+        LinkRows::new(&args[3], NAMES[3])?,
     ];
-    for (name, n) in [("v_a", va.len()), ("r_b", rb.len()), ("v_b", vb.len())] {
-        if n != ra.len() {
+    let n = rows[0].len();
+    for (name, r) in NAMES.iter().zip(&rows).skip(1) {
+        if r.len() != n {
             return value_error(format!(
-                "{name} must have the same number of links as r_a ({}), got {n}",
-                ra.len()
+                "{name} must have the same number of links as r_a ({n}), got {}",
+                r.len()
             ));
         }
     }
-    Ok((0..ra.len())
-        .map(|i| Link::new(ra[i], va[i], rb[i], vb[i]))
-        .collect())
+    // Straight from the arrays into the links: a control loop's call makes
+    // no other allocation here.
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        out.push(Link::new(
+            rows[0].row(i, NAMES[0])?,
+            rows[1].row(i, NAMES[1])?,
+            rows[2].row(i, NAMES[2])?,
+            rows[3].row(i, NAMES[3])?,
+        ));
+    }
+    Ok(out)
 }
 
 /// A real-number parameter: anything Python's float() of a number accepts.
