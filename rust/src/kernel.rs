@@ -581,7 +581,7 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     if 2.0 * c.sqrt() <= 1.2 * a.sqrt() {
         // The recurrence's homogeneous solutions fall like (|v_m|/|w|)^k, no
         // slower than the moments (2⁻ᵏ) up to 1.2^k: f64 suffices, from
-        // μ_0 = ∫|v| dt computed in closed form with the link.
+        // μ_0 = ∫|v| dt in closed form (`mean_speed`).
         let (sa, sb) = (norm(&link.va), norm(&link.vb));
         let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
         mu[0] = mean_speed(&link.va, &link.vb);
