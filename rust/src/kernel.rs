@@ -17,7 +17,7 @@
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::real::{Dual3, Real};
+use crate::real::{exp_f64_bits, mid_unscale_bits, unscale_bits, Dual3, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
@@ -722,23 +722,119 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
         (small(m.0, m.1), m)
     };
     // P₊ = (σ + a) + (λ − β), P₋ = (σ − a) + (λ + β); Im P is constant in s,
-    // so the change of ln P over the link follows from the real ΔP.
-    let term = |sa0: f64, sa1: f64, c: (T, T)| -> (T, T) {
+    // so the change of ln P over the link follows from the real ΔP: for each
+    // P, |P(s0)|², |P(s1)|², their difference without cancellation, and
+    // P(s1)·conj P(s0) = X + ihY.
+    let ends = |sa0: f64, sa1: f64, c: (T, T)| -> [T; 5] {
         let dp = sa1 - sa0;
         let r0 = c.0 + sa0;
         let r1 = c.0 + sa1;
         let im2 = h2 * c.1 * c.1;
-        let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
-        (ln_mod, atan2_over_h(-(c.1 * dp), r0 * r1 + im2, h, inv_h))
+        [
+            r0 * r0 + im2,
+            r1 * r1 + im2,
+            (r0 + r1) * dp,
+            r0 * r1 + im2,
+            -(c.1 * dp),
+        ]
     };
-    let (lnp, argp) = term(link.sp0, link.sp1, lm);
-    let (lnm, argm) = term(link.sm0, link.sm1, lp);
-    // ln((s1 − z)/(s0 − z)): modulus from ln_ratio, argument rises by θ.
-    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
-    let theta_h = atan2_over_h(T::cst(link.len), s0 * s1 + h2, h, inv_h);
-    let re_ln = lnp + lnm - ls;
-    let im_ln_h = argp + argm - theta_h;
+    let p = ends(link.sp0, link.sp1, lm);
+    let m = ends(link.sm0, link.sm1, lp);
+    // The same for s − z: (s1 − z)·conj(s0 − z) = (s0 s1 + h²) + ihL.
+    let s = [
+        s0 * s0 + h2,
+        s1 * s1 + h2,
+        (s0 + s1) * link.len,
+        s0 * s1 + h2,
+    ];
+    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
     T::cst(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// ln N(s1) − ln N(s0) = ln[P₊(s1)/P₊(s0)] + ln[P₋(s1)/P₋(s0)] − ln[(s1 − z)/(s0 − z)]
+/// as (real part, imaginary part / h), by one logarithm and one arctangent.
+///
+/// Each quotient comes as [|q0|², |q1|², |q1|² − |q0|², X, Y] with
+/// q1·conj(q0) = X + ihY (`s` has Y = L implied).
+///
+/// Real part: ½ ln(A1/A0), A1 = |p1|²|m1|²|s0|², A0 = |p0|²|m0|²|s1|²,
+/// through `ln_ratio` of the difference A1 − A0: expanded in the three exact
+/// differences when each modulus ratio is within [½, 3/2] (no cancellation
+/// is then amplified), from the products otherwise (some |ln| ≥ ln(3/2):
+/// the few ulps of the products are no worse than the sum of three logs).
+/// Every factor is first scaled into [1, 2) by a power of two, so that the
+/// triple products cannot overflow or underflow: within a pair by the scale
+/// of its |q0|² in the expanded form (the differences need a common scale),
+/// each by its own otherwise, the powers of two then added back as k ln 2.
+///
+/// Imaginary part: arg w, w = Q_p Q_m conj(Q_s), Q = q1·conj(q0), each Q
+/// scaled by a power of two near 1/|Q| (|Q|² = |q0|²|q1|²). With X_p, X_m ≥ 0
+/// (Re P ≥ 0) the two P angles lie in (−π/2, π/2) and that of s − z in
+/// (0, π), so the sum lies in (−2π, π); the principal arg w is 2π too large
+/// exactly when arg(Q_p Q_m) < 0 and arg w > 0 comes from a sum below −π,
+/// which (the sum of the P angles being in (−π, 0) then) needs Re w ≤ 0 or
+/// Re(Q_p Q_m) ≤ 0. Testing those signs rather than arg w > 0 alone keeps a
+/// rounding-level positive arg w (a sum near 0, e.g. h → 0) from being wrapped.
+#[inline(always)]
+fn log_quotient<T: Real>(
+    len: f64,
+    h: T,
+    h2: T,
+    inv_h: T,
+    p: &[T; 5],
+    m: &[T; 5],
+    s: &[T; 4],
+) -> (T, T) {
+    // --- real part ---
+    let (c0p, c0m, c0s) = (
+        unscale_bits(p[0].val()),
+        unscale_bits(m[0].val()),
+        unscale_bits(s[0].val()),
+    );
+    let near = p[2].val().abs() <= p[0].val() * 0.5
+        && m[2].val().abs() <= m[0].val() * 0.5
+        && s[2].val().abs() <= s[0].val() * 0.5;
+    let p0 = p[0] * c0p;
+    let m0 = m[0] * c0m;
+    let s0 = s[0] * c0s;
+    let pm0 = p0 * m0;
+    let (a0, a1, diff, k) = if near {
+        let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
+        let a0 = pm0 * (s[1] * c0s);
+        let a1 = (p[1] * c0p) * (m[1] * c0m) * s0;
+        // A1 − A0 = s0 (Δp m0 + p0 Δm + Δp Δm) − p0 m0 Δs.
+        (a0, a1, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, 0.0)
+    } else {
+        let (p1, m1, s1) = (p[1].val(), m[1].val(), s[1].val());
+        let a0 = pm0 * (s[1] * unscale_bits(s1));
+        let a1 = (p[1] * unscale_bits(p1)) * (m[1] * unscale_bits(m1)) * s0;
+        // log2 of the scales taken out of A1/A0, exact (small integers).
+        let k = (exp_f64_bits(p1) + exp_f64_bits(m1) + exp_f64_bits(s[0].val()))
+            - (exp_f64_bits(p[0].val()) + exp_f64_bits(m[0].val()) + exp_f64_bits(s1));
+        (a0, a1, a1 - a0, k)
+    };
+    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
+
+    // --- imaginary part / h ---
+    let sp = mid_unscale_bits(p[0].val(), p[1].val());
+    let sm = mid_unscale_bits(m[0].val(), m[1].val());
+    let ss = mid_unscale_bits(s[0].val(), s[1].val());
+    let (xp, yp) = (p[3] * sp, p[4] * sp);
+    let (xm, ym) = (m[3] * sm, m[4] * sm);
+    let (xs, ys) = (s[3] * ss, T::cst(len * ss));
+    // Q_p Q_m, then times conj(Q_s); h² Y Y' as (h² Y) Y' keeps |·| ≲ 1.
+    let re_pm = xp * xm - h2 * yp * ym;
+    let im_pm = xp * ym + yp * xm;
+    let re_w = re_pm * xs + h2 * im_pm * ys;
+    let im_w = im_pm * xs - re_pm * ys;
+    let a = atan2_over_h(im_w, re_w, h, inv_h);
+    let wrap = im_pm.val() < 0.0 && a.val() > 0.0 && (re_w.val() <= 0.0 || re_pm.val() <= 0.0);
+    let im_ln_h = if wrap {
+        a - inv_h * std::f64::consts::TAU
+    } else {
+        a
+    };
+    (re_ln, im_ln_h)
 }
 
 /// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0);

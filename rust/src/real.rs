@@ -333,6 +333,40 @@ pub(crate) fn log_split_bits(u: f64) -> (f64, f64, f64) {
     (k, m, inv2k)
 }
 
+/// Exponent bits of a non-negative x, read as if x were at most 2^1022 (so
+/// that the scale factors below stay normal numbers; zero and subnormals
+/// read 0). The clamp is a float min; the bit patterns are those of
+/// [`log_split_bits`].
+#[inline(always)]
+fn exp_bits(x: f64) -> u64 {
+    const TOP: f64 = 4.494_232_837_155_789_769_3e307; // 2^1022
+    let x = if x < TOP { x } else { TOP };
+    x.to_bits() & 0x7ff0_0000_0000_0000
+}
+
+/// The power of two that brings a non-negative x into [1, 2) (a subnormal
+/// into [2^−51, 2)): 2^(1023 − e), e the exponent field. Scaling by it
+/// cannot round, overflow or underflow.
+#[inline(always)]
+pub(crate) fn unscale_bits(x: f64) -> f64 {
+    f64::from_bits(0x7fe0_0000_0000_0000u64.wrapping_sub(exp_bits(x)))
+}
+
+/// The power of two that brings √(a b) into [1, 2√2), a, b ≥ 0: from the
+/// exponents only (their mean, rounded down), so the product is never formed.
+#[inline(always)]
+pub(crate) fn mid_unscale_bits(a: f64, b: f64) -> f64 {
+    let mean = ((exp_bits(a) + exp_bits(b)) >> 1) & 0x7ff0_0000_0000_0000;
+    f64::from_bits(0x7fe0_0000_0000_0000u64.wrapping_sub(mean))
+}
+
+/// The exponent field of a non-negative x (as [`unscale_bits`] reads it) as
+/// an exact f64: sums and differences of a few of them are exact too.
+#[inline(always)]
+pub(crate) fn exp_f64_bits(x: f64) -> f64 {
+    f64::from_bits(0x4330_0000_0000_0000 | (exp_bits(x) >> 52)) - 4_503_599_627_370_496.0
+}
+
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
 const LG1: f64 = 6.666_666_666_666_735_130e-01;

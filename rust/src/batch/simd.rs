@@ -29,7 +29,10 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS, TAU_MOMENT,
 };
-use crate::real::{atan2_lanes, ln1p_lanes, log_split_bits, Lanes, SIGN_BIT};
+use crate::real::{
+    atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
+    SIGN_BIT,
+};
 
 mod grad;
 pub(crate) use grad::gradient_chunk;
@@ -125,6 +128,24 @@ impl<const N: usize> V<N> {
     fn max0(self) -> V<N> {
         sel(self.gt(V::s(0.0)), self, V::s(0.0))
     }
+    /// `real::unscale_bits` per lane.
+    #[inline(always)]
+    fn unscale(self) -> V<N> {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = unscale_bits(self.0[i]);
+        }
+        V(r)
+    }
+    /// `real::exp_f64_bits` per lane.
+    #[inline(always)]
+    fn exp_f(self) -> V<N> {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = exp_f64_bits(self.0[i]);
+        }
+        V(r)
+    }
 }
 
 impl<const N: usize> M<N> {
@@ -157,6 +178,14 @@ impl<const N: usize> M<N> {
         let mut a = 0;
         for i in 0..N {
             a |= self.0[i];
+        }
+        a != 0
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        let mut a = u64::MAX;
+        for i in 0..N {
+            a &= self.0[i];
         }
         a != 0
     }
@@ -481,32 +510,118 @@ fn speed_integral<const N: usize>(
     let si = -(ci * f);
     let (lp_r, lp_i) = (sel(bpos, cr, sr), sel(bpos, ci, si));
     let (lm_r, lm_i) = (sel(bpos, sr, cr), sel(bpos, si, ci));
-    let (lnp, argp) = term(link.sp0, link.sp1, lm_r, lm_i, h, h2, inv_h);
-    let (lnm, argm) = term(link.sm0, link.sm1, lp_r, lp_i, h, h2, inv_h);
-    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
-    let theta_h = atan2_over_h(V::s(link.len), s0 * s1 + h2, h, inv_h);
-    let re_ln = lnp + lnm - ls;
-    let im_ln_h = argp + argm - theta_h;
+    let p = ends(link.sp0, link.sp1, lm_r, lm_i, h2);
+    let m = ends(link.sm0, link.sm1, lp_r, lp_i, h2);
+    let s = [
+        s0 * s0 + h2,
+        s1 * s1 + h2,
+        (s0 + s1) * link.len,
+        s0 * s1 + h2,
+    ];
+    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
     V::s(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
-/// The change of ln P± over the link (`term` in kernel::speed_integral).
+/// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
+/// and P(s1)·conj P(s0) = X + ihY.
 #[inline(always)]
-fn term<const N: usize>(
-    sa0: f64,
-    sa1: f64,
-    c_r: V<N>,
-    c_i: V<N>,
-    h: V<N>,
-    h2: V<N>,
-    inv_h: V<N>,
-) -> (V<N>, V<N>) {
+fn ends<const N: usize>(sa0: f64, sa1: f64, c_r: V<N>, c_i: V<N>, h2: V<N>) -> [V<N>; 5] {
     let dp = sa1 - sa0;
     let r0 = c_r + sa0;
     let r1 = c_r + sa1;
     let im2 = h2 * c_i * c_i;
-    let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
-    (ln_mod, atan2_over_h(-(c_i * dp), r0 * r1 + im2, h, inv_h))
+    [
+        r0 * r0 + im2,
+        r1 * r1 + im2,
+        (r0 + r1) * dp,
+        r0 * r1 + im2,
+        -(c_i * dp),
+    ]
+}
+
+/// `kernel::log_quotient`: one ln_ratio and one atan2_over_h per lane, its
+/// two branches (expanded or plain difference; winding) as selects.
+#[inline(always)]
+fn log_quotient<const N: usize>(
+    len: f64,
+    h: V<N>,
+    h2: V<N>,
+    inv_h: V<N>,
+    p: &[V<N>; 5],
+    m: &[V<N>; 5],
+    s: &[V<N>; 4],
+) -> (V<N>, V<N>) {
+    let (c0p, c0m, c0s) = (p[0].unscale(), m[0].unscale(), s[0].unscale());
+    let near = p[2]
+        .abs_bits()
+        .le_(p[0] * 0.5)
+        .and(m[2].abs_bits().le_(m[0] * 0.5))
+        .and(s[2].abs_bits().le_(s[0] * 0.5));
+    let p0 = p[0] * c0p;
+    let m0 = m[0] * c0m;
+    let s0 = s[0] * c0s;
+    let pm0 = p0 * m0;
+    let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
+    // The all-near and no-wrap shortcuts give the selects' bits; they also
+    // split the basic block, without which LLVM's SLP vectoriser split much
+    // of speed_integral into half-width and scalar code (the value path ran
+    // ~30% slower than with three separate logarithms).
+    let (a0, a1, diff, k) = if near.all() {
+        let a0 = pm0 * (s[1] * c0s);
+        let a1 = (p[1] * c0p) * (m[1] * c0m) * s0;
+        (
+            a0,
+            a1,
+            s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds,
+            V::s(0.0),
+        )
+    } else {
+        let a0 = pm0 * (s[1] * sel(near, c0s, s[1].unscale()));
+        let a1 =
+            (p[1] * sel(near, c0p, p[1].unscale())) * (m[1] * sel(near, c0m, m[1].unscale())) * s0;
+        let diff = sel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
+        let k = sel(
+            near,
+            V::s(0.0),
+            (p[1].exp_f() + m[1].exp_f() + s[0].exp_f())
+                - (p[0].exp_f() + m[0].exp_f() + s[1].exp_f()),
+        );
+        (a0, a1, diff, k)
+    };
+    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
+
+    let sp = mid_unscale(p[0], p[1]);
+    let sm = mid_unscale(m[0], m[1]);
+    let ss = mid_unscale(s[0], s[1]);
+    let (xp, yp) = (p[3] * sp, p[4] * sp);
+    let (xm, ym) = (m[3] * sm, m[4] * sm);
+    let (xs, ys) = (s[3] * ss, V::s(len) * ss);
+    let re_pm = xp * xm - h2 * yp * ym;
+    let im_pm = xp * ym + yp * xm;
+    let re_w = re_pm * xs + h2 * im_pm * ys;
+    let im_w = im_pm * xs - re_pm * ys;
+    let a = atan2_over_h(im_w, re_w, h, inv_h);
+    let zero = V::s(0.0);
+    let wrap = im_pm
+        .lt_(zero)
+        .and(a.gt(zero))
+        .and(re_w.le_(zero).or(re_pm.le_(zero)));
+    let im_ln_h = if wrap.any() {
+        sel(wrap, a - inv_h * std::f64::consts::TAU, a)
+    } else {
+        a
+    };
+    (re_ln, im_ln_h)
+}
+
+/// `real::mid_unscale_bits` per lane.
+#[inline(always)]
+fn mid_unscale<const N: usize>(a: V<N>, b: V<N>) -> V<N> {
+    let mut r = [0.0; N];
+    for i in 0..N {
+        r[i] = mid_unscale_bits(a.0[i], b.0[i]);
+    }
+    V(r)
 }
 
 /// One piece of `kernel::abs_linear_integral`: ∫_a^b (s − s_v)/(s² + h²) ds.

@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{diff_sum, dotv, dotvv, sel, Isa, GROUP, K, M, V};
+use super::{diff_sum, dotv, dotvv, mid_unscale, sel, Isa, GROUP, K, M, V};
 use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
 };
@@ -74,6 +74,19 @@ impl<const N: usize> D<N> {
                 a * self.g[1] + b * x.g[1],
                 a * self.g[2] + b * x.g[2],
             ],
+        }
+    }
+    /// `Dual3 * f64` with a factor that varies by lane.
+    #[inline(always)]
+    fn scale(self, c: V<N>) -> D<N> {
+        self.chain(self.v * c, c)
+    }
+    /// `Dual3 + f64` with a term that varies by lane.
+    #[inline(always)]
+    fn add_v(self, c: V<N>) -> D<N> {
+        D {
+            v: self.v + c,
+            g: self.g,
         }
     }
     /// `Real::abs`.
@@ -238,25 +251,6 @@ fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> 
     dsel(small, ratio * series, a * inv_h)
 }
 
-/// `term` in `kernel::speed_integral`.
-#[inline(always)]
-fn term<const N: usize>(
-    sa0: f64,
-    sa1: f64,
-    c_r: D<N>,
-    c_i: D<N>,
-    h: D<N>,
-    h2: D<N>,
-    inv_h: D<N>,
-) -> (D<N>, D<N>) {
-    let dp = sa1 - sa0;
-    let r0 = c_r + sa0;
-    let r1 = c_r + sa1;
-    let im2 = h2 * c_i * c_i;
-    let ln_mod = ln_ratio(r0 * r0 + im2, r1 * r1 + im2, (r0 + r1) * dp) * 0.5;
-    (ln_mod, atan2_over_h(-(c_i * dp), r0 * r1 + im2, h, inv_h))
-}
-
 /// `kernel::speed_integral`, general branch: L·I2.
 #[inline(always)]
 fn speed_integral<const N: usize>(
@@ -289,13 +283,94 @@ fn speed_integral<const N: usize>(
     let si = -(ci * f);
     let (lp_r, lp_i) = (dsel(bpos, cr, sr), dsel(bpos, ci, si));
     let (lm_r, lm_i) = (dsel(bpos, sr, cr), dsel(bpos, si, ci));
-    let (lnp, argp) = term(link.sp0, link.sp1, lm_r, lm_i, h, h2, inv_h);
-    let (lnm, argm) = term(link.sm0, link.sm1, lp_r, lp_i, h, h2, inv_h);
-    let ls = ln_ratio(s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * link.len) * 0.5;
-    let theta_h = atan2_over_h(D::c(link.len), s0 * s1 + h2, h, inv_h);
-    let re_ln = lnp + lnm - ls;
-    let im_ln_h = argp + argm - theta_h;
+    let p = ends(link.sp0, link.sp1, lm_r, lm_i, h2);
+    let m = ends(link.sm0, link.sm1, lp_r, lp_i, h2);
+    let s = [
+        s0 * s0 + h2,
+        s1 * s1 + h2,
+        (s0 + s1) * link.len,
+        s0 * s1 + h2,
+    ];
+    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
     D::c(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// `ends` in `kernel::speed_integral`.
+#[inline(always)]
+fn ends<const N: usize>(sa0: f64, sa1: f64, c_r: D<N>, c_i: D<N>, h2: D<N>) -> [D<N>; 5] {
+    let dp = sa1 - sa0;
+    let r0 = c_r + sa0;
+    let r1 = c_r + sa1;
+    let im2 = h2 * c_i * c_i;
+    [
+        r0 * r0 + im2,
+        r1 * r1 + im2,
+        (r0 + r1) * dp,
+        r0 * r1 + im2,
+        -(c_i * dp),
+    ]
+}
+
+/// `kernel::log_quotient`, its branches as selects.
+#[inline(always)]
+fn log_quotient<const N: usize>(
+    len: f64,
+    h: D<N>,
+    h2: D<N>,
+    inv_h: D<N>,
+    p: &[D<N>; 5],
+    m: &[D<N>; 5],
+    s: &[D<N>; 4],
+) -> (D<N>, D<N>) {
+    let (c0p, c0m, c0s) = (p[0].v.unscale(), m[0].v.unscale(), s[0].v.unscale());
+    let near = p[2]
+        .v
+        .abs_bits()
+        .le_(p[0].v * 0.5)
+        .and(m[2].v.abs_bits().le_(m[0].v * 0.5))
+        .and(s[2].v.abs_bits().le_(s[0].v * 0.5));
+    let p0 = p[0].scale(c0p);
+    let m0 = m[0].scale(c0m);
+    let s0 = s[0].scale(c0s);
+    let pm0 = p0 * m0;
+    let (dp, dm, ds) = (p[2].scale(c0p), m[2].scale(c0m), s[2].scale(c0s));
+    let a0 = pm0 * s[1].scale(sel(near, c0s, s[1].v.unscale()));
+    let a1 = p[1].scale(sel(near, c0p, p[1].v.unscale()))
+        * m[1].scale(sel(near, c0m, m[1].v.unscale()))
+        * s0;
+    let diff = dsel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
+    let k = sel(
+        near,
+        V::s(0.0),
+        (p[1].v.exp_f() + m[1].v.exp_f() + s[0].v.exp_f())
+            - (p[0].v.exp_f() + m[0].v.exp_f() + s[1].v.exp_f()),
+    );
+    let re_ln = ln_ratio(a0, a1, diff).add_v(k * std::f64::consts::LN_2) * 0.5;
+
+    let sp = mid_unscale(p[0].v, p[1].v);
+    let sm = mid_unscale(m[0].v, m[1].v);
+    let ss = mid_unscale(s[0].v, s[1].v);
+    let (xp, yp) = (p[3].scale(sp), p[4].scale(sp));
+    let (xm, ym) = (m[3].scale(sm), m[4].scale(sm));
+    let xs = s[3].scale(ss);
+    // kernel: T::cst(len · ss), a constant.
+    let ys = D {
+        v: V::s(len) * ss,
+        g: [V::s(0.0); 3],
+    };
+    let re_pm = xp * xm - h2 * yp * ym;
+    let im_pm = xp * ym + yp * xm;
+    let re_w = re_pm * xs + h2 * im_pm * ys;
+    let im_w = im_pm * xs - re_pm * ys;
+    let a = atan2_over_h(im_w, re_w, h, inv_h);
+    let zero = V::s(0.0);
+    let wrap = im_pm
+        .v
+        .lt_(zero)
+        .and(a.v.gt(zero))
+        .and(re_w.v.le_(zero).or(re_pm.v.le_(zero)));
+    let im_ln_h = dsel(wrap, a - inv_h * std::f64::consts::TAU, a);
+    (re_ln, im_ln_h)
 }
 
 /// One piece of `kernel::abs_linear_integral`.
