@@ -3,8 +3,9 @@
 
     python benches/run_benchmarks.py [extra pytest args]
 
-1. Runs ``pytest benches/test_bench_field.py --benchmark-enable --benchmark-json=…`` in a
-   subprocess (the environment is passed through unchanged) and prints one
+1. Runs ``pytest benches/test_bench_field.py --benchmark-enable --benchmark-warmup=on
+   --benchmark-json=…`` in a subprocess (the environment is passed through
+   unchanged) and prints one
    table: case, implementation, mean time (and the minimum, a guide on a
    shared machine), ns per link-point and ratio vs dangerfield (both from the
    mean, per link-point, so the 20-point quad run is extrapolated), followed
@@ -61,6 +62,9 @@ def run_pytest(extra) -> dict:
             "pytest",
             str(HERE / "test_bench_field.py"),
             "--benchmark-enable",
+            # Every implementation warms up before it is timed (the peers'
+            # pedantic runs have warmup_rounds=1; this does it for the rest).
+            "--benchmark-warmup=on",
             f"--benchmark-json={path}",
             "-q",
             "-p",
