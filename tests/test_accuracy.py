@@ -537,6 +537,35 @@ def test_link_integrals_rel_1e_12(family, index):
     )
 
 
+@pytest.mark.parametrize("h_rel", [1e-12, 1e-14, 1e-16, 3e-17])
+@pytest.mark.parametrize("motion", ["general", "speed_vanishing_inside"])
+@pytest.mark.parametrize("seed", range(2))
+def test_link_integrals_next_to_interior_down_to_3e_17_rel_1e_12(seed, motion, h_rel):
+    """Far closer than the near_interior family: I2's single arctangent must
+    not pick up a spurious 2π/h as h → 0 over the interior (the winding rule of
+    docs/derivation.md §5), nor I1, I3 lose digits."""
+    rng = np.random.default_rng([77, seed, motion == "general"])
+    ra = rng.normal(size=3)
+    e = rng.normal(size=3)
+    rb = ra + e
+    if motion == "general":
+        va, vb = rng.normal(size=3), rng.normal(size=3)
+    else:  # turning about an axis through a point of the link
+        w, c = rng.normal(size=3), ra + rng.uniform(0.2, 0.8) * e
+        va, vb = np.cross(w, ra - c), np.cross(w, rb - c)
+    L = np.linalg.norm(e)
+    n = np.cross(e, rng.normal(size=3))
+    p = ra + rng.uniform(0.05, 0.95) * e + h_rel * L * n / np.linalg.norm(n)
+    I1, I2, I3 = df.link_integrals(p, ra, va, rb, vb)
+    ref = link_reference(p, ra, va, rb, vb)
+    e1, e2 = rel_err(I1, ref.I1), rel_err(I2, ref.I2)
+    e3 = rel_err(I3, ref.I3, max(abs(ref.I3), ref.I2))
+    assert max(e1, e2, e3) <= TOL_VALUE, (
+        f"rel err I1={e1:.2e} I2={e2:.2e} I3={e3:.2e} | "
+        f"point, r_a, v_a, r_b, v_b = {_fmt(p, ra, va, rb, vb)}"
+    )
+
+
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 
 
