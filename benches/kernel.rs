@@ -201,6 +201,19 @@ fn setup(c: &mut Criterion) {
             .collect()
     };
     g.bench_function("7 Link::new", |b| b.iter(build));
+    let rows: Vec<[[f64; 3]; 4]> = (0..7)
+        .map(|i| [JOINTS[i], v[i], JOINTS[i + 1], v[i + 1]])
+        .collect();
+    g.bench_function("7 links in lanes (batch::links)", |b| {
+        b.iter(|| batch::links(black_box(&rows)))
+    });
+    g.bench_function("7 links in lanes + 1 near point", |b| {
+        b.iter(|| {
+            let mut out = [0.0];
+            batch::field(&near, &batch::links(black_box(&rows)), &p, &mut out);
+            out[0]
+        })
+    });
     g.bench_function("7 Link::new + 1 near point", |b| {
         b.iter(|| {
             let mut out = [0.0];

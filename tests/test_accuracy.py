@@ -566,6 +566,41 @@ def test_link_integrals_next_to_interior_down_to_3e_17_rel_1e_12(seed, motion, h
     )
 
 
+
+# |v_m|/|w| across the speed moments' regimes (docs/derivation.md §6): the
+# Taylor series (≥ 2), the moment recurrence below it, and the boundaries.
+SPEED_RATIOS = [0.0, 0.05, 0.3, 0.59, 0.61, 1.0, 1.5, 1.99, 2.0, 2.01, 3.0, 10.0, 1e3]
+
+
+@pytest.mark.parametrize("dist", [8.001, 9.0, 30.0, 1e4])
+@pytest.mark.parametrize("ratio", SPEED_RATIOS)
+def test_far_field_series_across_speed_regimes_rel_1e_12_and_1e_10(ratio, dist):
+    """Just past the far-field threshold (8 L from the midpoint, where the
+    series converges slowest) and beyond, with the link's mean velocity v_m
+    and velocity difference w in every ratio, parallel (speed vanishing on
+    the line) or not: I1, I2, I3 to 1e-12 and the field's gradient to 1e-10."""
+    rng = np.random.default_rng([91, int(ratio * 1000), int(dist)])
+    L = _length(rng)
+    e = _unit(rng)
+    mid = rng.normal(size=3)
+    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
+    w = _unit(rng) * rng.uniform(0.5, 2.0)
+    parallel = rng.random() < 0.3
+    vm = (w / np.linalg.norm(w) if parallel else _unit(rng)) * ratio * np.linalg.norm(w)
+    va, vb = vm - 0.5 * w, vm + 0.5 * w
+    p = mid + dist * L * _unit(rng)
+    I1, I2, I3 = df.link_integrals(p, ra, va, rb, vb)
+    ref = link_reference(p, ra, va, rb, vb)
+    e1, e2 = rel_err(I1, ref.I1), rel_err(I2, ref.I2)
+    e3 = rel_err(I3, ref.I3, max(abs(ref.I3), ref.I2))
+    _, grad = df.cumulative_field_gradient(p, [ra], [va], [rb], [vb])
+    _, rg = field_reference(p, [ra], [va], [rb], [vb])
+    eg = vec_rel_err(grad, rg)
+    assert max(e1, e2, e3) <= TOL_VALUE and eg <= TOL_GRAD, (
+        f"rel err I1={e1:.2e} I2={e2:.2e} I3={e3:.2e} gradient={eg:.2e} | "
+        f"point, r_a, v_a, r_b, v_b = {_fmt(p, ra, va, rb, vb)}"
+    )
+
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 
 

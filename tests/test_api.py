@@ -395,7 +395,7 @@ _SCRIPT = "\n".join(
 )
 
 
-_CORE_FILE = df.field._core.__file__
+_CORE_FILE = df._core.__file__
 _CORE_STAT = os.stat(_CORE_FILE)
 
 

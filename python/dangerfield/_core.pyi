@@ -1,14 +1,16 @@
-"""Type stub of the private Rust extension; call the documented wrappers in
-dangerfield.field. Arguments are array-likes, validated here (ValueError naming
-the argument); weighting is "parameter" or "length"."""
+"""Type stub of the Rust extension. The field functions are exported as
+dangerfield.cumulative_field etc. (docstrings in rust/src/python.rs); field_params
+and chain_subtask serve the controller and the plots. Arguments are
+array-likes, validated by the extension (ValueError naming the argument)."""
 
-from typing import Tuple, Union
+from typing import Literal, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 _F = NDArray[np.float64]
 _Real = Union[float, int, np.floating, np.integer]
+Weighting = Literal["parameter", "length"]
 
 def field_params(
     k1: _Real, k2: _Real, gamma: _Real, weighting: str
@@ -18,18 +20,19 @@ def link_integrals(
 ) -> Tuple[float, float, float]: ...
 def cumulative_field(
     points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
-    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
+    *, k1: _Real = 1.0, k2: _Real = 1.0, gamma: _Real = 1.0, weighting: Weighting = "parameter",
 ) -> Union[_F, float]: ...
 def cumulative_field_gradient(
     points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
-    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
+    *, k1: _Real = 1.0, k2: _Real = 1.0, gamma: _Real = 1.0, weighting: Weighting = "parameter",
 ) -> Tuple[Union[_F, float], _F]: ...
 def danger_vector(
     points: ArrayLike, r_a: ArrayLike, v_a: ArrayLike, r_b: ArrayLike, v_b: ArrayLike,
-    k1: _Real, k2: _Real, gamma: _Real, weighting: str,
+    *, k1: _Real = 1.0, k2: _Real = 1.0, gamma: _Real = 1.0, weighting: Weighting = "parameter",
 ) -> _F: ...
 def elementary_field(
-    points: ArrayLike, r_t: ArrayLike, v_t: ArrayLike, k1: _Real, k2: _Real, gamma: _Real
+    points: ArrayLike, r_t: ArrayLike, v_t: ArrayLike,
+    *, k1: _Real = 1.0, k2: _Real = 1.0, gamma: _Real = 1.0,
 ) -> Union[_F, float]: ...
 def chain_subtask(
     obstacles: _F, radii: _F | None, chain: _F, jacobian: _F, dq: _F,

@@ -502,10 +502,6 @@ def _params_text(k1: float, k2: float, gamma: float) -> str:
     return f"k₁ = {k1:g}, k₂ = {k2:g}, γ = {gamma:g}"
 
 
-def _check_params(k1, k2, gamma, weighting="parameter"):
-    return _core.field_params(k1, k2, gamma, weighting)
-
-
 def _speeds(speeds: Sequence[float]) -> List[float]:
     try:
         out = [_nonneg(s, "speeds") for s in speeds]
@@ -542,7 +538,7 @@ def plot_point_field(
     drawn. Default size 13 × 3.8 in at 100 dpi (1300 × 380 px).
     """
     speeds = _speeds(speeds)
-    k1, k2, gamma, _ = _check_params(k1, k2, gamma)
+    k1, k2, gamma, _ = _core.field_params(k1, k2, gamma, "parameter")
     n = check_grid_size(resolution, len(speeds))
     unit = _unit_vector(direction, "direction")
     grids = [
@@ -681,7 +677,7 @@ def plot_planar_arm(
     ``fig.field_drawn``. Default size 13 × 3.8 in at 100 dpi (1300 × 380 px).
     """
     times = _times(times)
-    k1, k2, gamma, _ = _check_params(k1, k2, gamma, weighting)
+    k1, k2, gamma, _ = _core.field_params(k1, k2, gamma, weighting)
     n = check_grid_size(resolution, len(times))
     kw = dict(lengths=lengths, q0=q0, alpha=alpha)
     grids = [
@@ -749,7 +745,7 @@ def planar_arm_gif(
         raise ValueError(f"frames must be an integer >= 1, got {frames!r}")
     t_max = _nonneg(t_max, "t_max")
     fps = _positive(fps, "fps")
-    k1, k2, gamma, _ = _check_params(k1, k2, gamma, weighting)
+    k1, k2, gamma, _ = _core.field_params(k1, k2, gamma, weighting)
     n = check_grid_size(resolution, n_frames)
     path = os.fspath(path)
     times = np.linspace(0.0, t_max, n_frames)
@@ -865,7 +861,7 @@ def plot_robot_field(
     q = robot.q_home.copy() if q is None else robot._q(q)
     dq = default_dq(robot) if dq is None else robot._dq(dq)
     planes = _planes(planes)
-    k1, k2, gamma, _ = _check_params(k1, k2, gamma, weighting)
+    k1, k2, gamma, _ = _core.field_params(k1, k2, gamma, weighting)
     n = check_grid_size(resolution, len(planes))
     try:
         n_arrows = operator.index(arrows)  # type: ignore[arg-type]

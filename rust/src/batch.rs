@@ -89,6 +89,18 @@ fn run<O: Send>(
     }
 }
 
+/// The links of a chain from the rows (r_a, v_a, r_b, v_b) of its links:
+/// `Link::new` of each, bit for bit, several links at a time in vector lanes.
+pub fn links(rows: &[[[f64; 3]; 4]]) -> Vec<Link> {
+    if rows.len() < 2 {
+        return rows
+            .iter()
+            .map(|[ra, va, rb, vb]| Link::new(*ra, *va, *rb, *vb))
+            .collect();
+    }
+    simd::links_chunk(rows, simd::best_isa())
+}
+
 /// Below this many points a batch is evaluated point by point by the scalar
 /// kernel; from it on in vector lanes (`simd`). Both give the same bits.
 const SIMD_MIN_POINTS: usize = 4;
@@ -97,7 +109,8 @@ const SIMD_MIN_POINTS: usize = 4;
 /// `simd`, which give, point by point, the bits of [`field_at`].
 pub fn field(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [f64]) {
     assert_eq!(points.len(), out.len());
-    if points.len() < SIMD_MIN_POINTS {
+    // A few points against several links still use the lanes (over links).
+    if points.len() < SIMD_MIN_POINTS && links.len() < 2 {
         run(points, links, out, |r| field_at(r, links, p));
         return;
     }

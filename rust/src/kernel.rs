@@ -17,7 +17,7 @@
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::real::{exp_f64_bits, mid_unscale_bits, unscale_bits, Dual3, Real};
+use crate::real::{exp_f64_bits, ln1p_lanes, mid_unscale_bits, unscale_bits, Dual3, Lanes, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
@@ -127,101 +127,234 @@ fn ln_ratio<T: Real>(m0: T, m1: T, diff: T) -> T {
     }
 }
 
+/// The r-independent constants of links that [`Link`] keeps, for one link
+/// (`L = f64`, [`Link::new`]) or several in vector lanes (batch/simd.rs,
+/// `links_chunk`): the same IEEE operations either way, every branch a
+/// select, so a link set up in a lane has the bits of `Link::new`.
+pub(crate) struct Setup<L> {
+    /// r_b − r_a exactly, as hi + lo.
+    pub e_hi: [L; 3],
+    pub e_lo: [L; 3],
+    pub e: [L; 3],
+    pub len: L,
+    pub inv_len: L,
+    pub u: [L; 3],
+    pub omega_vec: [L; 3],
+    /// v_b − v_a exactly, as hi + lo.
+    pub w_hi: [L; 3],
+    pub w_lo: [L; 3],
+    pub w_hat: [L; 3],
+    /// |v_a| and |v_b|.
+    pub na: L,
+    pub nb: L,
+    pub omega: L,
+    pub kappa: L,
+    pub sp0: L,
+    pub sm0: L,
+    pub sp1: L,
+    pub sm1: L,
+    pub omega2_j0: L,
+    pub inv_omega: L,
+}
+
+#[inline(always)]
+fn dot_l<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> L {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `dd::two_diff` in lanes: a − b = hi + lo exactly.
+#[inline(always)]
+fn two_diff_l<L: Lanes>(a: L, b: L) -> (L, L) {
+    let s = a - b;
+    let bb = s - a;
+    let err = (a - (s - bb)) - (b + bb);
+    (s, err)
+}
+
+/// `x / y` where `0 < y`, else 0 (a reciprocal of a length that may vanish).
+#[inline(always)]
+fn ratio_or_0<L: Lanes>(x: L, y: L) -> L {
+    L::select(L::splat(0.0).lt(y), x / y, L::splat(0.0))
+}
+
 /// (σ + a, σ − a) with σ = √(a² + k²), the small one as k²/(large one) so
 /// that neither cancels; and σ.
 #[inline(always)]
-fn hyp_pm(a: f64, k: f64) -> (f64, f64, f64) {
+fn hyp_pm<L: Lanes>(a: L, k: L) -> (L, L, L) {
+    let zero = L::splat(0.0);
     let s = (a * a + k * k).sqrt();
-    let (p, m) = if a >= 0.0 {
-        let p = s + a;
-        (p, if p > 0.0 { k * k / p } else { 0.0 })
-    } else {
-        let m = s - a;
-        (if m > 0.0 { k * k / m } else { 0.0 }, m)
+    // s + |a| is s + a for a ≥ 0 and s − a otherwise, with the same rounding.
+    let large = s + a.abs_bits();
+    let small = ratio_or_0(k * k, large);
+    let pos = zero.le(a);
+    (
+        L::select(pos, large, small),
+        L::select(pos, small, large),
+        s,
+    )
+}
+
+/// `triangle_gap` over `Lanes` (the same operations as `Real` does them).
+#[inline(always)]
+fn triangle_gap_l<L: Lanes>(rho0: L, rho1: L, s0: L, s1: L, h2: L) -> L {
+    let zero = L::splat(0.0);
+    let abs = |x: L| L::select(x.lt(zero), -x, x);
+    let max0 = |x: L| L::select(zero.lt(x), x, zero);
+    h2 / (rho0 + abs(s0)) + h2 / (rho1 + abs(s1)) + (max0(s0) + max0(-s1)) * L::splat(2.0)
+}
+
+/// The constants of links from their ends and end velocities.
+#[inline(always)]
+pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) -> Setup<L> {
+    let zero = L::splat(0.0);
+    let (e_hi, e_lo) = {
+        let d = [
+            two_diff_l(rb[0], ra[0]),
+            two_diff_l(rb[1], ra[1]),
+            two_diff_l(rb[2], ra[2]),
+        ];
+        ([d[0].0, d[1].0, d[2].0], [d[0].1, d[1].1, d[2].1])
     };
-    (p, m, s)
+    let e = [e_hi[0] + e_lo[0], e_hi[1] + e_lo[1], e_hi[2] + e_lo[2]];
+    let len = dot_l(&e, &e).sqrt();
+    // Reciprocals once, multiplications after (zero where L or |w| is).
+    let one = L::splat(1.0);
+    let inv_len = ratio_or_0(one, len);
+    let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
+    let (w_hi, w_lo) = {
+        let d = [
+            two_diff_l(vb[0], va[0]),
+            two_diff_l(vb[1], va[1]),
+            two_diff_l(vb[2], va[2]),
+        ];
+        ([d[0].0, d[1].0, d[2].0], [d[0].1, d[1].1, d[2].1])
+    };
+    let w = w_hi;
+    let wn = dot_l(&w, &w).sqrt();
+    let (na, nb) = (dot_l(&va, &va).sqrt(), dot_l(&vb, &vb).sqrt());
+
+    // The velocity along the line, v(ξ) = v_a + ξ ω: least speed κ at ξ_v.
+    // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
+    // a κ far below every length scale of the problem leaves the integral
+    // unchanged to double precision and keeps one closed form valid.
+    let inv_wn = ratio_or_0(one, wn);
+    let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
+    let moving = L::and(zero.lt(wn), zero.lt(len));
+    let c = [
+        va[1] * wh[2] - va[2] * wh[1],
+        va[2] * wh[0] - va[0] * wh[2],
+        va[0] * wh[1] - va[1] * wh[0],
+    ];
+    let least = dot_l(&c, &c).sqrt();
+    let floor = wn * L::splat(1e-20);
+    // max(least, floor) as f64::max gives it (least may be NaN on overflow).
+    let kappa = L::select(moving, L::select(floor.lt(least), least, floor), na);
+    let omega = L::select(moving, wn * inv_len, zero);
+    let omega_vec = [
+        L::select(moving, w[0] * inv_len, zero),
+        L::select(moving, w[1] * inv_len, zero),
+        L::select(moving, w[2] * inv_len, zero),
+    ];
+    // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
+    let (a0, a1) = (dot_l(&va, &wh), dot_l(&vb, &wh));
+    let (sp0, sm0, sa) = hyp_pm(a0, kappa);
+    let (sp1, sm1, sb) = hyp_pm(a1, kappa);
+    // ∫₀¹ dt/|v| is the potential of the "velocity segment" v_a → v_b seen
+    // from the origin: the closed form of I1, ln1p(2|w|/gap). End speeds
+    // sa, sb are consistent with the regularised κ (an end at rest then has
+    // speed κ, not 0, and the closed form stays finite).
+    let gap = triangle_gap_l(sa, sb, a0, a1, kappa * kappa);
+    let j0 = ln1p_lanes(one / gap * (wn * L::splat(2.0)));
+    Setup {
+        e_hi,
+        e_lo,
+        e,
+        len,
+        inv_len,
+        u,
+        omega_vec,
+        w_hi,
+        w_lo,
+        w_hat: wh,
+        na,
+        nb,
+        omega,
+        kappa,
+        sp0,
+        sm0,
+        sp1,
+        sm1,
+        omega2_j0: L::select(moving, omega * j0, zero),
+        inv_omega: ratio_or_0(one, omega),
+    }
 }
 
 impl Link {
     pub fn new(ra: [f64; 3], va: [f64; 3], rb: [f64; 3], vb: [f64; 3]) -> Link {
-        let e_dd = dd::diff3(&rb, &ra);
-        let e = [
-            e_dd[0].hi + e_dd[0].lo,
-            e_dd[1].hi + e_dd[1].lo,
-            e_dd[2].hi + e_dd[2].lo,
-        ];
-        let len = norm(&e);
-        // Reciprocals once, multiplications after (zero where L or |w| is).
-        let inv_len = if len > 0.0 { 1.0 / len } else { 0.0 };
-        let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
-        let w = sub(&vb, &va);
-        let wn = norm(&w);
-        let (na, nb) = (norm(&va), norm(&vb));
-        let at_rest = na == 0.0 && nb == 0.0;
+        Link::from_setup(ra, va, rb, vb, &setup::<f64>(ra, va, rb, vb), |x| *x)
+    }
 
-        // The velocity along the line, v(ξ) = v_a + ξ ω: least speed κ at ξ_v.
-        // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
-        // a κ far below every length scale of the problem leaves the integral
-        // unchanged to double precision and keeps one closed form valid.
-        let inv_wn = if wn > 0.0 { 1.0 / wn } else { 0.0 };
-        let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
-        let (omega_vec, omega, kappa) = if wn > 0.0 && len > 0.0 {
-            let kappa = norm(&cross(&va, &wh)).max(1e-20 * wn);
-            (
-                [w[0] * inv_len, w[1] * inv_len, w[2] * inv_len],
-                wn * inv_len,
-                kappa,
-            )
-        } else {
-            ([0.0; 3], 0.0, na)
+    /// The link of these ends and end velocities from their [`Setup`], of
+    /// which `lane` picks this link's lane.
+    #[inline(always)]
+    pub(crate) fn from_setup<L: Copy>(
+        ra: [f64; 3],
+        va: [f64; 3],
+        rb: [f64; 3],
+        vb: [f64; 3],
+        s: &Setup<L>,
+        lane: impl Fn(&L) -> f64,
+    ) -> Link {
+        let f3 = |a: &[L; 3]| [lane(&a[0]), lane(&a[1]), lane(&a[2])];
+        let dd3 = |hi: &[L; 3], lo: &[L; 3]| {
+            let (hi, lo) = (f3(hi), f3(lo));
+            [
+                dd::DD {
+                    hi: hi[0],
+                    lo: lo[0],
+                },
+                dd::DD {
+                    hi: hi[1],
+                    lo: lo[1],
+                },
+                dd::DD {
+                    hi: hi[2],
+                    lo: lo[2],
+                },
+            ]
         };
-        // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
-        let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
-        let (sp0, sm0, sa) = hyp_pm(a0, kappa);
-        let (sp1, sm1, sb) = hyp_pm(a1, kappa);
-
-        // ∫₀¹ dt/|v| is the potential of the "velocity segment" v_a → v_b
-        // seen from the origin: same closed form as I1.
-        let omega2_j0 = if wn > 0.0 && len > 0.0 {
-            // End speeds sa, sb consistent with the regularised κ (an end at
-            // rest then has speed κ, not 0, and the closed form stays finite).
-            let gap = triangle_gap(sa, sb, a0, a1, kappa * kappa);
-            omega * potential(wn, gap)
-        } else {
-            0.0
-        };
-        // Per point only a zero-length link needs it (point_source); the
-        // far-field moments compute it once themselves.
-        let mean_speed = if len == 0.0 {
-            mean_speed(&va, &vb)
-        } else {
-            0.0
-        };
+        let (len, na, nb, inv_len) = (lane(&s.len), lane(&s.na), lane(&s.nb), lane(&s.inv_len));
         Link {
             ra,
             rb,
             va,
             vb,
-            e_dd,
-            e,
+            e_dd: dd3(&s.e_hi, &s.e_lo),
+            e: f3(&s.e),
             len,
-            u,
-            omega_vec,
-            w_dd: dd::diff3(&vb, &va),
-            w_hat: wh,
+            u: f3(&s.u),
+            omega_vec: f3(&s.omega_vec),
+            w_dd: dd3(&s.w_hi, &s.w_lo),
+            w_hat: f3(&s.w_hat),
             speed_scale: na + nb,
-            omega,
-            kappa,
-            sp0,
-            sm0,
-            sp1,
-            sm1,
-            omega2_j0,
-            mean_speed,
-            at_rest,
+            omega: lane(&s.omega),
+            kappa: lane(&s.kappa),
+            sp0: lane(&s.sp0),
+            sm0: lane(&s.sm0),
+            sp1: lane(&s.sp1),
+            sm1: lane(&s.sm1),
+            omega2_j0: lane(&s.omega2_j0),
+            // Per point only a zero-length link needs it (point_source); the
+            // far-field moments compute it once themselves.
+            mean_speed: if len == 0.0 {
+                mean_speed(&va, &vb)
+            } else {
+                0.0
+            },
+            at_rest: na == 0.0 && nb == 0.0,
             inv_len,
             inv_l2: inv_len * inv_len,
-            inv_omega: if omega > 0.0 { 1.0 / omega } else { 0.0 },
+            inv_omega: lane(&s.inv_omega),
             moments: OnceLock::new(),
         }
     }
@@ -493,6 +626,17 @@ const fn far_coefficients(c: f64) -> [f64; FAR_TERMS + 1] {
     m
 }
 
+/// 1/n (0 for n = 0).
+const INV_INT: [f64; 66] = {
+    let mut m = [0.0; 66];
+    let mut n = 1;
+    while n < 66 {
+        m[n] = 1.0 / n as f64;
+        n += 1;
+    }
+    m
+};
+
 /// ∫_{−½}^{½} τ^n dτ.
 pub(crate) const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
 const TAU_MOMENT_LONG: [f64; 64 + FAR_TERMS + 1] = tau_moments();
@@ -526,46 +670,52 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 
 /// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS.
 ///
-/// With A = |w|², B = v_m·w, C = |v_m|²: when the speed cannot vanish
-/// within two units of τ (|v_m| ≥ 2|w|) the Taylor series of |v| about τ = 0
-/// converges at least like 4⁻ʲ on the link and is summed term by term.
-/// Otherwise the moments follow from μ_0 by the recurrence
-/// (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} − (k−1) C μ_{k−2},
-/// which amplifies rounding by (2|v_m|/|w|)^k: in f64 where that stays
-/// below 1.2^k, in double-double (up to 4^k) otherwise.
+/// With A = |w|², B = v_m·w, C = |v_m|² (so |v|² = C + 2Bτ + Aτ²), by one
+/// of two routes (docs/derivation.md §6):
+///
+/// * |v_m| ≥ 2|w|: the speed cannot vanish within two units of τ = 0, so its
+///   Taylor series converges at least like 4⁻ʲ on the link. Its coefficients
+///   follow from 2|v|²·|v|' = (|v|²)'·|v|, a three-term recurrence whose two
+///   solutions both fall like (|w|/|v_m|)ʲ (stable), and are summed term by
+///   term against ∫ τ^(j+k) dτ.
+/// * otherwise: the moments follow from μ_0 = ∫|v| dτ (closed form,
+///   `mean_speed`) by (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} −
+///   (k−1) C μ_{k−2}. Its rounding errors grow like (|v_m|/|w|)^k < 2^k,
+///   while the far-field series weighs μ_k by at most ~8⁻ᵏ (its poles are
+///   ≥ 8 half-lengths away): each term's error stays below ~60 ε μ_0 4⁻ᵏ.
 pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     let vm = mid(&link.va, &link.vb);
     let w = sub(&link.vb, &link.va);
     let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
     let mut mu = [0.0; FAR_TERMS + 1];
     if c >= 4.0 * a {
+        if c == 0.0 {
+            return mu; // at rest
+        }
         const J: usize = 64;
         let mut t = [0.0; J];
         t[0] = c.sqrt();
-        // Coefficients until their contribution on |τ| ≤ ½ is below 1e-18 of
-        // the first for two in a row (about 2 log(1e-18)/log(|w|/2|v_m|)).
-        let mut used = 1;
-        if t[0] > 0.0 {
-            t[1] = b / t[0];
-            t[2] = (a - t[1] * t[1]) / (2.0 * t[0]);
-            used = 3;
-            let mut quiet = 0;
-            let mut scale = 0.25;
-            while used < J && quiet < 2 {
-                let j = used;
-                let mut acc = 0.0;
-                for i in 1..j {
-                    acc += t[i] * t[j - i];
-                }
-                t[j] = -acc / (2.0 * t[0]);
-                scale *= 0.5;
-                quiet = if (t[j] * scale).abs() <= 1e-18 * t[0] {
-                    quiet + 1
-                } else {
-                    0
-                };
-                used += 1;
-            }
+        let (bc, ac) = (b / c, a / c);
+        // c (j+1) t_{j+1} = b (1 − 2j) t_j + a (2 − j) t_{j−1}; coefficients
+        // until their contribution on |τ| ≤ ½ is below 1e-18 of the first
+        // for two in a row (at most ~30 terms for |v_m| ≥ 2|w|). The factors
+        // of t_j, t_{j−1} depend on j only: off the chain from t_j to t_{j+1}.
+        t[1] = bc * t[0];
+        let mut used = 2;
+        let mut quiet = 0;
+        let mut scale = 0.5;
+        while used < J && quiet < 2 {
+            let j = used - 1;
+            let jf = j as f64;
+            let q = INV_INT[j + 1];
+            t[used] = (bc * ((1.0 - 2.0 * jf) * q)) * t[j] + (ac * ((2.0 - jf) * q)) * t[j - 1];
+            scale *= 0.5;
+            quiet = if (t[used] * scale).abs() <= 1e-18 * t[0] {
+                quiet + 1
+            } else {
+                0
+            };
+            used += 1;
         }
         for (k, m) in mu.iter_mut().enumerate() {
             let mut acc = 0.0;
@@ -578,90 +728,19 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         }
         return mu;
     }
-    if 2.0 * c.sqrt() <= 1.2 * a.sqrt() {
-        // The recurrence's homogeneous solutions fall like (|v_m|/|w|)^k, no
-        // slower than the moments (2⁻ᵏ) up to 1.2^k: f64 suffices, from
-        // μ_0 = ∫|v| dt in closed form (`mean_speed`).
-        let (sa, sb) = (norm(&link.va), norm(&link.vb));
-        let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
-        mu[0] = mean_speed(&link.va, &link.vb);
-        for k in 1..=FAR_TERMS {
-            let p = 2f64.powi(1 - k as i32);
-            let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
-            let mut rhs = p * cube_hi - p * sign * cube_lo - (2 * k + 1) as f64 * b * mu[k - 1];
-            if k >= 2 {
-                rhs -= (k - 1) as f64 * c * mu[k - 2];
-            }
-            mu[k] = rhs / ((k + 2) as f64 * a);
-        }
-        return mu;
-    }
-    use dd::DD;
-    let half = |x: DD| DD {
-        hi: 0.5 * x.hi,
-        lo: 0.5 * x.lo,
-    };
-    let vm_dd: Vec<DD> = (0..3)
-        .map(|i| half(dd::two_sum(link.va[i], link.vb[i])))
-        .collect();
-    let vm_dd = [vm_dd[0], vm_dd[1], vm_dd[2]];
-    let w_dd = link.w_dd;
-    let a_dd = dd::dot3(&w_dd, &w_dd);
-    let b_dd = dd::dot3(&vm_dd, &w_dd);
-    let c_dd = dd::dot3(&vm_dd, &vm_dd);
-    // AC − B² = |v_m × w|², from the cross product so that it does not cancel.
-    let cr = [
-        vm_dd[1].mul(w_dd[2]).sub(vm_dd[2].mul(w_dd[1])),
-        vm_dd[2].mul(w_dd[0]).sub(vm_dd[0].mul(w_dd[2])),
-        vm_dd[0].mul(w_dd[1]).sub(vm_dd[1].mul(w_dd[0])),
-    ];
-    let k2 = dd::dot3(&cr, &cr);
-    let wn = a_dd.sqrt();
-    let sig = |v: &[f64; 3]| {
-        let vv = [DD::from(v[0]), DD::from(v[1]), DD::from(v[2])];
-        dd::dot3(&vv, &vv).sqrt()
-    };
-    let (s_lo, s_hi) = (sig(&link.va), sig(&link.vb));
-    // ∫ dτ/|v| = (1/W) ln[(Wσ + Aτ + B)] at τ = ±½, each bracket in the form
-    // that does not cancel: Wσ + q = (AC − B²)/(Wσ − q) when q < 0.
-    let bracket = |sg: DD, tau: f64| {
-        let q = a_dd.mul_f(tau).add(b_dd);
-        let ws = wn.mul(sg);
-        if q.hi >= 0.0 {
-            ws.add(q)
-        } else {
-            k2.div(ws.sub(q))
-        }
-    };
-    let j0 = if k2.hi > 0.0 {
-        bracket(s_hi, 0.5).div(bracket(s_lo, -0.5)).ln().div(wn)
-    } else {
-        DD::from(0.0)
-    };
-    let two_a = a_dd.mul_f(2.0);
-    // μ_0 = [(Aτ + B)σ]/(2A) + (AC − B²)/(2A) ∫ dτ/σ.
-    let edge = a_dd
-        .mul_f(0.5)
-        .add(b_dd)
-        .mul(s_hi)
-        .sub(b_dd.sub(a_dd.mul_f(0.5)).mul(s_lo));
-    let mut m = [DD::from(0.0); FAR_TERMS + 1];
-    m[0] = edge.div(two_a).add(k2.mul(j0).div(two_a));
-    let inv_a = DD::from(1.0).div(a_dd);
-    let cube_hi = s_hi.mul(s_hi).mul(s_hi);
-    let cube_lo = s_lo.mul(s_lo).mul(s_lo);
+    let (sa, sb) = (norm(&link.va), norm(&link.vb));
+    let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
+    let inv_a = 1.0 / a;
+    mu[0] = mean_speed(&link.va, &link.vb);
+    let mut p = 1.0; // (½)^(k−1)
     for k in 1..=FAR_TERMS {
-        let p = 2f64.powi(1 - k as i32); // (½)^(k−1)
         let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
-        let bnd = cube_hi.mul_f(p).sub(cube_lo.mul_f(p * sign));
-        let mut rhs = bnd.sub(b_dd.mul_f((2 * k + 1) as f64).mul(m[k - 1]));
+        let mut rhs = p * cube_hi - p * sign * cube_lo - (2 * k + 1) as f64 * b * mu[k - 1];
         if k >= 2 {
-            rhs = rhs.sub(c_dd.mul_f((k - 1) as f64).mul(m[k - 2]));
+            rhs -= (k - 1) as f64 * c * mu[k - 2];
         }
-        m[k] = rhs.mul(inv_a).div_f((k + 2) as f64);
-    }
-    for k in 0..=FAR_TERMS {
-        mu[k] = m[k].to_f64();
+        mu[k] = rhs * (inv_a * INV_INT[k + 2]);
+        p *= 0.5;
     }
     mu
 }

@@ -255,31 +255,69 @@ fn links(
             ));
         }
     }
-    // Straight from the arrays into the links: a control loop's call makes
-    // no other allocation here.
-    let mut out = Vec::with_capacity(n);
+    let mut ends = Vec::with_capacity(n);
     for i in 0..n {
-        out.push(Link::new(
+        ends.push([
             rows[0].row(i, NAMES[0])?,
             rows[1].row(i, NAMES[1])?,
             rows[2].row(i, NAMES[2])?,
             rows[3].row(i, NAMES[3])?,
-        ));
+        ]);
     }
-    Ok(out)
+    Ok(batch::links(&ends))
 }
 
-/// A real-number parameter: anything Python's float() of a number accepts.
-fn real(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
-    if let Ok(f) = obj.cast::<PyFloat>() {
-        return Ok(f.value());
+/// A real-number parameter as Python gave it: anything Python's float() of
+/// a number accepts, or (kept for `check_params`' message, which names the
+/// argument) the repr of what it was instead.
+enum Number {
+    Value(f64),
+    Invalid(String),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Number {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Number> {
+        if let Ok(f) = obj.cast::<PyFloat>() {
+            return Ok(Number::Value(f.value()));
+        }
+        if !obj.is_instance_of::<PyString>() {
+            if let Ok(v) = obj.extract::<f64>() {
+                return Ok(Number::Value(v));
+            }
+        }
+        Ok(Number::Invalid(obj.repr()?.to_string()))
     }
-    if obj.is_instance_of::<PyString>() {
-        return value_error(format!("{name} must be a real number, got {}", obj.repr()?));
+}
+
+impl Number {
+    fn value(&self, name: &str) -> PyResult<f64> {
+        match self {
+            Number::Value(v) => Ok(*v),
+            Number::Invalid(r) => value_error(format!("{name} must be a real number, got {r}")),
+        }
     }
-    match obj.extract::<f64>() {
-        Ok(v) => Ok(v),
-        Err(_) => value_error(format!("{name} must be a real number, got {}", obj.repr()?)),
+}
+
+/// The `weighting` argument: "parameter" (eq. 12), "length" (eq. 2), or the
+/// repr of anything else (for the error).
+enum Weighting {
+    Parameter,
+    Length,
+    Invalid(String),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Weighting {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Weighting> {
+        if let Ok(s) = obj.cast::<PyString>() {
+            match s.to_cow().as_deref() {
+                Ok("parameter") => return Ok(Weighting::Parameter),
+                Ok("length") => return Ok(Weighting::Length),
+                _ => {}
+            }
+        }
+        Ok(Weighting::Invalid(obj.repr()?.to_string()))
     }
 }
 
@@ -310,25 +348,55 @@ fn check_params(k1: f64, k2: f64, gamma: f64, length_weighted: bool) -> PyResult
     })
 }
 
-/// k1, k2, gamma and the weighting ("parameter" or "length") as Python gives them.
-fn params(
-    k1: &Bound<'_, PyAny>,
-    k2: &Bound<'_, PyAny>,
-    gamma: &Bound<'_, PyAny>,
-    weighting: &Bound<'_, PyAny>,
-) -> PyResult<Params> {
-    let (k1, k2, gamma) = (real(k1, "k1")?, real(k2, "k2")?, real(gamma, "gamma")?);
-    let length_weighted = match weighting.cast::<PyString>().ok().map(|s| s.to_cow()) {
-        Some(Ok(w)) if w == "parameter" => false,
-        Some(Ok(w)) if w == "length" => true,
-        _ => {
+/// k1, k2, gamma and the weighting as Python gave them, validated.
+fn params(k1: &Number, k2: &Number, gamma: &Number, weighting: &Weighting) -> PyResult<Params> {
+    let length_weighted = match weighting {
+        Weighting::Parameter => false,
+        Weighting::Length => true,
+        Weighting::Invalid(r) => {
             return value_error(format!(
-                "weighting must be 'parameter' (eq. 12) or 'length' (eq. 2), got {}",
-                weighting.repr()?
+                "weighting must be 'parameter' (eq. 12) or 'length' (eq. 2), got {r}"
             ))
         }
     };
-    check_params(k1, k2, gamma, length_weighted)
+    check_params(
+        k1.value("k1")?,
+        k2.value("k2")?,
+        gamma.value("gamma")?,
+        length_weighted,
+    )
+}
+
+/// The arguments every chain function takes, converted and validated.
+struct Call {
+    points: Vec<[f64; 3]>,
+    /// A single (3,) point was given (the result is then a float or a (3,) array).
+    single: bool,
+    links: Vec<Link>,
+    params: Params,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn chain_call(
+    points: &Bound<'_, PyAny>,
+    r_a: &Bound<'_, PyAny>,
+    v_a: &Bound<'_, PyAny>,
+    r_b: &Bound<'_, PyAny>,
+    v_b: &Bound<'_, PyAny>,
+    k1: &Number,
+    k2: &Number,
+    gamma: &Number,
+    weighting: &Weighting,
+) -> PyResult<Call> {
+    let (points, single) = self::points(points)?;
+    let links = links(r_a, v_a, r_b, v_b)?;
+    let params = params(k1, k2, gamma, weighting)?;
+    Ok(Call {
+        points,
+        single,
+        links,
+        params,
+    })
 }
 
 /// Runs the kernel without the GIL when the batch is large enough for other
@@ -358,20 +426,37 @@ fn rows_array<'py>(
     arr
 }
 
-/// The parameters as the controller and the other bindings take them:
+/// The parameters as the controller and the plots take them:
 /// (k1, k2, gamma, weighting code 0 = parameter, 1 = length), validated.
 #[pyfunction]
 fn field_params(
-    k1: &Bound<'_, PyAny>,
-    k2: &Bound<'_, PyAny>,
-    gamma: &Bound<'_, PyAny>,
-    weighting: &Bound<'_, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
 ) -> PyResult<(f64, f64, f64, u8)> {
-    let p = params(k1, k2, gamma, weighting)?;
+    let p = params(&k1, &k2, &gamma, &weighting)?;
     Ok((p.k1, p.k2, p.gamma, p.length_weighted as u8))
 }
 
+// The public field functions. They are exported as they are (see
+// python/dangerfield/field.py): a Python wrapper around each would cost a
+// control loop's single call more than its argument handling here. The doc
+// comments below are their Python docstrings.
+
+/// The three integrals of eq. (12) for one field point and one link.
+///
+/// With x(t) = r − r_s(t) and v(t) = v_s(t) on t ∈ [0, 1] (eqs. 3–6)::
+///
+///     I1 = ∫ 1/|x| dt,   I2 = ∫ |v|/|x|² dt,   I3 = ∫ (x·v)/|x|³ dt.
+///
+/// Parameters are 3-vectors: the field point, the link's first end and its
+/// velocity, the second end and its velocity. I1 is in 1/m, I2 and I3 in
+/// 1/(m·s). A point on the link is a singular point: I1 = +inf, I2 = +inf
+/// when the link moves (0 at rest), and I3, whose sign has no limit there,
+/// is reported as 0, so that the field of eq. (12) is +inf and never NaN.
 #[pyfunction]
+#[pyo3(text_signature = "(point, r_a, v_a, r_b, v_b)")]
 fn link_integrals(
     point: &Bound<'_, PyAny>,
     r_a: &Bound<'_, PyAny>,
@@ -390,7 +475,34 @@ fn link_integrals(
     Ok((i1, i2, i3))
 }
 
+/// Cumulative kinetostatic danger field CDF(r) of a chain of links (eqs. 9, 12).
+///
+/// Parameters
+/// ----------
+/// points : (N, 3) or (3,) array_like
+///     Field points, metres.
+/// r_a, v_a, r_b, v_b : (L, 3) array_like
+///     Link i runs from ``r_a[i]`` (velocity ``v_a[i]``) to ``r_b[i]``
+///     (velocity ``v_b[i]``); metres and metres per second.
+/// k1, k2 : float, >= 0
+///     Weights of the static and kinetic parts of eq. (11).
+/// gamma : float, >= 1
+///     Offset of the direction term of eq. (11).
+/// weighting : {"parameter", "length"}
+///     ``"parameter"`` integrates over the normalised parameter t ∈ [0, 1] as
+///     eq. (12) prints it; ``"length"`` over arc length as eq. (2) defines it
+///     (each link's contribution times its length), which makes the field
+///     invariant when a link is cut into collinear pieces.
+///
+/// Returns
+/// -------
+/// (N,) ndarray, or a float for a single (3,) point. ``+inf`` where a
+/// point lies on a link.
 #[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field<'py>(
     py: Python<'py>,
@@ -399,30 +511,39 @@ fn cumulative_field<'py>(
     v_a: &Bound<'py, PyAny>,
     r_b: &Bound<'py, PyAny>,
     v_b: &Bound<'py, PyAny>,
-    k1: &Bound<'py, PyAny>,
-    k2: &Bound<'py, PyAny>,
-    gamma: &Bound<'py, PyAny>,
-    weighting: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (pts, single) = self::points(points)?;
-    let links = links(r_a, v_a, r_b, v_b)?;
-    let p = params(k1, k2, gamma, weighting)?;
-    if single {
+    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    if c.single {
         let mut out = [0.0];
-        batch::field(&pts, &links, &p, &mut out);
+        batch::field(&c.points, &c.links, &c.params, &mut out);
         return Ok(PyFloat::new(py, out[0]).into_any());
     }
     // SAFETY: a fresh contiguous array, entirely written by the kernel
     // before it is handed to Python.
-    let arr = unsafe { PyArray1::<f64>::new(py, pts.len(), false) };
+    let arr = unsafe { PyArray1::<f64>::new(py, c.points.len(), false) };
     let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
-    run_kernel(py, pts.len() * links.len(), || {
-        batch::field(&pts, &links, &p, out)
+    run_kernel(py, c.points.len() * c.links.len(), || {
+        batch::field(&c.points, &c.links, &c.params, out)
     });
     Ok(arr.into_any())
 }
 
+/// The field and its exact gradient ∇CDF(r) with respect to the field point.
+///
+/// Same arguments as :func:`cumulative_field`. Returns ``(values (N,),
+/// gradients (N, 3))`` (a float and a (3,) array for a single point); the
+/// gradient is in field units per metre and points towards rising danger. At
+/// a point on a link the value is ``+inf`` and the gradient is undefined: it
+/// is returned as zeros there, never NaN.
 #[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn cumulative_field_gradient<'py>(
     py: Python<'py>,
@@ -431,20 +552,18 @@ fn cumulative_field_gradient<'py>(
     v_a: &Bound<'py, PyAny>,
     r_b: &Bound<'py, PyAny>,
     v_b: &Bound<'py, PyAny>,
-    k1: &Bound<'py, PyAny>,
-    k2: &Bound<'py, PyAny>,
-    gamma: &Bound<'py, PyAny>,
-    weighting: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let (pts, single) = self::points(points)?;
-    let links = links(r_a, v_a, r_b, v_b)?;
-    let p = params(k1, k2, gamma, weighting)?;
-    let out = run_kernel(py, pts.len() * links.len(), || {
-        let mut out = vec![(0.0, [0.0; 3]); pts.len()];
-        batch::field_gradient(&pts, &links, &p, &mut out);
+    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let out = run_kernel(py, c.points.len() * c.links.len(), || {
+        let mut out = vec![(0.0, [0.0; 3]); c.points.len()];
+        batch::field_gradient(&c.points, &c.links, &c.params, &mut out);
         out
     });
-    if single {
+    if c.single {
         let (v, g) = out[0];
         return Ok((
             PyFloat::new(py, v).into_any(),
@@ -458,7 +577,17 @@ fn cumulative_field_gradient<'py>(
     ))
 }
 
+/// The danger vector of eq. (10): CDF(r) · ∇CDF(r)/|∇CDF(r)|, shape (N, 3).
+///
+/// Same arguments as :func:`cumulative_field` ((3,) for a single point). Its
+/// length is the field value and it points towards rising danger. Where the
+/// gradient vanishes (a point of symmetry) or the point lies on a link the
+/// direction is undefined and the vector is returned as zeros.
 #[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn danger_vector<'py>(
     py: Python<'py>,
@@ -467,40 +596,51 @@ fn danger_vector<'py>(
     v_a: &Bound<'py, PyAny>,
     r_b: &Bound<'py, PyAny>,
     v_b: &Bound<'py, PyAny>,
-    k1: &Bound<'py, PyAny>,
-    k2: &Bound<'py, PyAny>,
-    gamma: &Bound<'py, PyAny>,
-    weighting: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (pts, single) = self::points(points)?;
-    let links = links(r_a, v_a, r_b, v_b)?;
-    let p = params(k1, k2, gamma, weighting)?;
-    let out = run_kernel(py, pts.len() * links.len(), || {
-        let mut out = vec![[0.0; 3]; pts.len()];
-        batch::danger_vector(&pts, &links, &p, &mut out);
+    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let out = run_kernel(py, c.points.len() * c.links.len(), || {
+        let mut out = vec![[0.0; 3]; c.points.len()];
+        batch::danger_vector(&c.points, &c.links, &c.params, &mut out);
         out
     });
-    if single {
+    if c.single {
         return Ok(PyArray1::from_slice(py, &out[0]).into_any());
     }
     Ok(rows_array(py, out.into_iter()).into_any())
 }
 
+/// The elementary kinetostatic danger field of one moving point, eq. (11).
+///
+/// ``k1/|r − r_t| + k2 |v_t| (γ + cos∠(r − r_t, v_t)) / |r − r_t|²`` for each
+/// of the (N, 3) points (a float for a single (3,) point); ``r_t`` and ``v_t``
+/// are 3-vectors. ``+inf`` at r_t.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(
+    signature = (points, r_t, v_t, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0)),
+    text_signature = "(points, r_t, v_t, *, k1=1.0, k2=1.0, gamma=1.0)"
+)]
 fn elementary_field<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     r_t: &Bound<'py, PyAny>,
     v_t: &Bound<'py, PyAny>,
-    k1: &Bound<'py, PyAny>,
-    k2: &Bound<'py, PyAny>,
-    gamma: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
 ) -> PyResult<Bound<'py, PyAny>> {
     let (pts, single) = self::points(points)?;
     let rt = vec3(r_t, "r_t")?;
     let vt = vec3(v_t, "v_t")?;
-    let p = params(k1, k2, gamma, &PyString::new(py, "parameter"))?;
+    let p = check_params(
+        k1.value("k1")?,
+        k2.value("k2")?,
+        gamma.value("gamma")?,
+        false,
+    )?;
     let out: Vec<f64> = pts
         .iter()
         .map(|r| kernel::elementary_field(r, &rt, &vt, &p))

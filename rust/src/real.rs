@@ -269,6 +269,7 @@ pub trait Lanes:
     /// For positive normal u: (k, m, 2^−k) with u = 2^k m, √2/2 ≤ m < √2
     /// (k as f64).
     fn log_split(self) -> (Self, Self, Self);
+    fn sqrt(self) -> Self;
 }
 
 impl Lanes for f64 {
@@ -312,6 +313,10 @@ impl Lanes for f64 {
     #[inline(always)]
     fn log_split(self) -> (Self, Self, Self) {
         log_split_bits(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
     }
 }
 
