@@ -109,8 +109,7 @@ const SIMD_MIN_POINTS: usize = 4;
 /// `simd`, which give, point by point, the bits of [`field_at`].
 pub fn field(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [f64]) {
     assert_eq!(points.len(), out.len());
-    // A few points against several links still use the lanes (over links).
-    if points.len() < SIMD_MIN_POINTS && links.len() < 2 {
+    if points.len() < SIMD_MIN_POINTS {
         run(points, links, out, |r| field_at(r, links, p));
         return;
     }

@@ -1,9 +1,8 @@
-//! The value path in vector lanes: blocks of points against one link, or
-//! (for one to three points) one point against a block of links; and the
-//! link set-up, N links at a time.
+//! The value path over blocks of points in vector lanes, and the link
+//! set-up N links at a time (`links_chunk`).
 //!
 //! `kernel::link_field::<f64>` is the definition. This module evaluates the
-//! same closed forms for N lanes at once, each lane running exactly the
+//! same closed forms for N points at once, each lane running exactly the
 //! sequence of IEEE operations the scalar kernel runs for that point (same
 //! association, no FMA, the same branch-free ln1p/atan2 of `real`), so a lane
 //! gives the scalar kernel's bits. What the scalar kernel decides by a branch
@@ -18,8 +17,8 @@
 //!   double-double foot velocity, singular points (on a link), any
 //!   non-finite lane; per link: zero-length links.
 //!
-//! A point's value therefore does not depend on its lane, its block, what
-//! the lanes held, or whether it went through the vector or the scalar code. The gradient path
+//! A point's value therefore does not depend on its lane, its block, or
+//! whether it went through the vector or the scalar code. The gradient path
 //! (`grad`) does the same for `kernel::link_field::<Dual3>`.
 
 // Lane loops index every array by the lane number on purpose: one body, one
@@ -354,155 +353,32 @@ impl<'a> K<'a> {
     }
 }
 
-/// The constants of N links in vector lanes, one link per lane (`gather`:
-/// one field point against several links) or the same link in every lane
-/// (`splat`: several points against one link). Every lane holds the values
-/// of its link's [`K`] and [`Link`], so `link_block` runs, lane by lane, the
-/// operations of the scalar kernel either way.
-struct KV<'a, const N: usize> {
-    links: [&'a Link; N],
-    /// Every lane holds the same link.
-    one_link: bool,
-    ra: [V<N>; 3],
-    rb: [V<N>; 3],
-    e: [V<N>; 3],
-    u: [V<N>; 3],
-    va: [V<N>; 3],
-    w_hat: [V<N>; 3],
-    omega_vec: [V<N>; 3],
-    wv: [V<N>; 3],
-    vm: [V<N>; 3],
-    mid: [V<N>; 3],
-    len: V<N>,
-    len2: V<N>,
-    inv_len: V<N>,
-    inv_l2: V<N>,
-    omega: V<N>,
-    inv_omega: V<N>,
-    om2: V<N>,
-    two_om: V<N>,
-    kap2: V<N>,
-    abs_thr: V<N>,
-    speed_thr: V<N>,
-    far2: V<N>,
-    gam: V<N>,
-    u_va: V<N>,
-    c1k: V<N>,
-    c2: V<N>,
-    w: V<N>,
-    sp0: V<N>,
-    sp1: V<N>,
-    sm0: V<N>,
-    sm1: V<N>,
-    omega2_j0: V<N>,
-    at_rest: M<N>,
-    /// Ω > 0: the speed varies along the link.
-    turning: M<N>,
-}
-
-/// Lane l of the result is `f(ks[l])` (the last link again past the end).
-#[inline(always)]
-fn lanes<const N: usize>(ks: &[K], f: impl Fn(&K) -> f64) -> V<N> {
-    let n = ks.len();
-    V(std::array::from_fn(|l| f(&ks[l.min(n - 1)])))
-}
-
-#[inline(always)]
-fn lanes3<const N: usize>(ks: &[K], f: impl Fn(&K) -> [f64; 3]) -> [V<N>; 3] {
-    [
-        lanes(ks, |k| f(k)[0]),
-        lanes(ks, |k| f(k)[1]),
-        lanes(ks, |k| f(k)[2]),
-    ]
-}
-
-impl<'a, const N: usize> KV<'a, N> {
-    /// Lane l holds `ks[l]` (the last one again past the end), 1 ≤ len ≤ N.
-    #[inline(always)]
-    fn gather(ks: &[K<'a>]) -> KV<'a, N> {
-        let n = ks.len();
-        let mask = |f: fn(&K) -> bool| {
-            M(std::array::from_fn(|l| {
-                if f(&ks[l.min(n - 1)]) {
-                    u64::MAX
-                } else {
-                    0
-                }
-            }))
-        };
-        KV {
-            links: std::array::from_fn(|l| ks[l.min(n - 1)].link),
-            one_link: n == 1,
-            ra: lanes3(ks, |k| k.link.ra),
-            rb: lanes3(ks, |k| k.link.rb),
-            e: lanes3(ks, |k| k.link.e),
-            u: lanes3(ks, |k| k.link.u),
-            va: lanes3(ks, |k| k.link.va),
-            w_hat: lanes3(ks, |k| k.link.w_hat),
-            omega_vec: lanes3(ks, |k| k.link.omega_vec),
-            wv: lanes3(ks, |k| k.wv),
-            vm: lanes3(ks, |k| k.vm),
-            mid: lanes3(ks, |k| k.mid),
-            len: lanes(ks, |k| k.link.len),
-            len2: lanes(ks, |k| k.link.len * k.link.len),
-            inv_len: lanes(ks, |k| k.link.inv_len),
-            inv_l2: lanes(ks, |k| k.link.inv_l2),
-            omega: lanes(ks, |k| k.link.omega),
-            inv_omega: lanes(ks, |k| k.link.inv_omega),
-            om2: lanes(ks, |k| k.om2),
-            two_om: lanes(ks, |k| k.two_om),
-            kap2: lanes(ks, |k| k.kap2),
-            abs_thr: lanes(ks, |k| k.abs_thr),
-            speed_thr: lanes(ks, |k| k.speed_thr),
-            far2: lanes(ks, |k| k.far2),
-            gam: lanes(ks, |k| k.gam),
-            u_va: lanes(ks, |k| k.u_va),
-            c1k: lanes(ks, |k| k.c1k),
-            c2: lanes(ks, |k| k.c2),
-            w: lanes(ks, |k| k.w),
-            sp0: lanes(ks, |k| k.link.sp0),
-            sp1: lanes(ks, |k| k.link.sp1),
-            sm0: lanes(ks, |k| k.link.sm0),
-            sm1: lanes(ks, |k| k.link.sm1),
-            omega2_j0: lanes(ks, |k| k.link.omega2_j0),
-            at_rest: mask(|k| k.link.at_rest),
-            turning: mask(|k| k.link.omega > 0.0),
-        }
-    }
-
-    /// One link in every lane.
-    fn splat(k: &K<'a>) -> KV<'a, N> {
-        KV::gather(std::slice::from_ref(k))
-    }
-}
-
 /// `dd::two_diff(a, b)` rounded back: a − b as hi + lo, summed.
 #[inline(always)]
-fn diff_sum<const N: usize>(a: V<N>, b: V<N>) -> V<N> {
+fn diff_sum<const N: usize>(a: V<N>, b: f64) -> V<N> {
     let s = a - b;
     let bb = s - a;
     let err = (a - (s - bb)) - (bb + b);
     s + err
 }
 
-/// Each lane's link contribution at its point (several points against one
-/// link, or one point against several links), and the lanes to redo in
-/// scalar.
+/// One link's contribution for N points, and the lanes to redo in scalar.
 #[inline(always)]
-fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) {
-    let len = k.len;
+fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) {
+    let link = k.link;
+    let len = link.len;
     // --- geometry (kernel::geometry) ---
     let dv = [
-        diff_sum(r[0], k.ra[0]),
-        diff_sum(r[1], k.ra[1]),
-        diff_sum(r[2], k.ra[2]),
+        diff_sum(r[0], link.ra[0]),
+        diff_sum(r[1], link.ra[1]),
+        diff_sum(r[2], link.ra[2]),
     ];
     let d1v = [
-        diff_sum(r[0], k.rb[0]),
-        diff_sum(r[1], k.rb[1]),
-        diff_sum(r[2], k.rb[2]),
+        diff_sum(r[0], link.rb[0]),
+        diff_sum(r[1], link.rb[1]),
+        diff_sum(r[2], link.rb[2]),
     ];
-    let e = &k.e;
+    let e = &link.e;
     let c = [
         dv[1] * e[2] - dv[2] * e[1],
         dv[2] * e[0] - dv[0] * e[2],
@@ -510,24 +386,24 @@ fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<
     ];
     let dd = dotvv(&dv, &dv);
     let cross_ok = dotvv(&c, &c).gt(dd * 0.01 * len * len);
-    let il2 = k.inv_l2;
+    let il2 = link.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
         (c[0] * e[2] - c[2] * e[0]) * il2,
         (c[1] * e[0] - c[0] * e[1]) * il2,
     ];
-    let h = dotvv(&c, &c).sqrt() * k.inv_len;
+    let h = dotvv(&c, &c).sqrt() * link.inv_len;
     let rho0 = dd.sqrt();
     let rho1 = dotvv(&d1v, &d1v).sqrt();
-    let t0 = dotvv(&dv, e) * il2;
+    let t0 = dotv(&dv, e) * il2;
     let vf = [
-        t0 * k.wv[0] + k.va[0],
-        t0 * k.wv[1] + k.va[1],
-        t0 * k.wv[2] + k.va[2],
+        t0 * k.wv[0] + link.va[0],
+        t0 * k.wv[1] + link.va[1],
+        t0 * k.wv[2] + link.va[2],
     ];
-    let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
-    let s0 = -dotvv(&dv, &k.u);
-    let s1 = -dotvv(&d1v, &k.u);
+    let vf_ok = dotvv(&vf, &vf).sqrt().ge(V::s(k.speed_thr));
+    let s0 = -dotv(&dv, &link.u);
+    let s1 = -dotv(&d1v, &link.u);
     // --- link_integrals ---
     let zero = V::s(0.0);
     let foot_inside = s0.le_(zero).and(s1.ge(zero));
@@ -542,24 +418,24 @@ fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<
     let d1 = rho1 + s1.rabs();
     let mx = (s0.max0() + (-s1).max0()) * 2.0;
     let d01 = d0 * d1;
-    let pot = ln1p_lanes(d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01));
-    let i1 = pot * k.inv_len;
-    let (i2, i3) = if k.at_rest.all() {
+    let pot = ln1p_lanes(d01 * (2.0 * len) / (h2 * (d0 + d1) + mx * d01));
+    let i1 = pot * link.inv_len;
+    let (i2, i3) = if link.at_rest {
         (zero, zero)
     } else {
-        let moving = k.at_rest.not();
         let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-        let far = dotvv(&dc, &dc).ge(k.far2).and(moving);
+        let far = dotvv(&dc, &dc).ge(V::s(k.far2));
         let (mut i2, mut i3) = (zero, zero);
         if far.any() {
-            (i2, i3) = far_field(k, &dc, far);
+            (i2, i3) = far_field(k, &dc);
         }
-        let near = far.not().and(moving);
+        let near = far.not();
         if near.any() {
             let alpha = dotvv(&nvec, &vf);
-            let beta_re = dotvv(&vf, &k.w_hat);
+            let beta_re = dotv(&vf, &link.w_hat);
             // I3
-            let n_om = dotvv(&nvec, &k.omega_vec);
+            let om = &link.omega_vec;
+            let n_om = dotv(&nvec, om);
             let beta = n_om - s0 * k.gam - k.u_va;
             let sum_l = (s0 + s1) * len;
             let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
@@ -569,14 +445,18 @@ fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<
                     rho0 * rho1 * h2,
                     (s1 * rho0 + s0 * rho1) * rho0 * rho1,
                 );
-            let i3n =
-                (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+            let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3)
+                * link.inv_len;
             let inv_h = V::s(1.0) / h;
-            // I2: the speed's zero is far closer than its scale (where Ω > 0)
-            // or the general form.
-            let sv = sel(k.turning, -beta_re * k.inv_omega, zero);
-            let dist2 = h2 + sv * sv;
-            let abs_lin = k.turning.and(k.kap2.le_(dist2 * k.abs_thr)).and(near);
+            // I2
+            let mut abs_lin = M::none();
+            let mut sv = zero;
+            let omg = link.omega;
+            if omg > 0.0 {
+                sv = -beta_re * link.inv_omega;
+                let dist2 = h2 + sv * sv;
+                abs_lin = V::s(k.kap2).le_(dist2 * k.abs_thr).and(near);
+            }
             let general = near.and(abs_lin.not());
             let mut li2 = zero;
             if general.any() {
@@ -585,11 +465,11 @@ fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<
             if abs_lin.any() {
                 li2 = sel(
                     abs_lin,
-                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.omega,
+                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * omg,
                     li2,
                 );
             }
-            i2 = sel(near, li2 * k.inv_len, i2);
+            i2 = sel(near, li2 * link.inv_len, i2);
             i3 = sel(near, i3n, i3);
         }
         (i2, i3)
@@ -605,7 +485,7 @@ fn link_block<const N: usize>(k: &KV<N>, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<
 /// `kernel::speed_integral` (general branch): L·I2.
 #[inline(always)]
 fn speed_integral<const N: usize>(
-    k: &KV<N>,
+    k: &K,
     h: V<N>,
     h2: V<N>,
     inv_h: V<N>,
@@ -613,7 +493,8 @@ fn speed_integral<const N: usize>(
     s1: V<N>,
     b_re: V<N>,
 ) -> V<N> {
-    let om = k.omega;
+    let link = k.link;
+    let om = link.omega;
     let kap2 = k.kap2;
     let q_re = b_re * b_re - h2 * k.om2 + kap2;
     let q_imh = b_re * k.two_om;
@@ -635,17 +516,22 @@ fn speed_integral<const N: usize>(
     let si = -(ci * f);
     let (lp_r, lp_i) = (sel(bpos, cr, sr), sel(bpos, ci, si));
     let (lm_r, lm_i) = (sel(bpos, sr, cr), sel(bpos, si, ci));
-    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
-    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
-    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
-    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
-    k.omega2_j0 - (l_re * im_ln_h + l_imh * re_ln)
+    let p = ends(link.sp0, link.sp1, lm_r, lm_i, h2);
+    let m = ends(link.sm0, link.sm1, lp_r, lp_i, h2);
+    let s = [
+        s0 * s0 + h2,
+        s1 * s1 + h2,
+        (s0 + s1) * link.len,
+        s0 * s1 + h2,
+    ];
+    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
+    V::s(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
 /// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
 /// and P(s1)·conj P(s0) = X + ihY.
 #[inline(always)]
-fn ends<const N: usize>(sa0: V<N>, sa1: V<N>, c_r: V<N>, c_i: V<N>, h2: V<N>) -> [V<N>; 5] {
+fn ends<const N: usize>(sa0: f64, sa1: f64, c_r: V<N>, c_i: V<N>, h2: V<N>) -> [V<N>; 5] {
     let dp = sa1 - sa0;
     let r0 = c_r + sa0;
     let r1 = c_r + sa1;
@@ -658,11 +544,12 @@ fn ends<const N: usize>(sa0: V<N>, sa1: V<N>, c_r: V<N>, c_i: V<N>, h2: V<N>) ->
         -(c_i * dp),
     ]
 }
+
 /// `kernel::log_quotient`: one ln_ratio and one atan2_over_h per lane, its
 /// two branches (expanded or plain difference; winding) as selects.
 #[inline(always)]
 fn log_quotient<const N: usize>(
-    len: V<N>,
+    len: f64,
     h: V<N>,
     h2: V<N>,
     inv_h: V<N>,
@@ -714,7 +601,7 @@ fn log_quotient<const N: usize>(
     let ss = mid_unscale(s[0], s[1]);
     let (xp, yp) = (p[3] * sp, p[4] * sp);
     let (xm, ym) = (m[3] * sm, m[4] * sm);
-    let (xs, ys) = (s[3] * ss, len * ss);
+    let (xs, ys) = (s[3] * ss, V::s(len) * ss);
     let re_pm = xp * xm - h2 * yp * ym;
     let im_pm = xp * ym + yp * xm;
     let re_w = re_pm * xs + h2 * im_pm * ys;
@@ -762,7 +649,7 @@ fn piece<const N: usize>(
 /// `kernel::abs_linear_integral`: ∫ |s − s_v|/(s² + h²) ds over [s0, s1].
 #[inline(always)]
 fn abs_linear_integral<const N: usize>(
-    len: V<N>,
+    len: f64,
     s0: V<N>,
     s1: V<N>,
     h: V<N>,
@@ -776,7 +663,7 @@ fn abs_linear_integral<const N: usize>(
     let pa = piece(
         sel(inside, sv, s0),
         s1,
-        sel(inside, s1 - sv, len),
+        sel(inside, s1 - sv, V::s(len)),
         h,
         h2,
         inv_h,
@@ -790,36 +677,19 @@ fn abs_linear_integral<const N: usize>(
     sel(before, pa, sel(after, -pa, pa - pb))
 }
 
-/// `kernel::far_field`: (I2, I3) by the series about the link's midpoint,
-/// for the `far` lanes (the others get zero moments).
+/// `kernel::far_field`: (I2, I3) by the series about the link's midpoint.
 #[inline(always)]
-fn far_field<const N: usize>(k: &KV<N>, dc: &[V<N>; 3], far: M<N>) -> (V<N>, V<N>) {
-    let mut mu = [V::s(0.0); FAR_TERMS + 1];
-    if k.one_link {
-        let link = k.links[0];
-        let m = link.moments.get_or_init(|| speed_moments(link));
-        for i in 0..=FAR_TERMS {
-            mu[i] = V::s(m[i]);
-        }
-    } else {
-        for l in 0..N {
-            if far.0[l] != 0 {
-                let link = k.links[l];
-                let m = link.moments.get_or_init(|| speed_moments(link));
-                for i in 0..=FAR_TERMS {
-                    mu[i].0[l] = m[i];
-                }
-            }
-        }
-    }
+fn far_field<const N: usize>(k: &K, dc: &[V<N>; 3]) -> (V<N>, V<N>) {
+    let link = k.link;
+    let mu = link.moments.get_or_init(|| speed_moments(link));
     let rho2 = dotvv(dc, dc);
     let rho = rho2.sqrt();
     let inv = V::s(1.0) / rho2;
-    let p1 = dotvv(dc, &k.e) * inv * (-2.0);
-    let p2 = inv * k.len2;
-    let c0 = dotvv(dc, &k.vm);
-    let c1 = dotvv(dc, &k.wv) - k.c1k;
-    let c2 = k.c2;
+    let p1 = dotv(dc, &link.e) * inv * (-2.0);
+    let p2 = inv * (link.len * link.len);
+    let c0 = dotv(dc, &k.vm);
+    let c1 = dotv(dc, &k.wv) - k.c1k;
+    let c2 = V::s(k.c2);
     let (mut a_prev, mut a) = (V::s(0.0), V::s(1.0));
     let (mut b_prev, mut b) = (V::s(0.0), V::s(1.0));
     let mut s2 = V::s(0.0);
@@ -849,11 +719,10 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
     let mut acc = [0.0f64; GROUP];
     let mut near = [0u16; GROUP];
     let mut far = [0u16; GROUP];
-    let kvs: Vec<KV<N>> = ks.iter().map(KV::splat).collect();
     for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
         let n = pts.len();
         acc[..n].fill(0.0);
-        for (k, kv) in ks.iter().zip(&kvs) {
+        for k in ks {
             let link = k.link;
             if k.w == 0.0 {
                 for a in &mut acc[..n] {
@@ -891,7 +760,7 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
                         r[1].0[l] = q[1];
                         r[2].0[l] = q[2];
                     }
-                    let (v, redo) = link_block(kv, p, &r);
+                    let (v, redo) = link_block(k, p, &r);
                     for l in 0..cnt {
                         let i = blk[l] as usize;
                         let val = if redo.0[l] != 0 {
@@ -908,60 +777,20 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
     }
 }
 
-/// The field at a few points (fewer than `LINK_LANES_BELOW`), each point
-/// against its links N at a time in vector lanes: for a control loop's
-/// single point, the closed forms of its links then run side by side
-/// instead of one after the other. Per point the same sum in the same order
-/// as `field_at`.
-#[inline(always)]
-fn field_link_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    let mut acc = [0.0; LINK_LANES_BELOW];
-    for blk in ks.chunks(N) {
-        let kv = KV::<N>::gather(blk);
-        for (r, a) in points.iter().zip(acc.iter_mut()) {
-            let (v, redo) = link_block(&kv, p, &[V::s(r[0]), V::s(r[1]), V::s(r[2])]);
-            for (l, k) in blk.iter().enumerate() {
-                // Zero-length links (the only ones of zero weight) are the
-                // scalar kernel's, as in `field_lanes`; so are the lanes it
-                // hands back.
-                *a += if redo.0[l] != 0 || k.link.len == 0.0 {
-                    link_field::<f64>(k.link, r, p)
-                } else {
-                    v.0[l]
-                };
-            }
-        }
-    }
-    out.copy_from_slice(&acc[..points.len()]);
-}
-
-/// Below this many points a batch puts links, not points, in the lanes.
-const LINK_LANES_BELOW: usize = 4;
-
-/// The field at `points` with the lanes over points or over links.
-#[inline(always)]
-fn field_any<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    if points.len() < LINK_LANES_BELOW && ks.len() > 1 {
-        field_link_lanes::<N>(points, ks, p, out)
-    } else {
-        field_lanes::<N>(points, ks, p, out)
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn field_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_any::<8>(points, ks, p, out)
+    field_lanes::<8>(points, ks, p, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn field_avx2(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_any::<4>(points, ks, p, out)
+    field_lanes::<4>(points, ks, p, out)
 }
 
 fn field_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_any::<4>(points, ks, p, out)
+    field_lanes::<4>(points, ks, p, out)
 }
 
 /// `Link::new` for each (r_a, v_a, r_b, v_b), N links at a time: the set-up
@@ -1283,32 +1112,6 @@ mod tests {
                 .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
                 .collect();
             let n = 1 + rng.pick(70);
-            let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
-            let p = Params {
-                k1: [1.0, 0.0, 0.7][scene % 3],
-                k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
-                gamma: 1.0 + (scene % 5) as f64 * 0.4,
-                length_weighted: scene % 2 == 1,
-            };
-            check_scene(&pts, &links, &p);
-        }
-    }
-
-    /// One to three points against up to 20 links put the links in the
-    /// lanes (`field_link_lanes`), several blocks of them, mixed regimes in
-    /// one block (at rest, zero length, far, near, singular): the bits of
-    /// the scalar kernel, point by point.
-    #[test]
-    fn link_lanes_match_scalar_kernel_for_few_points() {
-        let mut rng = Rng(0x6a09_e667_f3bc_c908);
-        for scene in 0..600 {
-            let n_links = 2 + rng.pick(19);
-            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
-            let links: Vec<Link> = raw
-                .iter()
-                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
-                .collect();
-            let n = 1 + rng.pick(3);
             let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
             let p = Params {
                 k1: [1.0, 0.0, 0.7][scene % 3],

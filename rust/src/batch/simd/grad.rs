@@ -459,14 +459,14 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (D<N>, M<N>) 
     let zero = V::s(0.0);
     // --- geometry (kernel::geometry) ---
     let dv = [
-        diff_sum(r[0], V::s(link.ra[0])),
-        diff_sum(r[1], V::s(link.ra[1])),
-        diff_sum(r[2], V::s(link.ra[2])),
+        diff_sum(r[0], link.ra[0]),
+        diff_sum(r[1], link.ra[1]),
+        diff_sum(r[2], link.ra[2]),
     ];
     let d1v = [
-        diff_sum(r[0], V::s(link.rb[0])),
-        diff_sum(r[1], V::s(link.rb[1])),
-        diff_sum(r[2], V::s(link.rb[2])),
+        diff_sum(r[0], link.rb[0]),
+        diff_sum(r[1], link.rb[1]),
+        diff_sum(r[2], link.rb[2]),
     ];
     let e = &link.e;
     let c = [
