@@ -615,3 +615,29 @@ def test_danger_vector_norm_is_value_and_parallel_to_gradient(weighting):
     # direction: d/|d| == g/|g|
     diff = np.linalg.norm(d / nd[:, None] - g / ng[:, None], axis=1)
     assert np.max(diff) <= 1e-14
+
+
+def test_field_functions_take_parameters_by_keyword_with_documented_defaults():
+    """The public functions are the extension's own: their signatures (as
+    inspect sees them) and docstrings are what a user reads with help()."""
+    chain_funcs = (df.cumulative_field, df.cumulative_field_gradient, df.danger_vector)
+    defaults = (("k1", 1.0), ("k2", 1.0), ("gamma", 1.0))
+    for f, says in zip(chain_funcs, ("(eqs. 9, 12)", "exact gradient", "eq. (10)")):
+        assert says in f.__doc__
+        params = inspect.signature(f).parameters
+        assert list(params)[:5] == ["points", "r_a", "v_a", "r_b", "v_b"]
+        for name, default in defaults + (("weighting", "parameter"),):
+            assert params[name].kind is inspect.Parameter.KEYWORD_ONLY
+            assert params[name].default == default
+    params = inspect.signature(df.elementary_field).parameters
+    assert list(params) == ["points", "r_t", "v_t", "k1", "k2", "gamma"]
+    assert all(params[n].default == d for n, d in defaults)
+    assert "eq. (11)" in df.elementary_field.__doc__
+    assert "eq. (12)" in df.link_integrals.__doc__
+    pts, r_a, v_a, r_b, v_b = _valid()
+    with pytest.raises(TypeError):
+        df.cumulative_field(pts, r_a, v_a, r_b, v_b, 1.0)  # k1 only by keyword
+    np.testing.assert_array_equal(
+        df.cumulative_field(pts, r_a, v_a, r_b, v_b),
+        df.cumulative_field(pts, r_a, v_a, r_b, v_b, k1=1, k2=1, gamma=1, weighting="parameter"),
+    )

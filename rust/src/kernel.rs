@@ -171,6 +171,17 @@ fn two_diff_l<L: Lanes>(a: L, b: L) -> (L, L) {
     (s, err)
 }
 
+/// `dd::diff3` in lanes: a − b = hi + lo exactly, per coordinate.
+#[inline(always)]
+fn two_diff3_l<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> ([L; 3], [L; 3]) {
+    let d = [
+        two_diff_l(a[0], b[0]),
+        two_diff_l(a[1], b[1]),
+        two_diff_l(a[2], b[2]),
+    ];
+    ([d[0].0, d[1].0, d[2].0], [d[0].1, d[1].1, d[2].1])
+}
+
 /// `x / y` where `0 < y`, else 0 (a reciprocal of a length that may vanish).
 #[inline(always)]
 fn ratio_or_0<L: Lanes>(x: L, y: L) -> L {
@@ -207,28 +218,14 @@ fn triangle_gap_l<L: Lanes>(rho0: L, rho1: L, s0: L, s1: L, h2: L) -> L {
 #[inline(always)]
 pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) -> Setup<L> {
     let zero = L::splat(0.0);
-    let (e_hi, e_lo) = {
-        let d = [
-            two_diff_l(rb[0], ra[0]),
-            two_diff_l(rb[1], ra[1]),
-            two_diff_l(rb[2], ra[2]),
-        ];
-        ([d[0].0, d[1].0, d[2].0], [d[0].1, d[1].1, d[2].1])
-    };
+    let (e_hi, e_lo) = two_diff3_l(&rb, &ra);
     let e = [e_hi[0] + e_lo[0], e_hi[1] + e_lo[1], e_hi[2] + e_lo[2]];
     let len = dot_l(&e, &e).sqrt();
     // Reciprocals once, multiplications after (zero where L or |w| is).
     let one = L::splat(1.0);
     let inv_len = ratio_or_0(one, len);
     let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
-    let (w_hi, w_lo) = {
-        let d = [
-            two_diff_l(vb[0], va[0]),
-            two_diff_l(vb[1], va[1]),
-            two_diff_l(vb[2], va[2]),
-        ];
-        ([d[0].0, d[1].0, d[2].0], [d[0].1, d[1].1, d[2].1])
-    };
+    let (w_hi, w_lo) = two_diff3_l(&vb, &va);
     let w = w_hi;
     let wn = dot_l(&w, &w).sqrt();
     let (na, nb) = (dot_l(&va, &va).sqrt(), dot_l(&vb, &vb).sqrt());
@@ -681,8 +678,8 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 /// * otherwise: the moments follow from μ_0 = ∫|v| dτ (closed form,
 ///   `mean_speed`) by (k+2) A μ_k = [τ^(k−1)|v|³] − (2k+1) B μ_{k−1} −
 ///   (k−1) C μ_{k−2}. Its rounding errors grow like (|v_m|/|w|)^k < 2^k,
-///   while the far-field series weighs μ_k by at most ~8⁻ᵏ (its poles are
-///   ≥ 8 half-lengths away): each term's error stays below ~60 ε μ_0 4⁻ᵏ.
+///   while the far-field series weighs μ_k by at most ~(k+1)² 8⁻ᵏ (its
+///   poles lie at |τ| ≥ 8): each term's error stays below ~60 ε μ_0 (k+1)² 4⁻ᵏ.
 pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
     let vm = mid(&link.va, &link.vb);
     let w = sub(&link.vb, &link.va);
