@@ -1,9 +1,10 @@
 //! The one binding layer: converts numpy arrays, validates, releases the GIL
-//! and calls the kernel. The documented Python functions in
-//! python/dangerfield/field.py hand their arguments straight to these, so
-//! every check a user can trip is here, with a message that names the
-//! argument. A float64 ndarray is read in place; anything else (lists,
-//! other dtypes) is converted by `dangerfield.field._as_float_array` first.
+//! and calls the kernel. The public field functions are these pyfunctions
+//! themselves (python/dangerfield/field.py re-exports them; their doc
+//! comments are the Python docstrings), so every check a user can trip is
+//! here, with a message that names the argument. A float64 ndarray is read
+//! in place; anything else (lists, other dtypes) is converted by
+//! `dangerfield.field._as_float_array` first.
 
 use numpy::ndarray::ArrayView2;
 use numpy::{
