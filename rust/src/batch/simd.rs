@@ -529,9 +529,14 @@ fn speed_integral<const N: usize>(
 }
 
 /// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
-/// and P(s1)·conj P(s0) = X + ihY.
+/// and P(s1)·conj P(s0) = X + ihY; for the value lanes (`V`) and the
+/// gradient lanes (`grad::D`) alike.
 #[inline(always)]
-fn ends<const N: usize>(sa0: f64, sa1: f64, c_r: V<N>, c_i: V<N>, h2: V<N>) -> [V<N>; 5] {
+fn ends<T>(sa0: f64, sa1: f64, c_r: T, c_i: T, h2: T) -> [T; 5]
+where
+    T: Copy + Add<Output = T> + Add<f64, Output = T> + Mul<Output = T> + Mul<f64, Output = T>,
+    T: Neg<Output = T>,
+{
     let dp = sa1 - sa0;
     let r0 = c_r + sa0;
     let r1 = c_r + sa1;

@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{diff_sum, dotv, dotvv, mid_unscale, sel, Isa, GROUP, K, M, V};
+use super::{diff_sum, dotv, dotvv, ends, mid_unscale, sel, Isa, GROUP, K, M, V};
 use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
 };
@@ -293,22 +293,6 @@ fn speed_integral<const N: usize>(
     ];
     let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
     D::c(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
-}
-
-/// `ends` in `kernel::speed_integral`.
-#[inline(always)]
-fn ends<const N: usize>(sa0: f64, sa1: f64, c_r: D<N>, c_i: D<N>, h2: D<N>) -> [D<N>; 5] {
-    let dp = sa1 - sa0;
-    let r0 = c_r + sa0;
-    let r1 = c_r + sa1;
-    let im2 = h2 * c_i * c_i;
-    [
-        r0 * r0 + im2,
-        r1 * r1 + im2,
-        (r0 + r1) * dp,
-        r0 * r1 + im2,
-        -(c_i * dp),
-    ]
 }
 
 /// `kernel::log_quotient`, its branches as selects.
