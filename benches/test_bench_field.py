@@ -8,7 +8,9 @@ Groups (each compares implementations on the same inputs):
 * ``throughput 20000x7`` — 20,000 workspace points x 7 links: dangerfield vs
   the vectorised 16-node Gauss-Legendre peer; scipy quad on 20 points only
   (its per-link-point cost is extrapolated by run_benchmarks.py).
-* ``single call 1x7`` — one point, 7 links: dangerfield vs GL-16 vs quad.
+* ``single call 1x7`` — one point, 7 links: dangerfield vs GL-16 vs quad,
+  each called as a control loop writes it (keywords spelled out, no
+  ``**kwargs`` unpacking; see ``_spelled_out``).
 * ``gradient vs value 20000x7`` — dangerfield's field vs field + gradient.
 
 Every benchmark records ``extra_info``: case, implementation, link_points.
@@ -65,24 +67,37 @@ def test_throughput_quad(benchmark, links, points_20):
 # --------------------------------------------------------------------------
 
 
+def _spelled_out(f, point, links):
+    """f(point, r_a, v_a, r_b, v_b, k1=…, k2=…, gamma=…), as a control loop writes the call.
+
+    ``benchmark(f, *args, **kwargs)`` would time ``f(*args, **kwargs)``, whose
+    dict unpacking (≈ 0.2 µs) no such loop has; every implementation of the
+    single call is timed through this same closure instead.
+    """
+    r_a, v_a, r_b, v_b = links
+    k1, k2, gamma = PARAMS["k1"], PARAMS["k2"], PARAMS["gamma"]
+    return lambda: f(point, r_a, v_a, r_b, v_b, k1=k1, k2=k2, gamma=gamma)
+
+
 @pytest.mark.benchmark(group=SINGLE)
 def test_single_dangerfield(benchmark, links, point_1):
     _tag(benchmark, SINGLE, "dangerfield.cumulative_field", 1, len(links[0]))
-    out = benchmark(df.cumulative_field, point_1, *links, **PARAMS)
+    out = benchmark(_spelled_out(df.cumulative_field, point_1, links))
     assert out.shape == (1,)
+    np.testing.assert_array_equal(out, df.cumulative_field(point_1, *links, **PARAMS))
 
 
 @pytest.mark.benchmark(group=SINGLE)
 def test_single_gl16(benchmark, links, point_1):
     _tag(benchmark, SINGLE, "numpy Gauss-Legendre 16", 1, len(links[0]))
-    out = benchmark(gl_field, point_1, *links, **PARAMS)
+    out = benchmark(_spelled_out(gl_field, point_1, links))
     np.testing.assert_allclose(out, df.cumulative_field(point_1, *links, **PARAMS), rtol=1e-10)
 
 
 @pytest.mark.benchmark(group=SINGLE)
 def test_single_quad(benchmark, links, point_1):
     _tag(benchmark, SINGLE, "scipy quad", 1, len(links[0]))
-    out = benchmark(quad_field, point_1, *links, **PARAMS)
+    out = benchmark(_spelled_out(quad_field, point_1, links))
     np.testing.assert_allclose(out, df.cumulative_field(point_1, *links, **PARAMS), rtol=1e-8)
 
 

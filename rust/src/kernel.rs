@@ -28,9 +28,10 @@ pub const FAR_TERMS: usize = 16;
 /// Per-link quantities that do not depend on the field point.
 #[derive(Clone, Debug)]
 pub struct Link {
+    // In the order of the rows `from_setup` copies them from.
     pub ra: [f64; 3],
-    pub rb: [f64; 3],
     pub va: [f64; 3],
+    pub rb: [f64; 3],
     pub vb: [f64; 3],
     /// r_b − r_a exactly, as double-double.
     pub(crate) e_dd: [dd::DD; 3],
@@ -288,17 +289,14 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
 
 impl Link {
     pub fn new(ra: [f64; 3], va: [f64; 3], rb: [f64; 3], vb: [f64; 3]) -> Link {
-        Link::from_setup(ra, va, rb, vb, &setup::<f64>(ra, va, rb, vb), |x| *x)
+        Link::from_setup(&[ra, va, rb, vb], &setup::<f64>(ra, va, rb, vb), |x| *x)
     }
 
     /// The link of these ends and end velocities from their [`Setup`], of
     /// which `lane` picks this link's lane.
     #[inline(always)]
     pub(crate) fn from_setup<L: Copy>(
-        ra: [f64; 3],
-        va: [f64; 3],
-        rb: [f64; 3],
-        vb: [f64; 3],
+        row: &[[f64; 3]; 4],
         s: &Setup<L>,
         lane: impl Fn(&L) -> f64,
     ) -> Link {
@@ -321,10 +319,11 @@ impl Link {
             ]
         };
         let (len, na, nb, inv_len) = (lane(&s.len), lane(&s.na), lane(&s.nb), lane(&s.inv_len));
+        let [ra, va, rb, vb] = *row;
         Link {
             ra,
-            rb,
             va,
+            rb,
             vb,
             e_dd: dd3(&s.e_hi, &s.e_lo),
             e: f3(&s.e),

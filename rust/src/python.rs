@@ -180,9 +180,11 @@ fn points(obj: &Bound<'_, PyAny>) -> PyResult<(Vec<[f64; 3]>, bool)> {
     }
 }
 
-/// One of r_a, v_a, r_b, v_b, read in place: (L, 3) rows, a (3,) vector
-/// (one link) or a (0,) array (no link).
+/// One of r_a, v_a, r_b, v_b, read in place and checked finite: (L, 3)
+/// rows, a (3,) vector (one link) or a (0,) array (no link).
 enum LinkRows<'a> {
+    /// C-contiguous rows, three numbers each (the common case).
+    Flat(&'a [f64]),
     Rows(ArrayView2<'a, f64>),
     One([f64; 3]),
     Empty,
@@ -197,7 +199,22 @@ impl LinkRows<'_> {
                 if v.ncols() != 3 {
                     return bad();
                 }
-                Ok(LinkRows::Rows(v))
+                // One pass over all the numbers, and no per-row result after
+                // it: a row at a time cost a single call more than its links'
+                // set-up (7 links, 28 rows).
+                if !v.iter().all(|x| x.is_finite()) {
+                    let (i, row) = v
+                        .rows()
+                        .into_iter()
+                        .enumerate()
+                        .find(|(_, r)| !r.iter().all(|x| x.is_finite()))
+                        .expect("a non-finite row");
+                    return Err(not_finite([row[0], row[1], row[2]], name, Some(i)));
+                }
+                Ok(match v.to_slice() {
+                    Some(flat) => LinkRows::Flat(flat),
+                    None => LinkRows::Rows(v),
+                })
             }
             Arg::One(v) if v.len() == 0 => Ok(LinkRows::Empty),
             Arg::One(v) => match vec3_of(v) {
@@ -210,17 +227,20 @@ impl LinkRows<'_> {
 
     fn len(&self) -> usize {
         match self {
+            LinkRows::Flat(f) => f.len() / 3,
             LinkRows::Rows(v) => v.nrows(),
             LinkRows::One(_) => 1,
             LinkRows::Empty => 0,
         }
     }
 
-    /// Row i (< len), checked finite.
-    fn row(&self, i: usize, name: &str) -> PyResult<[f64; 3]> {
+    /// Row i (< len).
+    #[inline(always)]
+    fn row(&self, i: usize) -> [f64; 3] {
         match self {
-            LinkRows::Rows(v) => finite_row([v[[i, 0]], v[[i, 1]], v[[i, 2]]], name, Some(i)),
-            LinkRows::One(r) => Ok(*r),
+            LinkRows::Flat(f) => [f[3 * i], f[3 * i + 1], f[3 * i + 2]],
+            LinkRows::Rows(v) => [v[[i, 0]], v[[i, 1]], v[[i, 2]]],
+            LinkRows::One(r) => *r,
             LinkRows::Empty => unreachable!("row of an empty link array"),
         }
     }
@@ -256,15 +276,16 @@ fn links(
             ));
         }
     }
-    let mut ends = Vec::with_capacity(n);
-    for i in 0..n {
-        ends.push([
-            rows[0].row(i, NAMES[0])?,
-            rows[1].row(i, NAMES[1])?,
-            rows[2].row(i, NAMES[2])?,
-            rows[3].row(i, NAMES[3])?,
-        ]);
-    }
+    let ends: Vec<[[f64; 3]; 4]> = (0..n)
+        .map(|i| {
+            [
+                rows[0].row(i),
+                rows[1].row(i),
+                rows[2].row(i),
+                rows[3].row(i),
+            ]
+        })
+        .collect();
     Ok(batch::links(&ends))
 }
 

@@ -816,8 +816,8 @@ fn links_lanes<const N: usize>(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
             r
         };
         let s = setup(gather(0), gather(1), gather(2), gather(3));
-        for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
-            out.push(Link::from_setup(*ra, *va, *rb, *vb, &s, |x| x.0[l]));
+        for (l, row) in blk.iter().enumerate() {
+            out.push(Link::from_setup(row, &s, |x| x.0[l]));
         }
     }
 }
