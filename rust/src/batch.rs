@@ -101,6 +101,42 @@ pub fn links(rows: &[[[f64; 3]; 4]]) -> Vec<Link> {
     simd::links_chunk(rows, simd::best_isa())
 }
 
+/// From this many links on, a few points (fewer than `SIMD_MIN_POINTS`) are
+/// evaluated with the links in vector lanes (one point against N links);
+/// below it the scalar kernel's link-by-link loop is cheaper.
+const LINK_LANES_MIN: usize = 4;
+
+/// The field at every point of a chain given by the rows (r_a, v_a, r_b,
+/// v_b) of its links: the bits of [`field`] over [`links`]`(rows)`. A
+/// control loop's few points against several links go through link lanes,
+/// which need no `Link` built (`simd::field_rows`).
+pub fn field_from_rows(points: &[[f64; 3]], rows: &[[[f64; 3]; 4]], p: &Params, out: &mut [f64]) {
+    if points.len() < SIMD_MIN_POINTS && rows.len() >= LINK_LANES_MIN {
+        simd::field_rows(points, rows, p, out, simd::best_isa());
+        return;
+    }
+    field(points, &links(rows), p, out);
+}
+
+/// [`field_from_rows`] through the link lanes of one instruction set,
+/// whatever the numbers of points and links; `None` if this CPU lacks it.
+/// For tests: every choice must give the bits of [`field_at`].
+#[doc(hidden)]
+pub fn field_from_rows_with_isa(
+    points: &[[f64; 3]],
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    out: &mut [f64],
+    isa: Isa,
+) -> Option<()> {
+    if isa_available(isa) {
+        simd::field_rows(points, rows, p, out, isa);
+        Some(())
+    } else {
+        None
+    }
+}
+
 /// Below this many points a batch is evaluated point by point by the scalar
 /// kernel; from it on in vector lanes (`simd`). Both give the same bits.
 const SIMD_MIN_POINTS: usize = 4;

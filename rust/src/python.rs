@@ -246,13 +246,14 @@ impl LinkRows<'_> {
     }
 }
 
-/// The links of a chain from its four (L, 3) arguments.
-fn links(
+/// The rows (r_a, v_a, r_b, v_b) of a chain's links from its four (L, 3)
+/// arguments.
+fn link_rows(
     r_a: &Bound<'_, PyAny>,
     v_a: &Bound<'_, PyAny>,
     r_b: &Bound<'_, PyAny>,
     v_b: &Bound<'_, PyAny>,
-) -> PyResult<Vec<Link>> {
+) -> PyResult<Vec<[[f64; 3]; 4]>> {
     const NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
     // Convert all four before reading any (see `view2`).
     let args = [
@@ -276,7 +277,7 @@ fn links(
             ));
         }
     }
-    let ends: Vec<[[f64; 3]; 4]> = (0..n)
+    Ok((0..n)
         .map(|i| {
             [
                 rows[0].row(i),
@@ -285,8 +286,7 @@ fn links(
                 rows[3].row(i),
             ]
         })
-        .collect();
-    Ok(batch::links(&ends))
+        .collect())
 }
 
 /// A real-number parameter as Python gave it: anything Python's float() of
@@ -394,8 +394,15 @@ struct Call {
     points: Vec<[f64; 3]>,
     /// A single (3,) point was given (the result is then a float or a (3,) array).
     single: bool,
-    links: Vec<Link>,
+    /// Each link's (r_a, v_a, r_b, v_b).
+    rows: Vec<[[f64; 3]; 4]>,
     params: Params,
+}
+
+impl Call {
+    fn links(&self) -> Vec<Link> {
+        batch::links(&self.rows)
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -411,12 +418,12 @@ fn chain_call(
     weighting: &Weighting,
 ) -> PyResult<Call> {
     let (points, single) = self::points(points)?;
-    let links = links(r_a, v_a, r_b, v_b)?;
+    let rows = link_rows(r_a, v_a, r_b, v_b)?;
     let params = params(k1, k2, gamma, weighting)?;
     Ok(Call {
         points,
         single,
-        links,
+        rows,
         params,
     })
 }
@@ -541,15 +548,15 @@ fn cumulative_field<'py>(
     let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
     if c.single {
         let mut out = [0.0];
-        batch::field(&c.points, &c.links, &c.params, &mut out);
+        batch::field_from_rows(&c.points, &c.rows, &c.params, &mut out);
         return Ok(PyFloat::new(py, out[0]).into_any());
     }
     // SAFETY: a fresh contiguous array, entirely written by the kernel
     // before it is handed to Python.
     let arr = unsafe { PyArray1::<f64>::new(py, c.points.len(), false) };
     let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
-    run_kernel(py, c.points.len() * c.links.len(), || {
-        batch::field(&c.points, &c.links, &c.params, out)
+    run_kernel(py, c.points.len() * c.rows.len(), || {
+        batch::field_from_rows(&c.points, &c.rows, &c.params, out)
     });
     Ok(arr.into_any())
 }
@@ -580,9 +587,10 @@ fn cumulative_field_gradient<'py>(
     weighting: Weighting,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
-    let out = run_kernel(py, c.points.len() * c.links.len(), || {
+    let links = c.links();
+    let out = run_kernel(py, c.points.len() * links.len(), || {
         let mut out = vec![(0.0, [0.0; 3]); c.points.len()];
-        batch::field_gradient(&c.points, &c.links, &c.params, &mut out);
+        batch::field_gradient(&c.points, &links, &c.params, &mut out);
         out
     });
     if c.single {
@@ -624,9 +632,10 @@ fn danger_vector<'py>(
     weighting: Weighting,
 ) -> PyResult<Bound<'py, PyAny>> {
     let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
-    let out = run_kernel(py, c.points.len() * c.links.len(), || {
+    let links = c.links();
+    let out = run_kernel(py, c.points.len() * links.len(), || {
         let mut out = vec![[0.0; 3]; c.points.len()];
-        batch::danger_vector(&c.points, &c.links, &c.params, &mut out);
+        batch::danger_vector(&c.points, &links, &c.params, &mut out);
         out
     });
     if c.single {

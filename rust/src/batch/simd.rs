@@ -77,6 +77,13 @@ binop!(Sub, sub, -);
 binop!(Mul, mul, *);
 binop!(Div, div, /);
 
+impl<const N: usize> From<f64> for V<N> {
+    #[inline(always)]
+    fn from(v: f64) -> V<N> {
+        V([v; N])
+    }
+}
+
 impl<const N: usize> Neg for V<N> {
     type Output = V<N>;
     #[inline(always)]
@@ -309,11 +316,9 @@ struct K<'a> {
     mid: [f64; 3],
     gam: f64,
     u_va: f64,
-    kap2: f64,
     /// 1e-17 Ω² (as the kernel multiplies it).
     abs_thr: f64,
-    om2: f64,
-    two_om: f64,
+    sk: SpeedK<f64>,
     vm: [f64; 3],
     c1k: f64,
     c2: f64,
@@ -342,10 +347,19 @@ impl<'a> K<'a> {
             mid: mid(&link.ra, &link.rb),
             gam: -dot3(&link.u, &link.omega_vec),
             u_va: dot3(&link.u, &link.va),
-            kap2: link.kappa * link.kappa,
             abs_thr: 1e-17 * om * om,
-            om2: om * om,
-            two_om: 2.0 * om,
+            sk: SpeedK {
+                om,
+                kap2: link.kappa * link.kappa,
+                om2: om * om,
+                two_om: 2.0 * om,
+                sp0: link.sp0,
+                sp1: link.sp1,
+                sm0: link.sm0,
+                sm1: link.sm1,
+                len,
+                omega2_j0: link.omega2_j0,
+            },
             vm,
             c1k: dot3(&link.e, &vm),
             c2: -dot3(&link.e, &wv),
@@ -353,9 +367,46 @@ impl<'a> K<'a> {
     }
 }
 
+/// The link constants `speed_integral` reads: one f64 each for a block of
+/// points (`K`), one per lane for a block of links (`KL`).
+#[derive(Clone, Copy)]
+struct SpeedK<C> {
+    om: C,
+    kap2: C,
+    om2: C,
+    two_om: C,
+    sp0: C,
+    sp1: C,
+    sm0: C,
+    sm1: C,
+    len: C,
+    omega2_j0: C,
+}
+
+impl SpeedK<f64> {
+    /// Every constant broadcast to N lanes.
+    #[inline(always)]
+    fn lanes<const N: usize>(&self) -> SpeedK<V<N>> {
+        let v = V::s;
+        SpeedK {
+            om: v(self.om),
+            kap2: v(self.kap2),
+            om2: v(self.om2),
+            two_om: v(self.two_om),
+            sp0: v(self.sp0),
+            sp1: v(self.sp1),
+            sm0: v(self.sm0),
+            sm1: v(self.sm1),
+            len: v(self.len),
+            omega2_j0: v(self.omega2_j0),
+        }
+    }
+}
+
 /// `dd::two_diff(a, b)` rounded back: a − b as hi + lo, summed.
 #[inline(always)]
-fn diff_sum<const N: usize>(a: V<N>, b: f64) -> V<N> {
+fn diff_sum<const N: usize, C: Into<V<N>>>(a: V<N>, b: C) -> V<N> {
+    let b: V<N> = b.into();
     let s = a - b;
     let bb = s - a;
     let err = (a - (s - bb)) - (bb + b);
@@ -455,17 +506,17 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
             if omg > 0.0 {
                 sv = -beta_re * link.inv_omega;
                 let dist2 = h2 + sv * sv;
-                abs_lin = V::s(k.kap2).le_(dist2 * k.abs_thr).and(near);
+                abs_lin = V::s(k.sk.kap2).le_(dist2 * k.abs_thr).and(near);
             }
             let general = near.and(abs_lin.not());
             let mut li2 = zero;
             if general.any() {
-                li2 = speed_integral(k, h, h2, inv_h, s0, s1, beta_re);
+                li2 = speed_integral(&k.sk.lanes(), h, h2, inv_h, s0, s1, beta_re);
             }
             if abs_lin.any() {
                 li2 = sel(
                     abs_lin,
-                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * omg,
+                    abs_linear_integral(V::s(len), s0, s1, h, h2, inv_h, sv) * omg,
                     li2,
                 );
             }
@@ -482,10 +533,11 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
     (val, redo.or(finite.not()))
 }
 
-/// `kernel::speed_integral` (general branch): L·I2.
+/// `kernel::speed_integral` (general branch): L·I2, for a block of points
+/// (the link's constants broadcast, `SpeedK::lanes`) or of links.
 #[inline(always)]
 fn speed_integral<const N: usize>(
-    k: &K,
+    k: &SpeedK<V<N>>,
     h: V<N>,
     h2: V<N>,
     inv_h: V<N>,
@@ -493,8 +545,7 @@ fn speed_integral<const N: usize>(
     s1: V<N>,
     b_re: V<N>,
 ) -> V<N> {
-    let link = k.link;
-    let om = link.omega;
+    let om = k.om;
     let kap2 = k.kap2;
     let q_re = b_re * b_re - h2 * k.om2 + kap2;
     let q_imh = b_re * k.two_om;
@@ -516,25 +567,21 @@ fn speed_integral<const N: usize>(
     let si = -(ci * f);
     let (lp_r, lp_i) = (sel(bpos, cr, sr), sel(bpos, ci, si));
     let (lm_r, lm_i) = (sel(bpos, sr, cr), sel(bpos, si, ci));
-    let p = ends(link.sp0, link.sp1, lm_r, lm_i, h2);
-    let m = ends(link.sm0, link.sm1, lp_r, lp_i, h2);
-    let s = [
-        s0 * s0 + h2,
-        s1 * s1 + h2,
-        (s0 + s1) * link.len,
-        s0 * s1 + h2,
-    ];
-    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
-    V::s(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
+    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
+    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
+    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
+    k.omega2_j0 - (l_re * im_ln_h + l_imh * re_ln)
 }
 
 /// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
 /// and P(s1)·conj P(s0) = X + ihY; for the value lanes (`V`) and the
 /// gradient lanes (`grad::D`) alike.
 #[inline(always)]
-fn ends<T>(sa0: f64, sa1: f64, c_r: T, c_i: T, h2: T) -> [T; 5]
+fn ends<T, S>(sa0: S, sa1: S, c_r: T, c_i: T, h2: T) -> [T; 5]
 where
-    T: Copy + Add<Output = T> + Add<f64, Output = T> + Mul<Output = T> + Mul<f64, Output = T>,
+    S: Copy + Sub<Output = S>,
+    T: Copy + Add<Output = T> + Add<S, Output = T> + Mul<Output = T> + Mul<S, Output = T>,
     T: Neg<Output = T>,
 {
     let dp = sa1 - sa0;
@@ -554,7 +601,7 @@ where
 /// two branches (expanded or plain difference; winding) as selects.
 #[inline(always)]
 fn log_quotient<const N: usize>(
-    len: f64,
+    len: V<N>,
     h: V<N>,
     h2: V<N>,
     inv_h: V<N>,
@@ -606,7 +653,7 @@ fn log_quotient<const N: usize>(
     let ss = mid_unscale(s[0], s[1]);
     let (xp, yp) = (p[3] * sp, p[4] * sp);
     let (xm, ym) = (m[3] * sm, m[4] * sm);
-    let (xs, ys) = (s[3] * ss, V::s(len) * ss);
+    let (xs, ys) = (s[3] * ss, len * ss);
     let re_pm = xp * xm - h2 * yp * ym;
     let im_pm = xp * ym + yp * xm;
     let re_w = re_pm * xs + h2 * im_pm * ys;
@@ -654,7 +701,7 @@ fn piece<const N: usize>(
 /// `kernel::abs_linear_integral`: ∫ |s − s_v|/(s² + h²) ds over [s0, s1].
 #[inline(always)]
 fn abs_linear_integral<const N: usize>(
-    len: f64,
+    len: V<N>,
     s0: V<N>,
     s1: V<N>,
     h: V<N>,
@@ -668,7 +715,7 @@ fn abs_linear_integral<const N: usize>(
     let pa = piece(
         sel(inside, sv, s0),
         s1,
-        sel(inside, s1 - sv, V::s(len)),
+        sel(inside, s1 - sv, len),
         h,
         h2,
         inv_h,
@@ -798,24 +845,304 @@ fn field_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
     field_lanes::<4>(points, ks, p, out)
 }
 
+/// Row j (0 r_a, 1 v_a, 2 r_b, 3 v_b) of a block of at most N links, one
+/// link per lane; a partial block is padded with copies of its last link.
+#[inline(always)]
+fn gather_rows<const N: usize>(blk: &[[[f64; 3]; 4]], j: usize) -> [V<N>; 3] {
+    let mut r = [V::<N>::s(0.0); 3];
+    for l in 0..N {
+        let q = &blk[l.min(blk.len() - 1)][j];
+        r[0].0[l] = q[0];
+        r[1].0[l] = q[1];
+        r[2].0[l] = q[2];
+    }
+    r
+}
+
+/// N links in lanes: what `Link` and `K` hold for one, computed from the
+/// links' `Setup` in lanes by the operations `Link::from_setup` and
+/// `K::new` apply to one (so each lane has their bits).
+struct KL<const N: usize> {
+    ra: [V<N>; 3],
+    rb: [V<N>; 3],
+    va: [V<N>; 3],
+    e: [V<N>; 3],
+    u: [V<N>; 3],
+    wv: [V<N>; 3],
+    w_hat: [V<N>; 3],
+    omega_vec: [V<N>; 3],
+    mid: [V<N>; 3],
+    len: V<N>,
+    inv_len: V<N>,
+    inv_l2: V<N>,
+    inv_omega: V<N>,
+    speed_thr: V<N>,
+    far2: V<N>,
+    gam: V<N>,
+    u_va: V<N>,
+    abs_thr: V<N>,
+    w: V<N>,
+    sk: SpeedK<V<N>>,
+    at_rest: M<N>,
+    /// Ω > 0: the vanishing-speed form of I2 may apply.
+    turning: M<N>,
+    /// Lanes the scalar kernel takes whole: zero-length links (a point
+    /// source) and links of zero weight.
+    scalar: M<N>,
+}
+
+impl<const N: usize> KL<N> {
+    #[inline(always)]
+    fn new(blk: &[[[f64; 3]; 4]], p: &Params) -> KL<N> {
+        let (ra, va, rb, vb) = (
+            gather_rows::<N>(blk, 0),
+            gather_rows::<N>(blk, 1),
+            gather_rows::<N>(blk, 2),
+            gather_rows::<N>(blk, 3),
+        );
+        let s = setup(ra, va, rb, vb);
+        let zero = V::s(0.0);
+        let sub = |a: &[V<N>; 3], b: &[V<N>; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let half_sum = |a: &[V<N>; 3], b: &[V<N>; 3]| {
+            [
+                V::s(0.5) * (a[0] + b[0]),
+                V::s(0.5) * (a[1] + b[1]),
+                V::s(0.5) * (a[2] + b[2]),
+            ]
+        };
+        let (len, om) = (s.len, s.omega);
+        let w = if p.length_weighted { len } else { V::s(1.0) };
+        KL {
+            ra,
+            rb,
+            va,
+            e: s.e,
+            u: s.u,
+            wv: sub(&vb, &va),
+            w_hat: s.w_hat,
+            omega_vec: s.omega_vec,
+            mid: half_sum(&ra, &rb),
+            len,
+            inv_len: s.inv_len,
+            inv_l2: s.inv_len * s.inv_len,
+            inv_omega: s.inv_omega,
+            speed_thr: V::s(1e-3) * (s.na + s.nb),
+            far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
+            gam: -dotvv(&s.u, &s.omega_vec),
+            u_va: dotvv(&s.u, &va),
+            abs_thr: V::s(1e-17) * om * om,
+            w,
+            sk: SpeedK {
+                om,
+                kap2: s.kappa * s.kappa,
+                om2: om * om,
+                two_om: V::s(2.0) * om,
+                sp0: s.sp0,
+                sp1: s.sp1,
+                sm0: s.sm0,
+                sm1: s.sm1,
+                len,
+                omega2_j0: s.omega2_j0,
+            },
+            at_rest: s.na.eq_(zero).and(s.nb.eq_(zero)),
+            turning: om.gt(zero),
+            scalar: len.eq_(zero).or(w.eq_(zero)),
+        }
+    }
+}
+
+/// `link_block` with the roles swapped: one point against N links, one per
+/// lane. The far field (which needs each link's speed moments) is left to
+/// the scalar kernel with the other regimes `link_block` leaves to it.
+#[inline(always)]
+fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<N>) {
+    let len = k.len;
+    let dv = [
+        diff_sum(V::s(r[0]), k.ra[0]),
+        diff_sum(V::s(r[1]), k.ra[1]),
+        diff_sum(V::s(r[2]), k.ra[2]),
+    ];
+    let d1v = [
+        diff_sum(V::s(r[0]), k.rb[0]),
+        diff_sum(V::s(r[1]), k.rb[1]),
+        diff_sum(V::s(r[2]), k.rb[2]),
+    ];
+    let e = &k.e;
+    let c = [
+        dv[1] * e[2] - dv[2] * e[1],
+        dv[2] * e[0] - dv[0] * e[2],
+        dv[0] * e[1] - dv[1] * e[0],
+    ];
+    let dd = dotvv(&dv, &dv);
+    let cross_ok = dotvv(&c, &c).gt(dd * 0.01 * len * len);
+    let il2 = k.inv_l2;
+    let nvec = [
+        (c[2] * e[1] - c[1] * e[2]) * il2,
+        (c[0] * e[2] - c[2] * e[0]) * il2,
+        (c[1] * e[0] - c[0] * e[1]) * il2,
+    ];
+    let h = dotvv(&c, &c).sqrt() * k.inv_len;
+    let rho0 = dd.sqrt();
+    let rho1 = dotvv(&d1v, &d1v).sqrt();
+    let t0 = dotvv(&dv, e) * il2;
+    let vf = [
+        t0 * k.wv[0] + k.va[0],
+        t0 * k.wv[1] + k.va[1],
+        t0 * k.wv[2] + k.va[2],
+    ];
+    let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
+    let s0 = -dotvv(&dv, &k.u);
+    let s1 = -dotvv(&d1v, &k.u);
+    let zero = V::s(0.0);
+    let foot_inside = s0.le_(zero).and(s1.ge(zero));
+    let singular = rho0
+        .eq_(zero)
+        .or(rho1.eq_(zero))
+        .or(h.eq_(zero).and(foot_inside));
+    let h2 = h * h;
+    let d0 = rho0 + s0.rabs();
+    let d1 = rho1 + s1.rabs();
+    let mx = (s0.max0() + (-s1).max0()) * 2.0;
+    let d01 = d0 * d1;
+    let pot = ln1p_lanes(d01 * (V::s(2.0) * len) / (h2 * (d0 + d1) + mx * d01));
+    let i1 = pot * k.inv_len;
+    let dc = [
+        V::s(r[0]) - k.mid[0],
+        V::s(r[1]) - k.mid[1],
+        V::s(r[2]) - k.mid[2],
+    ];
+    let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
+    // I3
+    let alpha = dotvv(&nvec, &vf);
+    let beta_re = dotvv(&vf, &k.w_hat);
+    let n_om = dotvv(&nvec, &k.omega_vec);
+    let beta = n_om - s0 * k.gam - k.u_va;
+    let sum_l = (s0 + s1) * len;
+    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+    let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+        / sel(
+            foot_inside,
+            rho0 * rho1 * h2,
+            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+        );
+    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+    let inv_h = V::s(1.0) / h;
+    // I2
+    let sv = sel(k.turning, -beta_re * k.inv_omega, zero);
+    let dist2 = h2 + sv * sv;
+    let abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
+    let mut li2 = zero;
+    if abs_lin.not().any() {
+        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+    }
+    if abs_lin.any() {
+        li2 = sel(
+            abs_lin,
+            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
+            li2,
+        );
+    }
+    let i2 = sel(k.at_rest, zero, li2 * k.inv_len);
+    let i3 = sel(k.at_rest, zero, i3);
+    let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
+    #[allow(clippy::eq_op)]
+    let finite = (val - val).eq_(zero);
+    let redo = cross_ok
+        .and(vf_ok)
+        .not()
+        .or(singular)
+        .or(far)
+        .or(i1.eq_(V::s(f64::INFINITY)))
+        .or(finite.not())
+        .or(k.scalar);
+    (val, redo)
+}
+
+/// The field at a few points against links given as rows (r_a, v_a, r_b,
+/// v_b), N links at a time in lanes, without building the `Link`s: a
+/// control loop's single call. Each point's sum runs over the links in
+/// order, and a lane `links_block` cannot take goes to the scalar kernel
+/// (its link built once, on first need), so every value has the bits of
+/// `batch::field_at`.
+#[inline(always)]
+fn field_rows_lanes<const N: usize>(
+    points: &[[f64; 3]],
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    out: &mut [f64],
+) {
+    out.fill(0.0);
+    for blk in rows.chunks(N) {
+        let k = KL::<N>::new(blk, p);
+        let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
+        for (o, r) in out.iter_mut().zip(points) {
+            let (v, redo) = links_block(&k, p, r);
+            for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
+                *o += if redo.0[l] != 0 {
+                    let link = scalar[l].get_or_insert_with(|| Link::new(*ra, *va, *rb, *vb));
+                    link_field::<f64>(link, r, p)
+                } else {
+                    v.0[l]
+                };
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn field_rows_avx512(
+    points: &[[f64; 3]],
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    out: &mut [f64],
+) {
+    field_rows_lanes::<8>(points, rows, p, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn field_rows_avx2(
+    points: &[[f64; 3]],
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    out: &mut [f64],
+) {
+    field_rows_lanes::<4>(points, rows, p, out)
+}
+
+/// The field at `points` against the links of `rows`, links in lanes (see
+/// `field_rows_lanes`).
+pub(crate) fn field_rows(
+    points: &[[f64; 3]],
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    out: &mut [f64],
+    isa: Isa,
+) {
+    assert_eq!(points.len(), out.len());
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the feature was detected at run time (best_isa).
+        Isa::Avx512 => unsafe { field_rows_avx512(points, rows, p, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx2 => unsafe { field_rows_avx2(points, rows, p, out) },
+        _ => field_rows_lanes::<4>(points, rows, p, out),
+    }
+}
+
 /// `Link::new` for each (r_a, v_a, r_b, v_b), N links at a time: the set-up
 /// is a chain of square roots and divisions per link, which lanes overlap.
 #[inline(always)]
 fn links_lanes<const N: usize>(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
     for blk in rows.chunks(N) {
-        let cnt = blk.len();
-        let gather = |j: usize| {
-            let mut r = [V::<N>::s(0.0); 3];
-            for l in 0..N {
-                // pad a partial block with copies of its last link
-                let q = &blk[l.min(cnt - 1)][j];
-                r[0].0[l] = q[0];
-                r[1].0[l] = q[1];
-                r[2].0[l] = q[2];
-            }
-            r
-        };
-        let s = setup(gather(0), gather(1), gather(2), gather(3));
+        let s = setup(
+            gather_rows::<N>(blk, 0),
+            gather_rows::<N>(blk, 1),
+            gather_rows::<N>(blk, 2),
+            gather_rows::<N>(blk, 3),
+        );
         for (l, row) in blk.iter().enumerate() {
             out.push(Link::from_setup(row, &s, |x| x.0[l]));
         }
@@ -1125,6 +1452,51 @@ mod tests {
                 length_weighted: scene % 2 == 1,
             };
             check_scene(&pts, &links, &p);
+        }
+    }
+
+    /// A few points against links in lanes (`batch::field_from_rows`, the
+    /// single call's path) give `field_at`'s bits, whatever the lane width,
+    /// a link's place in its block or the number of blocks, in every regime
+    /// (the lanes the link path leaves to the scalar kernel included).
+    #[test]
+    fn link_lanes_match_scalar_kernel_in_every_regime() {
+        let mut rng = Rng(0x6a09_e667_f3bc_c908);
+        for scene in 0..600 {
+            let n_links = 1 + rng.pick(19);
+            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
+            let rows: Vec<[[f64; 3]; 4]> =
+                raw.iter().map(|&(a, va, b, vb)| [a, va, b, vb]).collect();
+            let links: Vec<Link> = raw
+                .iter()
+                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+                .collect();
+            let n = 1 + rng.pick(3);
+            let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
+            let p = Params {
+                k1: [1.0, 0.0, 0.7][scene % 3],
+                k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
+                gamma: 1.0 + (scene % 5) as f64 * 0.4,
+                length_weighted: scene % 2 == 1,
+            };
+            let want: Vec<f64> = pts.iter().map(|r| batch::field_at(r, &links, &p)).collect();
+            for isa in isas() {
+                let mut got = vec![0.0; n];
+                if batch::field_from_rows_with_isa(&pts, &rows, &p, &mut got, isa).is_none() {
+                    continue;
+                }
+                for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                    assert_eq!(
+                        g.to_bits(),
+                        w.to_bits(),
+                        "{isa:?}: scene {scene}, point {i} {:?}: link lanes {g:e}, scalar {w:e}",
+                        pts[i]
+                    );
+                }
+            }
+            let mut got = vec![0.0; n];
+            batch::field_from_rows(&pts, &rows, &p, &mut got);
+            assert_eq!(bits(&got), bits(&want), "batch::field_from_rows");
         }
     }
 

@@ -264,10 +264,10 @@ fn speed_integral<const N: usize>(
 ) -> D<N> {
     let link = k.link;
     let om = link.omega;
-    let kap2 = k.kap2;
+    let kap2 = k.sk.kap2;
     let zero = V::s(0.0);
-    let q_re = b_re * b_re - h2 * k.om2 + kap2;
-    let q_imh = b_re * k.two_om;
+    let q_re = b_re * b_re - h2 * k.sk.om2 + kap2;
+    let q_imh = b_re * k.sk.two_om;
     let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
     let qpos = q_re.v.ge(zero);
     let root = ((q_abs + dsel(qpos, q_re, -q_re)) * 0.5).sqrt();
@@ -577,7 +577,7 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (D<N>, M<N>) 
             if omg > 0.0 {
                 sv = -beta_re * link.inv_omega;
                 let dist2 = hv * hv + sv.v * sv.v;
-                abs_lin = V::s(k.kap2).le_(dist2 * k.abs_thr).and(near);
+                abs_lin = V::s(k.sk.kap2).le_(dist2 * k.abs_thr).and(near);
             }
             let general = near.and(abs_lin.not());
             let mut li2 = D::c(0.0);
