@@ -2,7 +2,10 @@
 
 Run with ``pytest benches --benchmark-enable`` (the default ``pytest`` run
 collects ``tests/`` only and disables benchmarks), or through
-``python benches/run_benchmarks.py``, which also prints the tables.
+``python benches/run_benchmarks.py``, which also prints the tables (and
+runs pytest with OPENBLAS_NUM_THREADS=1, whose idle BLAS threads otherwise
+compete with dangerfield's on a small machine; set it yourself when you
+run pytest directly).
 
 The scene is the 7-link robot-like chain of ``benches/kernel.rs`` (same joint
 positions and rigid-ish joint velocities) and points spread uniformly over its

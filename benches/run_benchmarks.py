@@ -4,8 +4,8 @@
     python benches/run_benchmarks.py [extra pytest args]
 
 1. Runs ``pytest benches/test_bench_field.py --benchmark-enable --benchmark-warmup=on
-   --benchmark-json=…`` in a subprocess (the environment is passed through
-   unchanged) and prints one
+   --benchmark-json=…`` in a subprocess (the environment passed through, with
+   OPENBLAS_NUM_THREADS=1 unless it is set: see ``run_pytest``) and prints one
    table: case, implementation, mean time (and the minimum, a guide on a
    shared machine), ns per link-point and ratio vs dangerfield (both from the
    mean, per link-point, so the 20-point quad run is extrapolated), followed
@@ -71,8 +71,17 @@ def run_pytest(extra) -> dict:
             "no:cacheprovider",
             *extra,
         ]
-        print("$", " ".join(cmd), file=sys.stderr)
-        proc = subprocess.run(cmd, cwd=ROOT)
+        # One BLAS thread: numpy's and scipy's OpenBLAS pools spin-wait after
+        # each call (GL-16's matvec, leggauss's eigenvalues), and on a 2-core
+        # machine the spinning takes its share of the cores from dangerfield's
+        # rayon threads while they are timed (≈ 12 % of the 20,000 × 7 mean
+        # here). No implementation does BLAS work worth a thread: GL-16's one
+        # BLAS call is a (140,000 × 16) matvec. OpenBLAS reads this when it
+        # loads, so it is set for the subprocess; an explicit value wins.
+        env = {**os.environ}
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        print(f"$ OPENBLAS_NUM_THREADS={env['OPENBLAS_NUM_THREADS']}", " ".join(cmd), file=sys.stderr)
+        proc = subprocess.run(cmd, cwd=ROOT, env=env)
         if proc.returncode != 0:
             sys.exit(f"pytest failed with exit code {proc.returncode}")
         return json.loads(path.read_text())
