@@ -829,10 +829,16 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
     }
 }
 
+// 16 lanes, two zmm registers per value: a block's closed form is one long
+// dependency chain (square roots, divisions, a logarithm, an arctangent),
+// and a single block of 8 leaves the core waiting on it; two independent
+// halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 32
+// lanes spill registers and are slower again). The gradient lanes, four
+// times wider already, gain nothing from it and stay at 8.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn field_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_lanes::<8>(points, ks, p, out)
+    field_lanes::<16>(points, ks, p, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1372,8 +1378,8 @@ mod tests {
                     pts[i]
                 );
             }
-            // every offset into a block: drop the first j points
-            for j in 1..9.min(pts.len()) {
+            // every offset into a block (of up to 16): drop the first j points
+            for j in 1..17.min(pts.len()) {
                 let mut part = vec![0.0; pts.len() - j];
                 batch::field_with_isa(&pts[j..], links, p, &mut part, isa).unwrap();
                 assert_eq!(bits(&part), bits(&want[j..]), "{isa:?}: offset {j}");
