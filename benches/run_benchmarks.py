@@ -6,10 +6,10 @@
 1. Runs ``pytest benches/test_bench_field.py --benchmark-enable --benchmark-warmup=on
    --benchmark-json=…`` in a subprocess (the environment passed through, with
    OPENBLAS_NUM_THREADS=1 unless it is set: see ``run_pytest``) and prints one
-   table: case, implementation, mean time (and the minimum, a guide on a
-   shared machine), ns per link-point and ratio vs dangerfield (both from the
-   mean, per link-point, so the 20-point quad run is extrapolated), followed
-   by the targets.
+   table: case, implementation, mean and minimum time, ns per link-point and
+   the ratio vs dangerfield per link-point (so the 20-point quad run is
+   extrapolated), from the minimum and from the mean (see ``timing_table``),
+   followed by the targets by both.
 2. Prints a non-timed accuracy table: the field of the 7-link scene at points
    1e-1, 1e-3 and 1e-6 link lengths from the interior of a link, from
    dangerfield, GL-16 and scipy quad, each against an mpmath reference
@@ -88,6 +88,14 @@ def run_pytest(extra) -> dict:
 
 
 def timing_table(data: dict):
+    """The timings, and each implementation's ratio to dangerfield's per link-point.
+
+    Ratios come from both statistics. The minimum over rounds is the cost of
+    the code itself; the mean adds whatever else the machine ran meanwhile,
+    which on a shared 2-core VM moves a mean by tens of percent between
+    consecutive runs (every implementation's alike) while the minimum moves
+    by about one percent.
+    """
     rows = {}
     for b in data["benchmarks"]:
         info = b["extra_info"]
@@ -96,40 +104,56 @@ def timing_table(data: dict):
         rows.setdefault(info["case"], []).append(
             (info["implementation"], b["stats"]["mean"], b["stats"]["min"], info["link_points"])
         )
-    print("| case | implementation | mean time | (min) | ns per link-point | ratio vs dangerfield |")
-    print("|---|---|---:|---:|---:|---:|")
+    print(
+        "| case | implementation | mean time | min time | ns per link-point (min) "
+        "| ratio vs dangerfield, min | (mean) |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|")
     ratios = {}
     for case in CASES:
         entries = rows.get(case, [])
-        base = next((m / lp for impl, m, _, lp in entries if impl == DF), None)
-        for impl, mean, tmin, lp in sorted(entries, key=lambda e: e[1] / e[3]):
-            per = mean / lp
-            ratio = per / base if base else float("nan")
-            ratios[(case, impl)] = ratio
+        base = next(((m / lp, t / lp) for impl, m, t, lp in entries if impl == DF), None)
+        for impl, mean, tmin, lp in sorted(entries, key=lambda e: e[2] / e[3]):
+            r_mean = mean / lp / base[0] if base else float("nan")
+            r_min = tmin / lp / base[1] if base else float("nan")
+            ratios[(case, impl)] = (r_min, r_mean)
             print(
-                f"| {case} | {impl} | {fmt_time(mean)} | {fmt_time(tmin)} | {fmt_ns(per * 1e9)} "
-                f"| {ratio:.2f}× |"
+                f"| {case} | {impl} | {fmt_time(mean)} | {fmt_time(tmin)} "
+                f"| {fmt_ns(tmin / lp * 1e9)} | {r_min:.2f}× | ({r_mean:.2f}×) |"
             )
     return rows, ratios
 
 
 def targets(rows, ratios):
-    def mean(case, impl):
-        return next((m for i, m, _, _ in rows.get(case, []) if i == impl), float("nan"))
+    def times(case, impl):
+        return next(((m, t) for i, m, t, _ in rows.get(case, []) if i == impl), (float("nan"),) * 2)
 
+    nan = (float("nan"), float("nan"))
     gl = "numpy Gauss-Legendre 16"
-    thr = ratios.get((CASES[0], gl), float("nan"))
-    single = ratios.get((CASES[1], gl), float("nan"))
-    single_df = mean(CASES[1], DF)
-    grad = ratios.get((CASES[2], "dangerfield.cumulative_field_gradient"), float("nan"))
+    thr = ratios.get((CASES[0], gl), nan)
+    single = ratios.get((CASES[1], gl), nan)
+    single_mean, single_min = times(CASES[1], DF)
+    grad = ratios.get((CASES[2], "dangerfield.cumulative_field_gradient"), nan)
     ok = lambda c: "met" if c else "NOT met"  # noqa: E731
     print()
-    print("| target | measured | |")
-    print("|---|---:|---|")
-    print(f"| throughput ≥ 50× GL-16 (20000×7) | {thr:.1f}× | {ok(thr >= 50)} |")
-    print(f"| single call ≥ 15× faster than GL-16 (1×7) | {single:.1f}× | {ok(single >= 15)} |")
-    print(f"| single call ≈ 2 µs (1×7) | {fmt_time(single_df)} | {ok(single_df <= 2.5e-6)} |")
-    print(f"| gradient ≤ 3× value cost (20000×7) | {grad:.2f}× | {ok(grad <= 3)} |")
+    print("| target | by min | | (by mean) | |")
+    print("|---|---:|---|---:|---|")
+    print(
+        f"| throughput ≥ 50× GL-16 (20000×7) | {thr[0]:.1f}× | {ok(thr[0] >= 50)} "
+        f"| ({thr[1]:.1f}×) | ({ok(thr[1] >= 50)}) |"
+    )
+    print(
+        f"| single call ≥ 15× faster than GL-16 (1×7) | {single[0]:.1f}× | {ok(single[0] >= 15)} "
+        f"| ({single[1]:.1f}×) | ({ok(single[1] >= 15)}) |"
+    )
+    print(
+        f"| single call ≈ 2 µs (1×7) | {fmt_time(single_min)} | {ok(single_min <= 2.5e-6)} "
+        f"| ({fmt_time(single_mean)}) | ({ok(single_mean <= 2.5e-6)}) |"
+    )
+    print(
+        f"| gradient ≤ 3× value cost (20000×7) | {grad[0]:.2f}× | {ok(grad[0] <= 3)} "
+        f"| ({grad[1]:.2f}×) | ({ok(grad[1] <= 3)}) |"
+    )
 
 
 # --------------------------------------------------------------------------
