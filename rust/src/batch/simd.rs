@@ -1,5 +1,6 @@
-//! The value path over blocks of points in vector lanes, and the link
-//! set-up N links at a time (`links_chunk`).
+//! The value path over blocks of points in vector lanes, the link set-up N
+//! links at a time (`links_chunk`), and a few points against blocks of links
+//! in lanes (`field_rows`, a control loop's single call).
 //!
 //! `kernel::link_field::<f64>` is the definition. This module evaluates the
 //! same closed forms for N points at once, each lane running exactly the
