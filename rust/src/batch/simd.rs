@@ -760,6 +760,101 @@ fn far_field<const N: usize>(k: &K, dc: &[V<N>; 3]) -> (V<N>, V<N>) {
     (s2 * inv, s3 * inv / rho)
 }
 
+/// A group of points in structure-of-arrays form (one array per coordinate,
+/// loaded once and read by every link), and its split into the points a
+/// link sees in its near field and those in its far field.
+struct Group {
+    xyz: [[f64; GROUP]; 3],
+    n: usize,
+    is_far: [bool; GROUP],
+    near: [u16; GROUP],
+    far: [u16; GROUP],
+    nf: usize,
+}
+
+impl Group {
+    fn new() -> Group {
+        Group {
+            xyz: [[0.0; GROUP]; 3],
+            n: 0,
+            is_far: [false; GROUP],
+            near: [0; GROUP],
+            far: [0; GROUP],
+            nf: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn load(&mut self, pts: &[[f64; 3]]) {
+        self.n = pts.len().min(GROUP);
+        for (i, q) in pts.iter().take(GROUP).enumerate() {
+            self.xyz[0][i] = q[0];
+            self.xyz[1][i] = q[1];
+            self.xyz[2][i] = q[2];
+        }
+    }
+
+    /// Sorts the points by the kernel's far-field test for link `k`. It is
+    /// only a grouping, so that a block of lanes rarely needs both closed
+    /// forms; each lane decides its regime itself. The test runs in lanes
+    /// over the coordinate arrays; the sort is branch-free (both lists take
+    /// each index, one count moves), since near and far points interleave
+    /// unpredictably around a short link. Before, a scalar loop with a
+    /// branch took ≈ 10 % of the value path.
+    #[inline(always)]
+    fn split(&mut self, k: &K) {
+        let (n, mid, far2) = (self.n, k.mid, k.far2);
+        let [x, y, z] = &self.xyz;
+        if k.link.at_rest {
+            self.is_far[..n].fill(false);
+        } else {
+            for i in 0..n {
+                let (dx, dy, dz) = (x[i] - mid[0], y[i] - mid[1], z[i] - mid[2]);
+                self.is_far[i] = dx * dx + dy * dy + dz * dz >= far2;
+            }
+        }
+        let mut nf = 0;
+        for i in 0..n {
+            // i − nf and nf are at most i < GROUP; the mask only says so.
+            self.near[(i - nf) & (GROUP - 1)] = i as u16;
+            self.far[nf & (GROUP - 1)] = i as u16;
+            nf += self.is_far[i] as usize;
+        }
+        self.nf = nf;
+    }
+
+    /// The near points, then the far ones, in blocks of at most N.
+    #[inline(always)]
+    fn blocks<const N: usize>(&self) -> impl Iterator<Item = &[u16]> {
+        let near = &self.near[..self.n - self.nf];
+        near.chunks(N).chain(self.far[..self.nf].chunks(N))
+    }
+
+    /// The points `blk` (a block from `blocks`) in lanes; a partial block is
+    /// padded with copies of its last point. A full block of consecutive
+    /// points (every block of a link that sees the whole group on one side
+    /// of its far-field sphere) is read straight from the coordinate arrays.
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, blk: &[u16]) -> [V<N>; 3] {
+        let cnt = blk.len();
+        let first = blk[0] as usize;
+        let mut r = [V::<N>::s(0.0); 3];
+        if cnt == N && blk[N - 1] as usize == first + N - 1 {
+            for (rc, c) in r.iter_mut().zip(&self.xyz) {
+                rc.0.copy_from_slice(&c[first..first + N]);
+            }
+        } else {
+            for l in 0..N {
+                let i = blk[l.min(cnt - 1)] as usize;
+                for (rc, c) in r.iter_mut().zip(&self.xyz) {
+                    rc.0[l] = c[i];
+                }
+            }
+        }
+        r
+    }
+}
+
 /// Points per group: each link's points are sorted into near and far ones
 /// within a group, so that a block of lanes rarely needs both closed forms.
 const GROUP: usize = 256;
@@ -770,11 +865,11 @@ const GROUP: usize = 256;
 #[inline(always)]
 fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
     let mut acc = [0.0f64; GROUP];
-    let mut near = [0u16; GROUP];
-    let mut far = [0u16; GROUP];
+    let mut g = Group::new();
     for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
         let n = pts.len();
         acc[..n].fill(0.0);
+        g.load(pts);
         for k in ks {
             let link = k.link;
             if k.w == 0.0 {
@@ -789,40 +884,17 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
                 }
                 continue;
             }
-            // Sort by the kernel's far-field test (only a grouping: each
-            // lane decides its regime itself in link_block).
-            let (mut nn, mut nf) = (0, 0);
-            for (i, r) in pts.iter().enumerate() {
-                let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-                if !link.at_rest && dot3(&dc, &dc) >= k.far2 {
-                    far[nf] = i as u16;
-                    nf += 1;
-                } else {
-                    near[nn] = i as u16;
-                    nn += 1;
-                }
-            }
-            for idx in [&near[..nn], &far[..nf]] {
-                for blk in idx.chunks(N) {
-                    let cnt = blk.len();
-                    let mut r = [V::<N>::s(0.0); 3];
-                    for l in 0..N {
-                        // pad a partial block with copies of its last point
-                        let q = &pts[blk[l.min(cnt - 1)] as usize];
-                        r[0].0[l] = q[0];
-                        r[1].0[l] = q[1];
-                        r[2].0[l] = q[2];
-                    }
-                    let (v, redo) = link_block(k, p, &r);
-                    for l in 0..cnt {
-                        let i = blk[l] as usize;
-                        let val = if redo.0[l] != 0 {
-                            link_field::<f64>(link, &pts[i], p)
-                        } else {
-                            v.0[l]
-                        };
-                        acc[i] += val;
-                    }
+            g.split(k);
+            for blk in g.blocks::<N>() {
+                let (v, redo) = link_block(k, p, &g.lanes::<N>(blk));
+                for (l, &i) in blk.iter().enumerate() {
+                    let i = i as usize;
+                    let val = if redo.0[l] != 0 {
+                        link_field::<f64>(link, &pts[i], p)
+                    } else {
+                        v.0[l]
+                    };
+                    acc[i] += val;
                 }
             }
         }

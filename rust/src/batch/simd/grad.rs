@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{diff_sum, dotv, dotvv, ends, mid_unscale, sel, Isa, GROUP, K, M, V};
+use super::{diff_sum, dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
 use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
 };
@@ -624,12 +624,12 @@ fn gradient_lanes<const N: usize>(
 ) {
     let mut acc = [0.0f64; GROUP];
     let mut accg = [[0.0f64; 3]; GROUP];
-    let mut near = [0u16; GROUP];
-    let mut far = [0u16; GROUP];
+    let mut g = Group::new();
     for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
         let n = pts.len();
         acc[..n].fill(0.0);
         accg[..n].fill([0.0; 3]);
+        g.load(pts);
         for k in ks {
             let link = k.link;
             if k.w == 0.0 || link.len == 0.0 {
@@ -639,39 +639,19 @@ fn gradient_lanes<const N: usize>(
                 }
                 continue;
             }
-            let (mut nn, mut nf) = (0, 0);
-            for (i, r) in pts.iter().enumerate() {
-                let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-                if !link.at_rest && super::dot3(&dc, &dc) >= k.far2 {
-                    far[nf] = i as u16;
-                    nf += 1;
-                } else {
-                    near[nn] = i as u16;
-                    nn += 1;
-                }
-            }
-            for idx in [&near[..nn], &far[..nf]] {
-                for blk in idx.chunks(N) {
-                    let cnt = blk.len();
-                    let mut r = [V::<N>::s(0.0); 3];
-                    for l in 0..N {
-                        let q = &pts[blk[l.min(cnt - 1)] as usize];
-                        r[0].0[l] = q[0];
-                        r[1].0[l] = q[1];
-                        r[2].0[l] = q[2];
-                    }
-                    let (d, redo) = link_block(k, p, &r);
-                    for l in 0..cnt {
-                        let i = blk[l] as usize;
-                        if redo.0[l] != 0 {
-                            let s = link_field::<Dual3>(link, &pts[i], p);
-                            accumulate(&mut acc[i], &mut accg[i], s);
-                        } else {
-                            acc[i] += d.v.0[l];
-                            accg[i][0] += d.g[0].0[l];
-                            accg[i][1] += d.g[1].0[l];
-                            accg[i][2] += d.g[2].0[l];
-                        }
+            g.split(k);
+            for blk in g.blocks::<N>() {
+                let (d, redo) = link_block(k, p, &g.lanes::<N>(blk));
+                for (l, &i) in blk.iter().enumerate() {
+                    let i = i as usize;
+                    if redo.0[l] != 0 {
+                        let s = link_field::<Dual3>(link, &pts[i], p);
+                        accumulate(&mut acc[i], &mut accg[i], s);
+                    } else {
+                        acc[i] += d.v.0[l];
+                        accg[i][0] += d.g[0].0[l];
+                        accg[i][1] += d.g[1].0[l];
+                        accg[i][2] += d.g[2].0[l];
                     }
                 }
             }
