@@ -129,12 +129,7 @@ pub fn field_from_rows_with_isa(
     out: &mut [f64],
     isa: Isa,
 ) -> Option<()> {
-    if isa_available(isa) {
-        simd::field_rows(points, rows, p, out, isa);
-        Some(())
-    } else {
-        None
-    }
+    isa_available(isa).then(|| simd::field_rows(points, rows, p, out, isa))
 }
 
 /// Below this many points a batch is evaluated point by point by the scalar
@@ -238,12 +233,7 @@ pub fn field_gradient_with_isa(
     out: &mut [(f64, [f64; 3])],
     isa: Isa,
 ) -> Option<()> {
-    if isa_available(isa) {
-        simd::gradient_chunk(points, links, p, out, isa);
-        Some(())
-    } else {
-        None
-    }
+    isa_available(isa).then(|| simd::gradient_chunk(points, links, p, out, isa))
 }
 
 /// [`field`] through the vector lanes of one instruction set, whatever the
@@ -257,10 +247,5 @@ pub fn field_with_isa(
     out: &mut [f64],
     isa: Isa,
 ) -> Option<()> {
-    if isa_available(isa) {
-        simd::field_chunk(points, links, p, out, isa);
-        Some(())
-    } else {
-        None
-    }
+    isa_available(isa).then(|| simd::field_chunk(points, links, p, out, isa))
 }

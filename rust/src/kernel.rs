@@ -932,18 +932,18 @@ fn atan2_over_h<T: Real>(y: T, x: T, h: T, inv_h: T) -> T {
     if x.val() > 0.0 {
         let ratio = y / x;
         let u = h * ratio;
-        let uv = u.val();
-        // (y/x)·atan(u)/u, by the series of atan(u)/u where dividing by h
-        // would lose digits (and, for the gradient, cancel like 1/u²).
-        if uv.abs() < 1e-3 {
+        // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where
+        // dividing by h would lose digits (and, for the gradient, cancel
+        // like 1/u²).
+        if u.val().abs() < 1e-3 {
             let u2 = u * u;
-            ratio * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))))
-        } else {
-            u.atan2(T::cst(1.0)) * inv_h
+            return ratio
+                * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))));
         }
-    } else {
-        (h * y).atan2(x) * inv_h
     }
+    // Not atan(u): in lanes, where both forms are evaluated, the arctangent
+    // then need not wait for the division y/x.
+    (h * y).atan2(x) * inv_h
 }
 
 /// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.

@@ -130,21 +130,28 @@ fn rows3_view(a: ArrayView2<'_, f64>, name: &str, what: &str) -> PyResult<Vec<[f
             a.ncols()
         ));
     }
-    let mut out = Vec::with_capacity(a.nrows());
-    match a.as_slice() {
-        // C order: one pass over the memory (the common case, and the cheap one).
-        Some(flat) => {
-            for (i, c) in flat.chunks_exact(3).enumerate() {
-                out.push(finite_row([c[0], c[1], c[2]], name, Some(i))?);
-            }
-        }
-        None => {
-            for (i, r) in a.rows().into_iter().enumerate() {
-                out.push(finite_row([r[0], r[1], r[2]], name, Some(i))?);
-            }
-        }
+    // One pass over all the numbers, then a copy with no per-row result: a
+    // row at a time (check, then push a `PyResult`) cost 2.7 ns a point,
+    // serial work beside a multi-threaded kernel.
+    if !a.iter().all(|x| x.is_finite()) {
+        return Err(non_finite_row(a, name));
     }
-    Ok(out)
+    Ok(match a.as_slice() {
+        Some(flat) => flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        None => a.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
+    })
+}
+
+/// The error for the first non-finite row of an (n, 3) array that has one.
+#[cold]
+fn non_finite_row(a: ArrayView2<'_, f64>, name: &str) -> PyErr {
+    let (i, row) = a
+        .rows()
+        .into_iter()
+        .enumerate()
+        .find(|(_, r)| !r.iter().all(|x| x.is_finite()))
+        .expect("a non-finite row");
+    not_finite([row[0], row[1], row[2]], name, Some(i))
 }
 
 /// A (3,) array, checked finite.
@@ -203,13 +210,7 @@ impl LinkRows<'_> {
                 // it: a row at a time cost a single call more than its links'
                 // set-up (7 links, 28 rows).
                 if !v.iter().all(|x| x.is_finite()) {
-                    let (i, row) = v
-                        .rows()
-                        .into_iter()
-                        .enumerate()
-                        .find(|(_, r)| !r.iter().all(|x| x.is_finite()))
-                        .expect("a non-finite row");
-                    return Err(not_finite([row[0], row[1], row[2]], name, Some(i)));
+                    return Err(non_finite_row(v, name));
                 }
                 Ok(match v.to_slice() {
                     Some(flat) => LinkRows::Flat(flat),

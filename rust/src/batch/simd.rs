@@ -302,7 +302,7 @@ fn atan2_over_h<const N: usize>(y: V<N>, x: V<N>, h: V<N>, inv_h: V<N>) -> V<N> 
     let small = pos.and(u.abs_bits().lt_(V::s(1e-3)));
     let u2 = u * u;
     let series = V::s(1.0) - u2 * (V::s(1.0 / 3.0) - u2 * (V::s(0.2) - u2 * (1.0 / 7.0)));
-    let a = atan2_lanes(sel(pos, u, h * y), sel(pos, V::s(1.0), x));
+    let a = atan2_lanes(h * y, x);
     sel(small, ratio * series, a * inv_h)
 }
 
@@ -404,32 +404,18 @@ impl SpeedK<f64> {
     }
 }
 
-/// `dd::two_diff(a, b)` rounded back: a − b as hi + lo, summed.
-#[inline(always)]
-fn diff_sum<const N: usize, C: Into<V<N>>>(a: V<N>, b: C) -> V<N> {
-    let b: V<N> = b.into();
-    let s = a - b;
-    let bb = s - a;
-    let err = (a - (s - bb)) - (bb + b);
-    s + err
-}
-
 /// One link's contribution for N points, and the lanes to redo in scalar.
 #[inline(always)]
 fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) {
     let link = k.link;
     let len = link.len;
     // --- geometry (kernel::geometry) ---
-    let dv = [
-        diff_sum(r[0], link.ra[0]),
-        diff_sum(r[1], link.ra[1]),
-        diff_sum(r[2], link.ra[2]),
-    ];
-    let d1v = [
-        diff_sum(r[0], link.rb[0]),
-        diff_sum(r[1], link.rb[1]),
-        diff_sum(r[2], link.rb[2]),
-    ];
+    // The kernel's hi + lo of dd::two_diff rounds back to hi = r − r_a (lo
+    // is hi's exact rounding error), so a plain difference has its bits.
+    // Only where r − r_a overflows do they differ (NaN there, ±inf here),
+    // and either makes the lane non-finite and so redone in scalar.
+    let dv = [r[0] - link.ra[0], r[1] - link.ra[1], r[2] - link.ra[2]];
+    let d1v = [r[0] - link.rb[0], r[1] - link.rb[1], r[2] - link.rb[2]];
     let e = &link.e;
     let c = [
         dv[1] * e[2] - dv[2] * e[1],
@@ -1036,15 +1022,16 @@ impl<const N: usize> KL<N> {
 #[inline(always)]
 fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<N>) {
     let len = k.len;
+    // A plain difference, as in `link_block`.
     let dv = [
-        diff_sum(V::s(r[0]), k.ra[0]),
-        diff_sum(V::s(r[1]), k.ra[1]),
-        diff_sum(V::s(r[2]), k.ra[2]),
+        V::s(r[0]) - k.ra[0],
+        V::s(r[1]) - k.ra[1],
+        V::s(r[2]) - k.ra[2],
     ];
     let d1v = [
-        diff_sum(V::s(r[0]), k.rb[0]),
-        diff_sum(V::s(r[1]), k.rb[1]),
-        diff_sum(V::s(r[2]), k.rb[2]),
+        V::s(r[0]) - k.rb[0],
+        V::s(r[1]) - k.rb[1],
+        V::s(r[2]) - k.rb[2],
     ];
     let e = &k.e;
     let c = [

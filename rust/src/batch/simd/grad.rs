@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{diff_sum, dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
+use super::{dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
 use crate::kernel::{
     link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
 };
@@ -247,7 +247,7 @@ fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> 
     let small = pos.and(u.v.abs_bits().lt_(V::s(1e-3)));
     let u2 = u * u;
     let series = D::c(1.0) - u2 * (D::c(1.0 / 3.0) - u2 * (D::c(0.2) - u2 * (1.0 / 7.0)));
-    let a = dsel(pos, u, h * y).atan2(dsel(pos, D::c(1.0), x));
+    let a = (h * y).atan2(x);
     dsel(small, ratio * series, a * inv_h)
 }
 
@@ -442,16 +442,9 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (D<N>, M<N>) 
     let len = link.len;
     let zero = V::s(0.0);
     // --- geometry (kernel::geometry) ---
-    let dv = [
-        diff_sum(r[0], link.ra[0]),
-        diff_sum(r[1], link.ra[1]),
-        diff_sum(r[2], link.ra[2]),
-    ];
-    let d1v = [
-        diff_sum(r[0], link.rb[0]),
-        diff_sum(r[1], link.rb[1]),
-        diff_sum(r[2], link.rb[2]),
-    ];
+    // A plain difference, as in the value lanes (`simd::link_block`).
+    let dv = [r[0] - link.ra[0], r[1] - link.ra[1], r[2] - link.ra[2]];
+    let d1v = [r[0] - link.rb[0], r[1] - link.rb[1], r[2] - link.rb[2]];
     let e = &link.e;
     let c = [
         dv[1] * e[2] - dv[2] * e[1],
