@@ -780,12 +780,12 @@ impl Group {
         }
     }
 
-    /// Sorts the points by the kernel's far-field test for link `k`. It is
-    /// only a grouping, so that a block of lanes rarely needs both closed
-    /// forms; each lane decides its regime itself. The test runs in lanes
-    /// over the coordinate arrays; the sort is branch-free (both lists take
-    /// each index, one count moves), since near and far points interleave
-    /// unpredictably around a short link. Before, a scalar loop with a
+    /// Sorts the points by the kernel's far-field test for link `k`, so that
+    /// a block of lanes needs one closed form (the value lanes test each
+    /// lane again, the gradient lanes take the block's side). The test runs
+    /// in lanes over the coordinate arrays; the sort is branch-free (both
+    /// lists take each index, one count moves), since near and far points
+    /// interleave unpredictably around a short link: a scalar loop with a
     /// branch took ≈ 10 % of the value path.
     #[inline(always)]
     fn split(&mut self, k: &K) {
@@ -801,7 +801,8 @@ impl Group {
         }
         let mut nf = 0;
         for i in 0..n {
-            // i − nf and nf are at most i < GROUP; the mask only says so.
+            // i − nf and nf are at most i < GROUP; the mask tells the
+            // compiler so, and the bounds checks go.
             self.near[(i - nf) & (GROUP - 1)] = i as u16;
             self.far[nf & (GROUP - 1)] = i as u16;
             nf += self.is_far[i] as usize;
@@ -809,17 +810,20 @@ impl Group {
         self.nf = nf;
     }
 
-    /// The near points, then the far ones, in blocks of at most N.
+    /// The near points, then the far ones, in blocks of at most N, each
+    /// with whether it is far.
     #[inline(always)]
-    fn blocks<const N: usize>(&self) -> impl Iterator<Item = &[u16]> {
-        let near = &self.near[..self.n - self.nf];
-        near.chunks(N).chain(self.far[..self.nf].chunks(N))
+    fn blocks<const N: usize>(&self) -> impl Iterator<Item = (&[u16], bool)> {
+        let near = self.near[..self.n - self.nf].chunks(N);
+        let far = self.far[..self.nf].chunks(N);
+        near.map(|b| (b, false)).chain(far.map(|b| (b, true)))
     }
 
     /// The points `blk` (a block from `blocks`) in lanes; a partial block is
     /// padded with copies of its last point. A full block of consecutive
     /// points (every block of a link that sees the whole group on one side
-    /// of its far-field sphere) is read straight from the coordinate arrays.
+    /// of its far-field sphere; the indices increase, so the last one tells)
+    /// is read straight from the coordinate arrays.
     #[inline(always)]
     fn lanes<const N: usize>(&self, blk: &[u16]) -> [V<N>; 3] {
         let cnt = blk.len();
@@ -844,6 +848,7 @@ impl Group {
 /// Points per group: each link's points are sorted into near and far ones
 /// within a group, so that a block of lanes rarely needs both closed forms.
 const GROUP: usize = 256;
+const _: () = assert!(GROUP.is_power_of_two() && GROUP <= 1 << 16);
 
 /// The field at `points` (eq. 9). For each group of points the links are
 /// taken in order, and each link's contribution is added to every point's
@@ -871,7 +876,10 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
                 continue;
             }
             g.split(k);
-            for blk in g.blocks::<N>() {
+            // The lanes test the far field themselves: passing each block's
+            // side instead, and so evaluating one closed form without the
+            // masks, made this path 8 % slower (it did not for the gradient).
+            for (blk, _) in g.blocks::<N>() {
                 let (v, redo) = link_block(k, p, &g.lanes::<N>(blk));
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
