@@ -899,9 +899,9 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
 // 16 lanes, two zmm registers per value: a block's closed form is one long
 // dependency chain (square roots, divisions, a logarithm, an arctangent),
 // and a single block of 8 leaves the core waiting on it; two independent
-// halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 32
-// lanes spill registers and are slower again). The gradient lanes, four
-// times wider already, gain nothing from it and stay at 8.
+// halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 24
+// or 32 lanes spill registers, and 24 ran 40 % slower). The gradient
+// lanes, four times wider already, gain nothing from it and stay at 8.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn field_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
