@@ -134,26 +134,24 @@ def targets(rows, ratios):
     single = ratios.get((CASES[1], gl), nan)
     single_mean, single_min = times(CASES[1], DF)
     grad = ratios.get((CASES[2], "dangerfield.cumulative_field_gradient"), nan)
-    ok = lambda c: "met" if c else "NOT met"  # noqa: E731
+    ratio1 = lambda x: f"{x:.1f}×"  # noqa: E731
+    ratio2 = lambda x: f"{x:.2f}×"  # noqa: E731
+    # (target, (by min, by mean), format, met)
+    table = [
+        ("throughput ≥ 50× GL-16 (20000×7)", thr, ratio1, lambda x: x >= 50),
+        ("single call ≥ 15× faster than GL-16 (1×7)", single, ratio1, lambda x: x >= 15),
+        ("single call ≈ 2 µs (1×7)", (single_min, single_mean), fmt_time, lambda x: x <= 2.5e-6),
+        ("gradient ≤ 3× value cost (20000×7)", grad, ratio2, lambda x: x <= 3),
+    ]
+    ok = lambda x, met: "met" if met(x) else "NOT met"  # noqa: E731
     print()
     print("| target | by min | | (by mean) | |")
     print("|---|---:|---|---:|---|")
-    print(
-        f"| throughput ≥ 50× GL-16 (20000×7) | {thr[0]:.1f}× | {ok(thr[0] >= 50)} "
-        f"| ({thr[1]:.1f}×) | ({ok(thr[1] >= 50)}) |"
-    )
-    print(
-        f"| single call ≥ 15× faster than GL-16 (1×7) | {single[0]:.1f}× | {ok(single[0] >= 15)} "
-        f"| ({single[1]:.1f}×) | ({ok(single[1] >= 15)}) |"
-    )
-    print(
-        f"| single call ≈ 2 µs (1×7) | {fmt_time(single_min)} | {ok(single_min <= 2.5e-6)} "
-        f"| ({fmt_time(single_mean)}) | ({ok(single_mean <= 2.5e-6)}) |"
-    )
-    print(
-        f"| gradient ≤ 3× value cost (20000×7) | {grad[0]:.2f}× | {ok(grad[0] <= 3)} "
-        f"| ({grad[1]:.2f}×) | ({ok(grad[1] <= 3)}) |"
-    )
+    for label, (by_min, by_mean), fmt, met in table:
+        print(
+            f"| {label} | {fmt(by_min)} | {ok(by_min, met)} "
+            f"| ({fmt(by_mean)}) | ({ok(by_mean, met)}) |"
+        )
 
 
 # --------------------------------------------------------------------------

@@ -846,7 +846,7 @@ impl Group {
 }
 
 /// Points per group: each link's points are sorted into near and far ones
-/// within a group, so that a block of lanes rarely needs both closed forms.
+/// within a group, so that a block of lanes needs one closed form.
 const GROUP: usize = 256;
 const _: () = assert!(GROUP.is_power_of_two() && GROUP <= 1 << 16);
 
