@@ -114,7 +114,9 @@ def quad_link(r, ra, va, rb, vb, *, k1=1.0, k2=1.0, gamma=1.0, **quad_kw):
     """Eq. (8): ∫₀¹ DF(r, r_s, v_s) ds by scipy.integrate.quad (scalar, adaptive)."""
     e = rb - ra
     dv = vb - va
-    value, _ = quad(lambda s: elementary(r, ra + s * e, va + s * dv, k1, k2, gamma), 0.0, 1.0, **quad_kw)
+    value, _ = quad(
+        lambda s: elementary(r, ra + s * e, va + s * dv, k1, k2, gamma), 0.0, 1.0, **quad_kw
+    )
     return value
 
 

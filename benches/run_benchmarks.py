@@ -31,9 +31,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-import numpy as np  # noqa: E402
-
 import conftest as scene  # noqa: E402  (the benches' conftest: scene + peers)
+import numpy as np  # noqa: E402
 
 CASES = ["throughput 20000x7", "single call 1x7", "gradient vs value 20000x7"]
 DF = "dangerfield.cumulative_field"
@@ -80,7 +79,9 @@ def run_pytest(extra) -> dict:
         # loads, so it is set for the subprocess; an explicit value wins.
         env = {**os.environ}
         env.setdefault("OPENBLAS_NUM_THREADS", "1")
-        print(f"$ OPENBLAS_NUM_THREADS={env['OPENBLAS_NUM_THREADS']}", " ".join(cmd), file=sys.stderr)
+        print(
+            f"$ OPENBLAS_NUM_THREADS={env['OPENBLAS_NUM_THREADS']}", " ".join(cmd), file=sys.stderr
+        )
         proc = subprocess.run(cmd, cwd=ROOT, env=env)
         if proc.returncode != 0:
             sys.exit(f"pytest failed with exit code {proc.returncode}")
@@ -186,7 +187,7 @@ def mp_reference(point, r_a, v_a, r_b, v_b, k1=1.0, k2=1.0, gamma=1.0, dps=30):
                 cuts.add(-sum(x * y for x, y in zip(va, w)) / ww)
             cuts = sorted(c for c in cuts if 0 <= c <= 1)
 
-            def f(t):
+            def f(t, ra=ra, e=e, va=va, w=w):
                 x = [p - a - t * y for p, a, y in zip(r, ra, e)]
                 v = [a + t * y for a, y in zip(va, w)]
                 rho2 = sum(c * c for c in x)
@@ -200,8 +201,9 @@ def mp_reference(point, r_a, v_a, r_b, v_b, k1=1.0, k2=1.0, gamma=1.0, dps=30):
 
 
 def accuracy_table():
-    import dangerfield as df
     from mpmath import mpf
+
+    import dangerfield as df
 
     r_a, v_a, r_b, v_b = scene.robot_links()
     k = 3  # the fourth link
@@ -210,15 +212,20 @@ def accuracy_table():
     n = np.cross(e, [0.0, 0.0, 1.0])
     n /= np.linalg.norm(n)
     print()
-    print(f"Accuracy: CDF of the 7-link scene at r = r_a + 0.4 (r_b − r_a) + d·L·n̂ on link {k + 1} "
-          f"(L = {length:.3f} m), relative error against mpmath (30 digits).")
+    print(
+        f"Accuracy: CDF of the 7-link scene at r = r_a + 0.4 (r_b − r_a) + d·L·n̂ on link {k + 1} "
+        f"(L = {length:.3f} m), relative error against mpmath (30 digits)."
+    )
     print()
     print("| d (link lengths) | CDF (mpmath) | dangerfield | GL-16 | scipy quad (defaults) |")
     print("|---:|---:|---:|---:|---:|")
     for d in (1e-1, 1e-3, 1e-6):
         p = r_a[k] + 0.4 * e + d * length * n
         ref = mp_reference(p, r_a, v_a, r_b, v_b, **scene.PARAMS)
-        err = lambda x: float(abs(mpf(float(x)) - ref) / abs(ref))  # noqa: E731
+
+        def err(x, ref=ref):
+            return float(abs(mpf(float(x)) - ref) / abs(ref))
+
         vals = [
             df.cumulative_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS),
             scene.gl_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0],
@@ -228,7 +235,9 @@ def accuracy_table():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # quad's IntegrationWarning next to the link
             vals.append(scene.quad_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0])
-        print(f"| {d:.0e} | {float(ref):.12e} | " + " | ".join(f"{err(v):.1e}" for v in vals) + " |")
+        print(
+            f"| {d:.0e} | {float(ref):.12e} | " + " | ".join(f"{err(v):.1e}" for v in vals) + " |"
+        )
 
 
 def main(argv):

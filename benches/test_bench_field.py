@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import PARAMS, gl_field, quad_field
 
 import dangerfield as df
-from conftest import PARAMS, gl_field, quad_field
 
 THROUGHPUT = "throughput 20000x7"
 SINGLE = "single call 1x7"
@@ -48,7 +48,14 @@ def test_throughput_dangerfield(benchmark, links, points_20000):
 @pytest.mark.benchmark(group=THROUGHPUT)
 def test_throughput_gl16(benchmark, links, points_20000):
     _tag(benchmark, THROUGHPUT, "numpy Gauss-Legendre 16", len(points_20000), len(links[0]))
-    out = benchmark.pedantic(gl_field, args=(points_20000, *links), kwargs=PARAMS, rounds=7, iterations=1, warmup_rounds=1)
+    out = benchmark.pedantic(
+        gl_field,
+        args=(points_20000, *links),
+        kwargs=PARAMS,
+        rounds=7,
+        iterations=1,
+        warmup_rounds=1,
+    )
     ref = df.cumulative_field(points_20000, *links, **PARAMS)
     # GL-16 is exact to rounding away from the links, poor next to them.
     assert np.median(np.abs(out - ref) / ref) < 1e-12
@@ -57,7 +64,9 @@ def test_throughput_gl16(benchmark, links, points_20000):
 @pytest.mark.benchmark(group=THROUGHPUT)
 def test_throughput_quad(benchmark, links, points_20):
     _tag(benchmark, THROUGHPUT, "scipy quad (20 points)", len(points_20), len(links[0]))
-    out = benchmark.pedantic(quad_field, args=(points_20, *links), kwargs=PARAMS, rounds=3, iterations=1, warmup_rounds=1)
+    out = benchmark.pedantic(
+        quad_field, args=(points_20, *links), kwargs=PARAMS, rounds=3, iterations=1, warmup_rounds=1
+    )
     ref = df.cumulative_field(points_20, *links, **PARAMS)
     assert np.max(np.abs(out - ref) / ref) < 1e-6
 
@@ -114,7 +123,13 @@ def test_value_dangerfield(benchmark, links, points_20000):
 
 @pytest.mark.benchmark(group=GRADIENT)
 def test_gradient_dangerfield(benchmark, links, points_20000):
-    _tag(benchmark, GRADIENT, "dangerfield.cumulative_field_gradient", len(points_20000), len(links[0]))
+    _tag(
+        benchmark,
+        GRADIENT,
+        "dangerfield.cumulative_field_gradient",
+        len(points_20000),
+        len(links[0]),
+    )
     values, grads = benchmark(df.cumulative_field_gradient, points_20000, *links, **PARAMS)
     assert grads.shape == (20_000, 3) and np.all(np.isfinite(grads))
     np.testing.assert_array_equal(values, df.cumulative_field(points_20000, *links, **PARAMS))

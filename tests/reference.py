@@ -199,6 +199,7 @@ def _link_reference(key, dps):
         gI1 = tuple(results[3:6])
         gI2 = tuple(results[6:9])
         gI3 = tuple(results[9:12])
+
         # quadrature error estimates, relative to the scale each is tested against
         def _n(g):
             return mpmath.sqrt(_dot(g, g))

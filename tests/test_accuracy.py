@@ -337,11 +337,7 @@ def _closed_form_translation(p, ra, rb, V):
         g3 = [
             V[i] * M(3, 0)
             - 3
-            * (
-                hV * hn[i] * M(5, 0)
-                - (hV * eh[i] + eV * hn[i]) * M(5, 1)
-                + eV * eh[i] * M(5, 2)
-            )
+            * (hV * hn[i] * M(5, 0) - (hV * eh[i] + eV * hn[i]) * M(5, 1) + eV * eh[i] * M(5, 2))
             for i in range(3)
         ]
         return I1, I2, I3, g1, g2, g3
@@ -381,9 +377,11 @@ def test_reference_rest_bisector_closed_form_1e_25(h):
         I1 = 2 / Lm * mpmath.asinh(Lm / (2 * hm))
         g = [-c / hm / (hm * mpmath.sqrt(hm**2 + Lm**2 / 4)) for c in hx]
         assert abs(ref.I1 - I1) / I1 < 1e-25
-        assert mpmath.sqrt(mpmath.fsum((a - b) ** 2 for a, b in zip(ref.gI1, g))) / mpmath.sqrt(
-            mpmath.fsum(b * b for b in g)
-        ) < 1e-25
+        assert (
+            mpmath.sqrt(mpmath.fsum((a - b) ** 2 for a, b in zip(ref.gI1, g)))
+            / mpmath.sqrt(mpmath.fsum(b * b for b in g))
+            < 1e-25
+        )
     assert ref.I2 == 0 and ref.I3 == 0
     assert all(c == 0 for c in ref.gI2 + ref.gI3)
 
@@ -566,7 +564,6 @@ def test_link_integrals_next_to_interior_down_to_3e_17_rel_1e_12(seed, motion, h
     )
 
 
-
 # |v_m|/|w| across the speed moments' regimes (docs/derivation.md §6): the
 # Taylor series (≥ 2), the moment recurrence below it, and the boundaries.
 SPEED_RATIOS = [0.0, 0.05, 0.3, 0.59, 0.61, 1.0, 1.5, 1.99, 2.0, 2.01, 3.0, 10.0, 1e3]
@@ -600,6 +597,7 @@ def test_far_field_series_across_speed_regimes_rel_1e_12_and_1e_10(ratio, dist):
         f"rel err I1={e1:.2e} I2={e2:.2e} I3={e3:.2e} gradient={eg:.2e} | "
         f"point, r_a, v_a, r_b, v_b = {_fmt(p, ra, va, rb, vb)}"
     )
+
 
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 

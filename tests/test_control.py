@@ -114,9 +114,7 @@ def test_torque_is_eq_18(loaded, name):
             tau = ctrl.torque(q, dq, obs)
             I = np.eye(robot.nv)
             expected = (
-                m * t_task
-                + ((1 - m) * I + m * tm.N.T) @ t_sub
-                + (1 - m) * (tm.b + tm.g - D @ dq)
+                m * t_task + ((1 - m) * I + m * tm.N.T) @ t_sub + (1 - m) * (tm.b + tm.g - D @ dq)
             )
             scale = np.abs(expected).max()
             assert ctrl.last_m == m
@@ -422,8 +420,10 @@ def test_robot_by_name_and_bad_robot():
     [
         (dict(radii=np.array([-0.1])), r"radii must be >= 0"),
         (dict(radii=np.array([math.nan])), r"radii must be finite"),
-        (dict(obstacles=np.array([[0.5, math.inf, 0.0]]), radii=np.array([0.1])),
-         r"obstacles must be finite"),
+        (
+            dict(obstacles=np.array([[0.5, math.inf, 0.0]]), radii=np.array([0.1])),
+            r"obstacles must be finite",
+        ),
         (dict(q=np.r_[math.inf, np.zeros(6)], radii=np.array([0.1])), r"q must be finite"),
         (dict(dq=np.r_[np.zeros(6), math.nan], radii=np.array([0.1])), r"dq must be finite"),
     ],

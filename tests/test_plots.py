@@ -70,8 +70,21 @@ def test_cli_point_png(tmp_path, capsys):
 
 def test_cli_planar_png_and_gif(tmp_path, capsys):
     png, gif = tmp_path / "planar.png", tmp_path / "planar.gif"
-    argv = ["plot", "planar", "--out", str(png), "--gif", str(gif), "--frames", "6",
-            "--resolution", "50", "--gif-resolution", "40", "--no-progress"]
+    argv = [
+        "plot",
+        "planar",
+        "--out",
+        str(png),
+        "--gif",
+        str(gif),
+        "--frames",
+        "6",
+        "--resolution",
+        "50",
+        "--gif-resolution",
+        "40",
+        "--no-progress",
+    ]
     assert cli.main(argv) == 0
     assert _png_size(png) == (1300, 380)
     assert gif.stat().st_size > 0
@@ -82,14 +95,25 @@ def test_cli_planar_png_and_gif(tmp_path, capsys):
     capsys.readouterr()
 
 
-@pytest.mark.parametrize(
-    "planes, size", [("xz,xy", (1200, 500)), ("yz", (650, 500))]
-)
+@pytest.mark.parametrize("planes, size", [("xz,xy", (1200, 500)), ("yz", (650, 500))])
 def test_cli_robot_png(tmp_path, capsys, planes, size):
     out = tmp_path / "robot.png"
-    argv = ["plot", "robot", "--robot", "puma560", "--planes", planes, "--resolution", "60",
-            "--arrows", "5", "--q=0,0.5,-2.5,0,0.5,0", "--dq=0.3,-0.2,0.5,0,0.1,0",
-            "--out", str(out)]
+    argv = [
+        "plot",
+        "robot",
+        "--robot",
+        "puma560",
+        "--planes",
+        planes,
+        "--resolution",
+        "60",
+        "--arrows",
+        "5",
+        "--q=0,0.5,-2.5,0,0.5,0",
+        "--dq=0.3,-0.2,0.5,0,0.1,0",
+        "--out",
+        str(out),
+    ]
     assert cli.main(argv) == 0
     assert _png_size(out) == size
     capsys.readouterr()
@@ -161,18 +185,24 @@ def _planar_segments(t, lengths, q0, alpha):
 def test_planar_arm_grid_is_the_core():
     times = (0.0, 0.7, 1.5)
     lengths, q0, alpha = (1.0, 0.8), (0.2, 0.5), (1.0, 0.6)
-    fig = plots.plot_planar_arm(times, lengths=lengths, q0=q0, alpha=alpha, resolution=45,
-                                k2=2.0, gamma=1.2)
+    fig = plots.plot_planar_arm(
+        times, lengths=lengths, q0=q0, alpha=alpha, resolution=45, k2=2.0, gamma=1.2
+    )
     _check_drawn(fig)
     for t, grid in zip(times, fig.field_grids):
         segs = _planar_segments(t, lengths, q0, alpha)
-        for mine, theirs in zip(plots.planar_arm_segments(
-                *plots.planar_arm_state(t, q0=q0, alpha=alpha), lengths), segs):
+        for mine, theirs in zip(
+            plots.planar_arm_segments(*plots.planar_arm_state(t, q0=q0, alpha=alpha), lengths), segs
+        ):
             np.testing.assert_allclose(mine, theirs, atol=1e-8)
         ii, jj = _sample(grid.values.shape, seed=int(10 * t))
         pts = np.array([_grid_point(grid, i, j) for i, j in zip(ii, jj)])
-        want = cumulative_field(pts, *plots.planar_arm_segments(
-            *plots.planar_arm_state(t, q0=q0, alpha=alpha), lengths), k2=2.0, gamma=1.2)
+        want = cumulative_field(
+            pts,
+            *plots.planar_arm_segments(*plots.planar_arm_state(t, q0=q0, alpha=alpha), lengths),
+            k2=2.0,
+            gamma=1.2,
+        )
         np.testing.assert_allclose(grid.values[ii, jj], want, rtol=1e-14)
     # Both joints accelerate counterclockwise: the tip's angular momentum about the base is > 0.
     r_a, v_a, r_b, v_b = plots.planar_arm_segments(*plots.planar_arm_state(1.0))
@@ -182,8 +212,9 @@ def test_planar_arm_grid_is_the_core():
 def test_robot_grid_and_danger_vectors_are_the_core(puma):
     q = np.array([0.3, 0.6, -2.6, 0.2, 0.7, 0.0])
     dq = np.array([0.5, -0.4, 0.8, 0.1, 0.3, 0.2])
-    fig = plots.plot_robot_field(puma, q, dq, planes="xz,yz", resolution=50, arrows=6,
-                                 k1=1.5, gamma=2.0)
+    fig = plots.plot_robot_field(
+        puma, q, dq, planes="xz,yz", resolution=50, arrows=6, k1=1.5, gamma=2.0
+    )
     _check_drawn(fig)
     assert [g.plane for g in fig.field_grids] == ["xz", "yz"]
     for grid, (apts, avec) in zip(fig.field_grids, fig.danger_vectors):
@@ -234,8 +265,10 @@ def test_gif_frames_and_progress_bar(tmp_path, capsys):
     assert len(fig.field_grids) == 4
     _check_drawn(fig)
     # the last frame is the state at t_max
-    want = cumulative_field(fig.field_grids[-1].points.reshape(-1, 3),
-                            *plots.planar_arm_segments(*plots.planar_arm_state(1.0)))
+    want = cumulative_field(
+        fig.field_grids[-1].points.reshape(-1, 3),
+        *plots.planar_arm_segments(*plots.planar_arm_state(1.0)),
+    )
     np.testing.assert_allclose(fig.field_grids[-1].values.ravel(), want, rtol=1e-14)
 
 
@@ -271,8 +304,10 @@ def _fails(capsys, argv, *needles):
 @pytest.mark.parametrize("figure", ["point", "planar", "robot"])
 def test_huge_grid_is_refused_before_allocating(capsys, tmp_path, figure):
     err, elapsed = _fails(
-        capsys, ["plot", figure, "--resolution", "1000000", "--out", str(tmp_path / "x.png")],
-        "resolution 1000000 is too large", "limit 2 GiB",
+        capsys,
+        ["plot", figure, "--resolution", "1000000", "--out", str(tmp_path / "x.png")],
+        "resolution 1000000 is too large",
+        "limit 2 GiB",
     )
     assert elapsed < 5.0
     assert not (tmp_path / "x.png").exists()
@@ -307,8 +342,21 @@ def test_unknown_robot(capsys):
     ],
 )
 def test_malformed_vectors(capsys, tmp_path, option, value, needles):
-    _fails(capsys, ["plot", "robot", "--robot", "puma560", f"{option}={value}",
-                    "--resolution", "20", "--out", str(tmp_path / "x.png")], *needles)
+    _fails(
+        capsys,
+        [
+            "plot",
+            "robot",
+            "--robot",
+            "puma560",
+            f"{option}={value}",
+            "--resolution",
+            "20",
+            "--out",
+            str(tmp_path / "x.png"),
+        ],
+        *needles,
+    )
     assert not (tmp_path / "x.png").exists()
 
 
@@ -320,8 +368,10 @@ def test_malformed_vectors(capsys, tmp_path, option, value, needles):
         (["plot", "point", "--speeds", "1,fast"], "--speeds: 'fast' is not a number"),
         (["plot", "planar", "--alpha", "1"], "--alpha"),
         (["plot", "robot", "--planes", "xw"], "plane must be one of"),
-        (["plot", "point", "--out", "/nonexistent-dir/x.png", "--resolution", "10"],
-         "No such file or directory"),
+        (
+            ["plot", "point", "--out", "/nonexistent-dir/x.png", "--resolution", "10"],
+            "No such file or directory",
+        ),
     ],
 )
 def test_other_bad_input(capsys, argv, needle):

@@ -30,6 +30,7 @@ def rtb_puma():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         import roboticstoolbox as rtb
+
         # nofriction() alone keeps viscous friction; the model has none.
         puma = rtb.models.DH.Puma560().nofriction(coulomb=True, viscous=True)
         partial = [rtb.DHRobot(puma.links[:i]) for i in range(1, 7)]
@@ -134,9 +135,7 @@ def test_puma560_wrist_centre_task_has_no_null_space_motion_of_segments():
             assert s[-1] > 1e-3
             null = vt[3:]  # (3, 6), orthonormal null-space basis
             np.testing.assert_allclose(J @ null.T, 0.0, atol=1e-12)
-            speed = max(
-                np.abs(np.concatenate(r.segments(q, n)[1::2])).max() for n in null
-            )
+            speed = max(np.abs(np.concatenate(r.segments(q, n)[1::2])).max() for n in null)
             if moves:
                 assert speed > 1e-2
             else:
@@ -202,8 +201,10 @@ def test_tool_jacobian_matches_finite_differences_to_1e8(loaded, name):
         for c in range(robot.nv):
             e = np.zeros(robot.nv)
             e[c] = h
-            fd = (robot.tool_point(pin.integrate(robot.model, q, e))
-                  - robot.tool_point(pin.integrate(robot.model, q, -e))) / (2 * h)
+            fd = (
+                robot.tool_point(pin.integrate(robot.model, q, e))
+                - robot.tool_point(pin.integrate(robot.model, q, -e))
+            ) / (2 * h)
             np.testing.assert_allclose(J[:, c], fd, rtol=0, atol=1e-8)
 
 
@@ -273,7 +274,7 @@ def test_closest_point_jacobians_match_finite_differences_to_1e6(loaded, name):
         for c in range(robot.nv):
             e = np.zeros(robot.nv)
             e[c] = h
-            fd = (material(pin.integrate(model, q, e)) - material(pin.integrate(model, q, -e)))
+            fd = material(pin.integrate(model, q, e)) - material(pin.integrate(model, q, -e))
             np.testing.assert_allclose(J[..., c], fd / (2 * h), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(robot.closest_point_jacobians(q, points[1]), J[1])
 

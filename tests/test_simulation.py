@@ -17,8 +17,18 @@ from dangerfield import cli, robots, simulation
 from dangerfield.simulation import SimulationDivergedError, simulate, write_outputs
 
 SUMMARY_KEYS = {
-    "scenario", "robot", "threshold", "k1", "k2", "gamma", "k_F", "max_danger",
-    "max_danger_baseline", "max_ee_error", "final_ee_error", "suspended_fraction",
+    "scenario",
+    "robot",
+    "threshold",
+    "k1",
+    "k2",
+    "gamma",
+    "k_F",
+    "max_danger",
+    "max_danger_baseline",
+    "max_ee_error",
+    "final_ee_error",
+    "suspended_fraction",
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -26,9 +36,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def runs():
     """Every (robot, scenario) of the acceptance test, run once (≈ 1–2 s each)."""
-    return {
-        (r, s): simulate(s, r) for r in ("puma560", "panda") for s in simulation.SCENARIOS
-    }
+    return {(r, s): simulate(s, r) for r in ("puma560", "panda") for s in simulation.SCENARIOS}
 
 
 # --------------------------------------------------------------------------
@@ -136,7 +144,9 @@ def test_write_outputs_round_trip(runs, tmp_path):
     n = 7
     header = rows[0]
     assert header == (
-        ["t"] + [f"q{i}" for i in range(1, n + 1)] + [f"dq{i}" for i in range(1, n + 1)]
+        ["t"]
+        + [f"q{i}" for i in range(1, n + 1)]
+        + [f"dq{i}" for i in range(1, n + 1)]
         + ["obs_x", "obs_y", "obs_z", "danger", "m", "ee_x", "ee_y", "ee_z"]
     )
     table = np.array([[float(x) for x in row] for row in rows[1:]])

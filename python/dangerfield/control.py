@@ -262,8 +262,8 @@ class DangerFieldController:
         self.kp = kp
         self.kd = 2.0 * np.sqrt(self.kp) if kd is None else kd
         self.damping = _nonneg(damping, "damping")
-        self.m_filter = None if m_filter is None or float(m_filter) == 0.0 else _positive(
-            m_filter, "m_filter"
+        self.m_filter = (
+            None if m_filter is None or float(m_filter) == 0.0 else _positive(m_filter, "m_filter")
         )
         self.dt = None if dt is None else _positive(dt, "dt")
         self._x_desired_init = (
@@ -376,8 +376,9 @@ class DangerFieldController:
         """The chain points (P, 3) from ``data.oMi`` (kinematics already run)."""
         # tolist() once: indexing the placements one by one costs ~1 µs each.
         oMi = self.data.oMi.tolist()
-        return np.array([oMi[j].translation if loc is None else oMi[j].act(loc)
-                         for j, loc in self._points])
+        return np.array(
+            [oMi[j].translation if loc is None else oMi[j].act(loc) for j, loc in self._points]
+        )
 
     # ------------------------------------------------------------------ inputs
 
@@ -558,8 +559,18 @@ class DangerFieldController:
         # CDF and ∇CDF there, CDF⃗ and T_subtask = Σ_j Σ_k J(q, j, k)ᵀ k_F CDF⃗(r_j).
         if pts.shape[0]:
             closest, field_pts, distance, values, dvec, tau_sub = _core.chain_subtask(
-                pts, radii, pos, data.J, dq, self._point_support, self._seg_support,
-                self.k_F, self.k1, self.k2, self.gamma, self._w,
+                pts,
+                radii,
+                pos,
+                data.J,
+                dq,
+                self._point_support,
+                self._seg_support,
+                self.k_F,
+                self.k1,
+                self.k2,
+                self.gamma,
+                self._w,
             )
             th = self.thresholds
             if type(th) is float:

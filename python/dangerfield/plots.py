@@ -542,9 +542,7 @@ def plot_point_field(
     n = check_grid_size(resolution, len(speeds))
     unit = _unit_vector(direction, "direction")
     grids = [
-        point_field_grid(
-            s, direction=unit, extent=extent, resolution=n, k1=k1, k2=k2, gamma=gamma
-        )
+        point_field_grid(s, direction=unit, extent=extent, resolution=n, k1=k1, k2=k2, gamma=gamma)
         for s in speeds
     ]
     levels = _levels(*colour_range(grids))
@@ -563,13 +561,27 @@ def plot_point_field(
                 "",
                 xy=(unit[0] * length, unit[1] * length),
                 xytext=(0.0, 0.0),
-                arrowprops=dict(arrowstyle="-|>,head_width=0.35,head_length=0.7", lw=2.2,
-                                color="#35d0ff", shrinkA=4, shrinkB=0),
+                arrowprops=dict(
+                    arrowstyle="-|>,head_width=0.35,head_length=0.7",
+                    lw=2.2,
+                    color="#35d0ff",
+                    shrinkA=4,
+                    shrinkB=0,
+                ),
                 zorder=6,
             )
-            ax.text(unit[0] * length, unit[1] * length + 0.07 * extent, "v", color="#35d0ff",
-                    ha="center", va="bottom", fontsize=12, fontstyle="italic",
-                    fontweight="bold", zorder=6)
+            ax.text(
+                unit[0] * length,
+                unit[1] * length + 0.07 * extent,
+                "v",
+                color="#35d0ff",
+                ha="center",
+                va="bottom",
+                fontsize=12,
+                fontstyle="italic",
+                fontweight="bold",
+                zorder=6,
+            )
         ax.set_title(f"|v| = {s:g} m/s" + ("  (at rest)" if s == 0 else ""))
         ax.set_xlabel(grid.axis_labels[0])
     axes[0].set_ylabel(grids[0].axis_labels[1])
@@ -617,9 +629,19 @@ def _draw_planar_arm(ax, segs, *, reach: float, vscale: float, artists=None):
     outline = ax.plot(xs, ys, "-", color="black", lw=6.5, solid_capstyle="round", zorder=4)[0]
     joints = ax.plot(xs[1:], ys[1:], "o", ms=6, mfc="white", mec="black", mew=1.2, zorder=6)[0]
     velocity = ax.quiver(
-        offsets[:, 0], offsets[:, 1], uv[:, 0], uv[:, 1], angles="xy", scale_units="xy",
-        scale=1.0, color="#00ff9c", width=0.012, headwidth=3.2, headlength=3.5,
-        headaxislength=3.0, zorder=8,
+        offsets[:, 0],
+        offsets[:, 1],
+        uv[:, 0],
+        uv[:, 1],
+        angles="xy",
+        scale_units="xy",
+        scale=1.0,
+        color="#00ff9c",
+        width=0.012,
+        headwidth=3.2,
+        headlength=3.5,
+        headaxislength=3.0,
+        zorder=8,
     )
     _draw_base(ax, (0.0, 0.0), 0.06 * reach)
     return {"links": links, "outline": outline, "joints": joints, "velocity": velocity}
@@ -641,16 +663,25 @@ def _draw_base(ax, xy: Tuple[float, float], size: float) -> None:
     x, y = xy
     tri = Polygon(
         [[x, y], [x - size, y - 1.4 * size], [x + size, y - 1.4 * size]],
-        closed=True, fc="#c8ccd4", ec="black", lw=1.0, zorder=7,
+        closed=True,
+        fc="#c8ccd4",
+        ec="black",
+        lw=1.0,
+        zorder=7,
     )
     ground = Rectangle(
-        (x - 1.5 * size, y - 1.9 * size), 3 * size, 0.5 * size,
-        fc="none", ec="black", lw=0.0, hatch="////", zorder=7,
+        (x - 1.5 * size, y - 1.9 * size),
+        3 * size,
+        0.5 * size,
+        fc="none",
+        ec="black",
+        lw=0.0,
+        hatch="////",
+        zorder=7,
     )
     ax.add_patch(tri)
     ax.add_patch(ground)
-    ax.plot([x - 1.5 * size, x + 1.5 * size], [y - 1.4 * size] * 2, color="black", lw=1.2,
-            zorder=7)
+    ax.plot([x - 1.5 * size, x + 1.5 * size], [y - 1.4 * size] * 2, color="black", lw=1.2, zorder=7)
     ax.plot([x], [y], "o", ms=7, mfc="white", mec="black", mew=1.2, zorder=8)
 
 
@@ -766,10 +797,16 @@ def planar_arm_gif(
     writer = PillowWriter(fps=fps)
     artists = None
     drawn_sets: list = []
-    with writer.saving(fig, path, dpi), tqdm(
-        total=n_frames, desc=os.path.basename(path), unit="frame", disable=not progress,
-        file=sys.stderr,
-    ) as bar:
+    with (
+        writer.saving(fig, path, dpi),
+        tqdm(
+            total=n_frames,
+            desc=os.path.basename(path),
+            unit="frame",
+            disable=not progress,
+            file=sys.stderr,
+        ) as bar,
+    ):
         for i, (t, grid) in enumerate(zip(times, grids)):
             for artist in drawn_sets:
                 artist.remove()
@@ -779,7 +816,10 @@ def planar_arm_gif(
             fig.field_drawn.append(drawn)
             q, dq = planar_arm_state(t, q0=q0, alpha=alpha)
             artists = _draw_planar_arm(
-                ax, planar_arm_segments(q, dq, lengths), reach=reach, vscale=vscale,
+                ax,
+                planar_arm_segments(q, dq, lengths),
+                reach=reach,
+                vscale=vscale,
                 artists=artists,
             )
             if i == 0:
@@ -871,8 +911,17 @@ def plot_robot_field(
         raise ValueError(f"arrows must be between 0 and 200, got {arrows!r}")
     grids = [
         robot_field_grid(
-            robot, q, dq, plane=p, through=through, resolution=n, margin=margin,
-            k1=k1, k2=k2, gamma=gamma, weighting=weighting,
+            robot,
+            q,
+            dq,
+            plane=p,
+            through=through,
+            resolution=n,
+            margin=margin,
+            k1=k1,
+            k2=k2,
+            gamma=gamma,
+            weighting=weighting,
         )
         for p in planes
     ]
@@ -906,9 +955,20 @@ def plot_robot_field(
             d = np.zeros_like(inplane)
             d[ok] = inplane[ok] / pmag[ok, None] * length[ok, None]
             ax.quiver(
-                pts[ok, iu], pts[ok, iv], d[ok, 0], d[ok, 1],
-                angles="xy", scale_units="xy", scale=1.0, color="#7fe7ff", pivot="middle",
-                width=0.0035, headwidth=3.5, headlength=3.5, headaxislength=3.0, alpha=0.9,
+                pts[ok, iu],
+                pts[ok, iv],
+                d[ok, 0],
+                d[ok, 1],
+                angles="xy",
+                scale_units="xy",
+                scale=1.0,
+                color="#7fe7ff",
+                pivot="middle",
+                width=0.0035,
+                headwidth=3.5,
+                headlength=3.5,
+                headaxislength=3.0,
+                alpha=0.9,
                 zorder=4,
             )
         else:
@@ -923,9 +983,16 @@ def plot_robot_field(
         if np.any(speed > 0):
             scale = 0.15 * (grid.u[-1] - grid.u[0]) / float(speed.max())
             ax.quiver(
-                cu, cv, chain_v[:, iu] * scale, chain_v[:, iv] * scale,
-                angles="xy", scale_units="xy", scale=1.0, color="#00ff9c",
-                width=0.006, zorder=8,
+                cu,
+                cv,
+                chain_v[:, iu] * scale,
+                chain_v[:, iv] * scale,
+                angles="xy",
+                scale_units="xy",
+                scale=1.0,
+                color="#00ff9c",
+                width=0.006,
+                zorder=8,
             )
         ax.set_title(grid.plane_label, fontsize=10)
         ax.set_xlabel(grid.axis_labels[0])
@@ -934,8 +1001,7 @@ def plot_robot_field(
     _colorbar(fig, cs, list(axes), f"CDF  [{_UNITS[weighting]}]")
     fig.suptitle(
         f"{robot.name}: danger field, danger vectors (cyan, eq. 10) and joint velocities "
-        f"(green)\nq = ({_fmt(q)}) rad,  q̇ = ({_fmt(dq)}) rad/s,   "
-        + _params_text(k1, k2, gamma),
+        f"(green)\nq = ({_fmt(q)}) rad,  q̇ = ({_fmt(dq)}) rad/s,   " + _params_text(k1, k2, gamma),
         fontsize=10,
     )
     return fig
@@ -1022,8 +1088,12 @@ def _cli_planar(args: argparse.Namespace) -> int:
         if args.gif_resolution is not None:
             gif_common["resolution"] = args.gif_resolution
         gfig = planar_arm_gif(
-            args.gif, frames=args.frames, t_max=args.t_max, fps=args.fps,
-            progress=not args.no_progress, **gif_common,
+            args.gif,
+            frames=args.frames,
+            t_max=args.t_max,
+            fps=args.fps,
+            progress=not args.no_progress,
+            **gif_common,
         )
         print(f"wrote {args.gif} ({args.frames} frames, field: {_field_seconds(gfig):.3f} s)")
     return 0
@@ -1040,8 +1110,17 @@ def _cli_robot(args: argparse.Namespace) -> int:
     if args.through is not None:
         through = _parse_vector(args.through, "--through", 3, "a point x,y,z in metres")
     fig = plot_robot_field(
-        robot, q, dq, planes=args.planes, through=through, resolution=args.resolution,
-        margin=args.margin, arrows=args.arrows, k1=args.k1, k2=args.k2, gamma=args.gamma,
+        robot,
+        q,
+        dq,
+        planes=args.planes,
+        through=through,
+        resolution=args.resolution,
+        margin=args.margin,
+        arrows=args.arrows,
+        k1=args.k1,
+        k2=args.k2,
+        gamma=args.gamma,
         dpi=args.dpi,
     )
     _save(fig, args.out, args.dpi)
@@ -1054,7 +1133,9 @@ def _common_options(p: argparse.ArgumentParser, resolution: int) -> None:
     p.add_argument("--k2", type=float, default=1.0, help="kinetic weight of eq. (11) (default 1)")
     p.add_argument("--gamma", type=float, default=1.0, help="γ >= 1 of eq. (11) (default 1)")
     p.add_argument(
-        "--resolution", type=int, default=resolution,
+        "--resolution",
+        type=int,
+        default=resolution,
         help=f"grid points per side of each panel (default {resolution})",
     )
     p.add_argument("--dpi", type=float, default=DPI, help=f"dots per inch (default {DPI})")
@@ -1070,61 +1151,101 @@ def register_cli(subparsers) -> None:
     sub = plot.add_subparsers(dest="figure", required=True)
 
     p = sub.add_parser(
-        "point", help="Fig. 1: the elementary field of a moving point",
+        "point",
+        help="Fig. 1: the elementary field of a moving point",
         description="Fig. 1: contours of the elementary field (eq. 11) of one point moving "
         "along +x, one panel per speed.",
     )
     p.add_argument("--out", default="point_field.png", help="output file (default %(default)s)")
-    p.add_argument("--speeds", default="0,0.5,1,2",
-                   help="comma-separated speeds in m/s, one panel each (default %(default)s)")
-    p.add_argument("--extent", type=float, default=1.0,
-                   help="half-width of each panel in metres (default %(default)s)")
+    p.add_argument(
+        "--speeds",
+        default="0,0.5,1,2",
+        help="comma-separated speeds in m/s, one panel each (default %(default)s)",
+    )
+    p.add_argument(
+        "--extent",
+        type=float,
+        default=1.0,
+        help="half-width of each panel in metres (default %(default)s)",
+    )
     _common_options(p, 300)
     p.set_defaults(func=_cli_point)
 
     p = sub.add_parser(
-        "planar", help="Fig. 3: snapshots of a 2-DOF planar arm accelerating CCW",
+        "planar",
+        help="Fig. 3: snapshots of a 2-DOF planar arm accelerating CCW",
         description="Fig. 3: the field of a 2-DOF planar arm (1 m links) whose joints "
         "accelerate counterclockwise, q(t) = q0 + ½αt², at a few times; optionally a GIF.",
     )
     p.add_argument("--out", default="planar_arm.png", help="output file (default %(default)s)")
-    p.add_argument("--times", default="0,0.9,1.4,1.8",
-                   help="comma-separated snapshot times in s (default %(default)s)")
-    p.add_argument("--alpha", default=None,
-                   help="the two joint accelerations a1,a2 in rad/s², > 0 is CCW (default 1,0.6)")
+    p.add_argument(
+        "--times",
+        default="0,0.9,1.4,1.8",
+        help="comma-separated snapshot times in s (default %(default)s)",
+    )
+    p.add_argument(
+        "--alpha",
+        default=None,
+        help="the two joint accelerations a1,a2 in rad/s², > 0 is CCW (default 1,0.6)",
+    )
     p.add_argument("--gif", default=None, help="also write an animated GIF of the motion here")
     p.add_argument("--frames", type=int, default=40, help="GIF frames (default %(default)s)")
-    p.add_argument("--t-max", type=float, default=1.8,
-                   help="GIF motion duration in s (default %(default)s)")
+    p.add_argument(
+        "--t-max", type=float, default=1.8, help="GIF motion duration in s (default %(default)s)"
+    )
     p.add_argument("--fps", type=float, default=12.0, help="GIF frame rate (default %(default)s)")
-    p.add_argument("--gif-resolution", type=int, default=None,
-                   help="grid points per side of a GIF frame (default 200)")
+    p.add_argument(
+        "--gif-resolution",
+        type=int,
+        default=None,
+        help="grid points per side of a GIF frame (default 200)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar for the GIF")
     _common_options(p, 300)
     p.set_defaults(func=_cli_planar)
 
     p = sub.add_parser(
-        "robot", help="the field of a 3-D robot on slicing planes, with danger vectors",
+        "robot",
+        help="the field of a 3-D robot on slicing planes, with danger vectors",
         description="The field of a 3-D robot at one state on axis-aligned slicing planes "
         "(filled log-scaled contours), the chain drawn over it and the danger vectors "
         "(eq. 10) on a coarse grid. Negative numbers: write --q=-0.5,1,...",
     )
-    p.add_argument("--robot", default="panda",
-                   help="puma560, panda, ur5 or a URDF path (default %(default)s)")
-    p.add_argument("--q", default=None,
-                   help="configuration, nq comma-separated numbers in rad (default: q_home)")
-    p.add_argument("--dq", default=None,
-                   help="joint velocity, nv comma-separated numbers in rad/s "
-                   "(default: 0.6 on every joint)")
-    p.add_argument("--planes", default="xz,xy",
-                   help="comma-separated slicing planes among xy, xz, yz (default %(default)s)")
-    p.add_argument("--through", default=None,
-                   help="point x,y,z (m) the planes pass through (default: chain centroid)")
-    p.add_argument("--margin", type=float, default=0.35,
-                   help="space around the chain in metres (default %(default)s)")
-    p.add_argument("--arrows", type=int, default=14,
-                   help="danger vectors on an N×N grid per plane, 0 for none "
-                   "(default %(default)s)")
+    p.add_argument(
+        "--robot", default="panda", help="puma560, panda, ur5 or a URDF path (default %(default)s)"
+    )
+    p.add_argument(
+        "--q",
+        default=None,
+        help="configuration, nq comma-separated numbers in rad (default: q_home)",
+    )
+    p.add_argument(
+        "--dq",
+        default=None,
+        help="joint velocity, nv comma-separated numbers in rad/s (default: 0.6 on every joint)",
+    )
+    p.add_argument(
+        "--planes",
+        default="xz,xy",
+        help="comma-separated slicing planes among xy, xz, yz (default %(default)s)",
+    )
+    p.add_argument(
+        "--through",
+        default=None,
+        help="point x,y,z (m) the planes pass through (default: chain centroid)",
+    )
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=0.35,
+        help="space around the chain in metres (default %(default)s)",
+    )
+    p.add_argument(
+        "--arrows",
+        type=int,
+        default=14,
+        help="danger vectors on an N×N grid per plane, 0 for none (default %(default)s)",
+    )
     p.add_argument("--out", default="robot_field.png", help="output file (default %(default)s)")
     _common_options(p, 400)
     p.set_defaults(func=_cli_robot)

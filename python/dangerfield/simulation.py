@@ -137,8 +137,14 @@ PARAMETERS: Dict[str, Dict[str, Dict[str, Any]]] = {
         "circle": {
             "controller": dict(thresholds=20.0, k_F=1.0, k1=1.5, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="circle", radius=0.05, centre=(1.05, -0.15, 0.657), rho=0.20,
-                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0), phase0=_THIRD_TURN, omega=_THIRD_TURN,
+                kind="circle",
+                radius=0.05,
+                centre=(1.05, -0.15, 0.657),
+                rho=0.20,
+                u=(1.0, 0.0, 0.0),
+                v=(0.0, 1.0, 0.0),
+                phase0=_THIRD_TURN,
+                omega=_THIRD_TURN,
             ),
             "q0": None,
         },
@@ -154,8 +160,14 @@ PARAMETERS: Dict[str, Dict[str, Dict[str, Any]]] = {
         "circle": {
             "controller": dict(thresholds=20.0, k_F=0.2, k1=1.0, k2=0.2, gamma=1.0, **_GAINS),
             "obstacle": dict(
-                kind="circle", radius=0.05, centre=(0.57, 0.0, 0.487), rho=0.20,
-                u=(1.0, 0.0, 0.0), v=(0.0, 1.0, 0.0), phase0=_THIRD_TURN, omega=_THIRD_TURN,
+                kind="circle",
+                radius=0.05,
+                centre=(0.57, 0.0, 0.487),
+                rho=0.20,
+                u=(1.0, 0.0, 0.0),
+                v=(0.0, 1.0, 0.0),
+                phase0=_THIRD_TURN,
+                omega=_THIRD_TURN,
             ),
             "q0": None,
         },
@@ -206,15 +218,19 @@ def default_parameters(robot: "_robots.Robot", scenario: str) -> Dict[str, Any]:
     if scenario == "line":
         start = elbow - 0.4 * reach * d + 0.55 * reach * normal
         end = elbow + 0.4 * reach * d + 0.30 * reach * normal
-        obstacle = dict(
-            kind="line", radius=0.06 * reach, start=tuple(start), end=tuple(end)
-        )
+        obstacle = dict(kind="line", radius=0.06 * reach, start=tuple(start), end=tuple(end))
     else:
         rho = 0.3 * reach
         centre = x0 + (rho + 0.03 * reach + 0.06 * reach) * d
         obstacle = dict(
-            kind="circle", radius=0.06 * reach, centre=tuple(centre), rho=rho,
-            u=tuple(d), v=tuple(normal), phase0=_THIRD_TURN, omega=_THIRD_TURN,
+            kind="circle",
+            radius=0.06 * reach,
+            centre=tuple(centre),
+            rho=rho,
+            u=tuple(d),
+            v=tuple(normal),
+            phase0=_THIRD_TURN,
+            omega=_THIRD_TURN,
         )
     return {"controller": ctrl, "obstacle": obstacle, "q0": None}
 
@@ -369,7 +385,16 @@ def _merge(base: Dict[str, Any], overrides: Optional[Dict[str, Any]]) -> Dict[st
         elif key in ("q0",):
             out[key] = value
         elif key in out["controller"] or key in (
-            "thresholds", "k_F", "k1", "k2", "gamma", "kp", "kd", "damping", "m_filter", "weighting"
+            "thresholds",
+            "k_F",
+            "k1",
+            "k2",
+            "gamma",
+            "kp",
+            "kd",
+            "damping",
+            "m_filter",
+            "weighting",
         ):
             out["controller"][key] = value
         else:
@@ -464,7 +489,13 @@ def _run(
             float(t[bad]),
         )
     return dict(
-        q=q_log, dq=dq_log, tau=tau_log, obstacle_point=pt_log, danger=danger, m=m_log, ee=ee,
+        q=q_log,
+        dq=dq_log,
+        tau=tau_log,
+        obstacle_point=pt_log,
+        danger=danger,
+        m=m_log,
+        ee=ee,
         x_desired=np.array(controller.x_desired),
     )
 
@@ -643,8 +674,10 @@ def _figure(figsize, dpi=120):
 
 def _title(result: SimulationResult) -> str:
     s = result.summary
-    return f"{result.robot}, {result.scenario}: Δ = {s['threshold']:g}, k1 = {s['k1']:g}, " \
+    return (
+        f"{result.robot}, {result.scenario}: Δ = {s['threshold']:g}, k1 = {s['k1']:g}, "
         f"k2 = {s['k2']:g}, γ = {s['gamma']:g}, k_F = {s['k_F']:g}"
+    )
 
 
 def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots: int = 8):
@@ -670,19 +703,23 @@ def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots
         (chains[-1], "tab:red", "q(t_f)", -0.09),
     ):
         ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=colour, lw=2.5, ms=3.5, label=label)
-        ax.text(*(_elbow(pts) + [0.0, 0.0, dz]), label, color=colour, fontsize=10,
-                fontweight="bold")
+        ax.text(
+            *(_elbow(pts) + [0.0, 0.0, dz]), label, color=colour, fontsize=10, fontweight="bold"
+        )
     base = chains[0][0]
     ax.plot([base[0]], [base[1]], [base[2]], "ks", ms=7)
     obs = result.obstacle
     ax.plot(obs[:, 0], obs[:, 1], obs[:, 2], "--", color="tab:green", lw=1.5, label="obstacle path")
     radius = float(result.parameters["obstacle"]["radius"])
     near = float(np.linalg.norm(obs[K] - obs[0])) < 4 * radius + 0.1
-    for k, label, dz in ((0, "r_h(0)", radius + 0.03), (K, "r_h(t_f)", -(radius + 0.08) if near
-                                                        else radius + 0.03)):
+    for k, label, dz in (
+        (0, "r_h(0)", radius + 0.03),
+        (K, "r_h(t_f)", -(radius + 0.08) if near else radius + 0.03),
+    ):
         _sphere(ax, obs[k], radius, "tab:green")
-        ax.text(*(obs[k] + [0.0, 0.0, dz]), label, color="darkgreen", fontsize=10,
-                fontweight="bold")
+        ax.text(
+            *(obs[k] + [0.0, 0.0, dz]), label, color="darkgreen", fontsize=10, fontweight="bold"
+        )
     xd = result.x_desired
     ax.plot([xd[0]], [xd[1]], [xd[2]], "k*", ms=10, label="tool point target")
     allpts = np.vstack(chains + [obs])
@@ -697,10 +734,17 @@ def plot_snapshots(result: SimulationResult, robot: "_robots.Robot", n_snapshots
     ax.set_zlabel("z [m]")
     ax.view_init(elev=22, azim=-60)
     ax.legend(loc="upper left", fontsize=8)
-    what = "null-space motion with obstacle avoidance" if result.scenario == "line" else \
-        "exceeding the threshold suspends the task"
-    ax.set_title(f"{result.robot}: {what}\n(grey: postures at t = "
-                 + ", ".join(f"{result.t[k]:.2g}" for k in idx[1:-1]) + " s)", fontsize=10)
+    what = (
+        "null-space motion with obstacle avoidance"
+        if result.scenario == "line"
+        else "exceeding the threshold suspends the task"
+    )
+    ax.set_title(
+        f"{result.robot}: {what}\n(grey: postures at t = "
+        + ", ".join(f"{result.t[k]:.2g}" for k in idx[1:-1])
+        + " s)",
+        fontsize=10,
+    )
     return fig
 
 
@@ -717,8 +761,12 @@ def _elbow(pts):
 def _sphere(ax, c, r, colour):
     u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
     ax.plot_wireframe(
-        c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v),
-        color=colour, lw=0.5, alpha=0.7,
+        c[0] + r * np.cos(u) * np.sin(v),
+        c[1] + r * np.sin(u) * np.sin(v),
+        c[2] + r * np.cos(v),
+        color=colour,
+        lw=0.5,
+        alpha=0.7,
     )
 
 
@@ -748,8 +796,12 @@ def plot_danger(result: SimulationResult):
         k = int(np.argmax(base))
         dx = -0.22 if t[k] > 0.5 * t[-1] else 0.05
         ax.annotate(
-            f"baseline peak {base[k]:.3g}", xy=(t[k], top), xytext=(t[k] + dx * t[-1], top * 0.88),
-            fontsize=8, color="0.3", arrowprops=dict(arrowstyle="->", color="0.4"),
+            f"baseline peak {base[k]:.3g}",
+            xy=(t[k], top),
+            xytext=(t[k] + dx * t[-1], top * 0.88),
+            fontsize=8,
+            color="0.3",
+            arrowprops=dict(arrowstyle="->", color="0.4"),
         )
     else:
         ax.set_ylim(0, max(top, float(np.max(base)) * 1.1))
@@ -785,8 +837,7 @@ def plot_tool_point(result: SimulationResult):
         ax.set_ylabel(f"{name}_ee [m]")
         ax.grid(alpha=0.3)
         _shade_suspended(ax, t, result.m)
-    axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=7, ncol=3,
-                   frameon=False)
+    axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=7, ncol=3, frameon=False)
     axes[3].plot(t, result.m, "-", color="tab:orange", lw=1.0, drawstyle="steps-post", label="m")
     if np.any((result.m > 0.0) & (result.m < 1.0)) or np.any(np.diff(result.m) != 0):
         w = max(1, int(round(0.02 / max(float(t[1] - t[0]), 1e-12)))) if len(t) > 1 else 1
@@ -847,7 +898,8 @@ def register_cli(subparsers) -> None:
     )
     p.add_argument("scenario", choices=SCENARIOS, help="line: Figs. 4–5; circle: Figs. 6–7")
     p.add_argument(
-        "--robot", default="puma560",
+        "--robot",
+        default="puma560",
         help="puma560, panda, ur5 or the path of a URDF file (default %(default)s)",
     )
     p.add_argument(

@@ -419,8 +419,8 @@ proptest! {
         let gn = norm(&g);
         prop_assume!(gn > 0.0);
         let h = 0.02 * dist;
-        for i in 0..3 {
-            close(&format!("∂CDF/∂x{}", i), g[i], central_diff(&links, &r, &p, i, h), gn, 1e-6)?;
+        for (i, gi) in g.iter().enumerate() {
+            close(&format!("∂CDF/∂x{}", i), *gi, central_diff(&links, &r, &p, i, h), gn, 1e-6)?;
         }
         let dv = batch::danger_vector_at(&r, &links, &p);
         for i in 0..3 {
@@ -435,12 +435,12 @@ proptest! {
 
 const GL_X: [f64; 4] = [
     0.1834346424956498,
-    0.5255324099163290,
+    0.525_532_409_916_329,
     0.7966664774136267,
     0.9602898564975363,
 ];
 const GL_W: [f64; 4] = [
-    0.3626837833783620,
+    0.362_683_783_378_362,
     0.3137066458778873,
     0.2223810344533745,
     0.1012285362903763,

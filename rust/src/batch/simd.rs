@@ -1344,8 +1344,11 @@ mod tests {
         ]
     }
 
+    /// A link's rows: r_a, v_a, r_b, v_b.
+    type LinkRow = ([f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+
     /// A link in one of the kinematic situations the kernel distinguishes.
-    fn random_link(rng: &mut Rng) -> ([f64; 3], [f64; 3], [f64; 3], [f64; 3]) {
+    fn random_link(rng: &mut Rng) -> LinkRow {
         let ra = rng.v3(1.0);
         let rb = match rng.pick(8) {
             0 => ra, // zero length
@@ -1388,7 +1391,7 @@ mod tests {
         (ra, va, rb, vb)
     }
 
-    fn random_point(rng: &mut Rng, links: &[([f64; 3], [f64; 3], [f64; 3], [f64; 3])]) -> [f64; 3] {
+    fn random_point(rng: &mut Rng, links: &[LinkRow]) -> [f64; 3] {
         let (ra, _, rb, _) = links[rng.pick(links.len())];
         let e = add(rb, scale(ra, -1.0));
         let t = 2.0 * rng.sym() + 0.5;
