@@ -1,18 +1,20 @@
-"""pytest-benchmark: one controller step against the bare Pinocchio pass, and a simulation.
+"""pytest-benchmark: one controller step against the bare Pinocchio pass, and simulations.
 
     pytest benches/test_bench_control.py --benchmark-enable
 
 Groups:
 
-* ``controller step panda 3 obstacles`` — the bare pass any torque controller
-  makes anyway (``forwardKinematics``, ``crba``, ``nonLinearEffects``,
+* ``controller step panda`` — the bare pass any torque controller makes
+  anyway (``forwardKinematics``, ``crba``, ``nonLinearEffects``,
   ``computeJointJacobians``, one frame Jacobian) against one
-  ``DangerFieldController.torque`` call for the Panda with 3 spherical
-  obstacles (public, checked API) and the unchecked fast path the simulation
-  uses; the ratio of their means is the controller's cost in bare passes.
-* ``simulation 5 s`` — one 5 s, 1 kHz run of the Panda "circle" scenario with
+  ``DangerFieldController.torque`` call for the Panda: with 3 spherical
+  obstacles at rest on a fixed target, and with a three-capsule human arm
+  moving, a trajectory and speed scaling. The ratio of the means is the
+  controller's cost in bare passes.
+* ``simulation`` — one 5 s, 1 kHz run of the Panda "circle" scenario with
   danger field control (controller + ABA + semi-implicit Euler; no plots, no
-  baseline run). Faster than real time by 5 s / mean.
+  baseline run), and the whole 10 s "crossing" scenario for the Panda (its
+  three controllers, no plots). Faster than real time by simulated time / mean.
 
 Every benchmark records ``extra_info``: case, implementation.
 """
@@ -23,11 +25,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dangerfield import robots, simulation
+from dangerfield import human, robots, scenarios, simulation
 from dangerfield.control import DangerFieldController
+from dangerfield.obstacles import Obstacles
+from dangerfield.trajectory import stroke
 
-STEP = "controller step panda 3 obstacles"
-SIM = "simulation 5 s"
+STEP = "controller step panda"
+SIM = "simulation"
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -38,27 +42,40 @@ def panda():
 
 @pytest.fixture(scope="module")
 def scene(panda):
-    """A state near home, and 3 spheres 0.1–0.2 m from the elbow, wrist and hand."""
+    """A state near home; 3 spheres 0.1–0.2 m beyond the elbow, wrist and hand
+    capsules; and a human arm reaching towards the hand."""
     rng = np.random.default_rng(0)
     q = panda.q_home + 0.1 * rng.normal(size=panda.nq)
     dq = 0.3 * rng.normal(size=panda.nv)
     pts = panda.segment_points(q)
-    obstacles = np.array(
-        [pts[2] + [0.2, 0.1, 0.0], pts[4] + [0.0, -0.2, 0.05], pts[6] + [0.1, 0.1, 0.1]]
+    centres = []
+    for k in (2, 4, 6):  # 0.1–0.2 m clear of the robot's capsules
+        while True:
+            d = rng.normal(size=3)
+            c = pts[k] + (
+                panda.link_radii.max() + 0.05 + rng.uniform(0.1, 0.2)
+            ) * d / np.linalg.norm(d)
+            if panda.distances(q, Obstacles.spheres(c, 0.05)).min() > 0.1:
+                centres.append(c)
+                break
+    spheres = Obstacles.spheres(centres, 0.05)
+    x = pts[-1]
+    arm = human.arm(
+        x + [0.7, 0.0, 0.35],
+        x + [0.55, 0.0, 0.2],
+        x + [0.42, 0.0, 0.1],
+        x + [0.36, 0.0, 0.07],
+        velocities=[[0, 0, 0], [-0.2, 0, 0], [-0.4, 0, 0], [-0.5, 0, 0]],
     )
-    return q, dq, obstacles, np.full(3, 0.05)
-
-
-def _controller(panda):
-    kw = dict(simulation.PARAMETERS["panda"]["circle"]["controller"])
-    return DangerFieldController(panda, dt=1e-3, **kw)
+    assert panda.distances(q, spheres).min() > 0 and panda.distances(q, arm).min() > 0
+    return q, dq, spheres, arm
 
 
 @pytest.mark.benchmark(group=STEP)
 def test_step_bare_pinocchio(benchmark, panda, scene):
     benchmark.extra_info.update(case=STEP, implementation="bare Pinocchio pass")
     q, dq, _, _ = scene
-    ctrl = _controller(panda)  # its model has the tool point frame
+    ctrl = DangerFieldController(panda)  # its model has the tool point frame
     model, data, frame = ctrl.model, ctrl.model.createData(), ctrl._tool_frame
 
     def bare():
@@ -73,36 +90,51 @@ def test_step_bare_pinocchio(benchmark, panda, scene):
 
 
 @pytest.mark.benchmark(group=STEP)
-def test_step_torque(benchmark, panda, scene):
-    benchmark.extra_info.update(case=STEP, implementation="DangerFieldController.torque")
-    q, dq, obstacles, radii = scene
-    ctrl = _controller(panda)
-    tau = benchmark(ctrl.torque, q, dq, obstacles, radii=radii)
+def test_step_torque_three_spheres(benchmark, panda, scene):
+    benchmark.extra_info.update(
+        case=STEP, implementation="torque(), 3 spheres at rest, fixed target"
+    )
+    q, dq, spheres, _ = scene
+    kw = dict(scenarios.PARAMETERS["panda"]["circle"]["controller"])
+    ctrl = DangerFieldController(panda, dt=1e-3, **kw)
+    tau = benchmark(ctrl.torque, q, dq, spheres)
     assert tau.shape == (panda.nv,) and np.all(np.isfinite(tau))
     assert ctrl.last_danger.shape == (3,)
 
 
 @pytest.mark.benchmark(group=STEP)
-def test_step_torque_fast_path(benchmark, panda, scene):
-    benchmark.extra_info.update(case=STEP, implementation="DangerFieldController._torque")
-    q, dq, obstacles, radii = scene
-    ctrl = _controller(panda)
-    tau = benchmark(ctrl._torque, q, dq, obstacles, radii, None, 1e-3)
-    assert np.array_equal(tau, ctrl.torque(q, dq, obstacles, radii=radii))
+def test_step_torque_arm_speed_scaling(benchmark, panda, scene):
+    benchmark.extra_info.update(
+        case=STEP, implementation="torque(), 3-capsule moving arm, trajectory, speed scaling"
+    )
+    q, dq, _, arm = scene
+    x = panda.tool_point(q)
+    kw = dict(scenarios.PARAMETERS["panda"]["crossing"]["controller"])
+    traj = stroke(x, x + [0.0, -0.4, 0.0], period=2.4, cycles=1000)
+    ctrl = DangerFieldController(panda, dt=1e-3, trajectory=traj, speed_scaling=True, **kw)
+    tau = benchmark(ctrl.torque, q, dq, arm)
+    assert np.all(np.isfinite(tau)) and ctrl.last_danger.shape == (3,)
 
 
 @pytest.mark.benchmark(group=SIM)
-def test_simulation_5s(benchmark, panda):
-    benchmark.extra_info.update(case=SIM, implementation="simulation._run (panda circle)")
-    p = simulation.parameters(panda, "circle")
-    t = np.arange(5001) * simulation.DT
-    centres = simulation.obstacle_path(p["obstacle"], t)
-    run = benchmark.pedantic(
-        simulation._run,
-        args=(panda, p, t, centres, simulation.DT),
-        kwargs=dict(danger_control=True),
+def test_simulation_circle_5s(benchmark, panda):
+    benchmark.extra_info.update(case=SIM, implementation="panda circle, 2 runs x 5 s")
+    res = benchmark.pedantic(
+        simulation.simulate,
+        args=("circle", panda),
+        kwargs=dict(runs=("danger_control",)),
         rounds=3,
         iterations=1,
         warmup_rounds=1,
     )
-    assert run["q"].shape == (5001, panda.nq) and np.min(run["m"]) == 0.0
+
+    assert res.run.q.shape == (5001, panda.nq) and res.run.m.min() < 0.5
+
+
+@pytest.mark.benchmark(group=SIM)
+def test_simulation_crossing_10s(benchmark, panda):
+    benchmark.extra_info.update(case=SIM, implementation="panda crossing, 3 controllers, 10 s")
+    res = benchmark.pedantic(
+        simulation.simulate, args=("crossing", panda), rounds=3, iterations=1, warmup_rounds=1
+    )
+    assert set(res.runs) == {"baseline", "paper", "speed_scaling"}

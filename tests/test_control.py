@@ -17,6 +17,7 @@ import pytest
 
 from dangerfield import robots
 from dangerfield.control import DangerFieldController
+from dangerfield.obstacles import Obstacles
 
 NAMES = ("puma560", "panda", "ur5")
 
@@ -32,17 +33,25 @@ def states(robot, n, seed):
         yield robot.q_home + 0.3 * rng.normal(size=robot.nq), rng.normal(size=robot.nv)
 
 
+def robot_parts(robot, q, dq, points, **kw):
+    import dangerfield as df
+
+    return df.field_parts(points, *robot.segments(q, dq), **kw)
+
+
 def obstacles_near(robot, q, n, seed, offset=0.15):
-    """n points at ``offset`` m from random points of the chain, sideways."""
+    """n points at ``offset`` m from random points of the chain's link capsules, sideways."""
     rng = np.random.default_rng(seed)
     pts = robot.segment_points(q)
     out = []
-    for _ in range(n):
-        k = rng.integers(1, len(pts) - 1)
+    while len(out) < n:
+        k = int(rng.integers(1, len(pts) - 1))
         p = pts[k] + rng.uniform(0.2, 0.8) * (pts[k + 1] - pts[k])
         d = rng.normal(size=3)
         d -= d @ (pts[k + 1] - pts[k]) / np.sum((pts[k + 1] - pts[k]) ** 2) * (pts[k + 1] - pts[k])
-        out.append(p + offset * d / np.linalg.norm(d))
+        r = p + (offset + robot.link_radii[k]) * d / np.linalg.norm(d)
+        if robot.distances(q, r[None]).min() > 0.5 * offset:  # clear of every link's capsule
+            out.append(r)
     return np.array(out)
 
 
@@ -100,7 +109,7 @@ def test_torque_is_eq_18(loaded, name):
     for i, (q, dq) in enumerate(states(robot, 3, seed=3)):
         obs = obstacles_near(robot, q, 3, seed=i)
         target = robot.tool_point(q) + [0.01, -0.02, 0.005]
-        ctrl = DangerFieldController(robot, x_desired=target, **kw)
+        ctrl = DangerFieldController(robot, x_desired=target, switch="step", **kw)
         danger = robot.field(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
         dvec = robot.danger_vector(q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
         Jc = robot.closest_point_jacobians(q, obs)  # (N, L, 3, n)
@@ -125,31 +134,54 @@ def test_torque_is_eq_18(loaded, name):
             assert np.allclose(ctrl.last_danger_vector, dvec, rtol=1e-12, atol=1e-12)
             closest, _, dist = robot.closest_points(q, obs)
             assert np.allclose(ctrl.last_closest, closest, atol=1e-14)
-            assert np.allclose(ctrl.last_distance, dist.min(axis=1), atol=1e-14)
+            gaps = (dist - robot.link_radii[None, :]).min(axis=1)
+            assert np.allclose(ctrl.last_distance, gaps, atol=1e-14)
+            assert np.allclose(robot.distances(q, obs).min(axis=1), gaps, atol=1e-14)
+            # Points at rest: the worst point is the point, the kinetic part the link motion's.
+            assert np.array_equal(ctrl.last_points, obs)
+            assert np.all(ctrl.last_obstacle_velocity == 0.0)
+            S, K = robot_parts(robot, q, dq, obs, k1=1.2, k2=0.7, gamma=1.3)
+            assert np.allclose(ctrl.last_static, S, rtol=1e-13)
+            assert np.allclose(ctrl.last_kinetic, K, rtol=1e-12, atol=1e-13 * np.abs(S).max())
 
 
-def test_spheres_use_their_nearest_points(loaded):
+def test_spheres_take_the_danger_at_their_worst_point(loaded):
+    """The danger at a sphere is the field's maximum over its surface (see test_obstacles)."""
     robot = loaded["panda"]
     q, dq = robot.q_home, np.full(robot.nv, 0.2)
-    centres = obstacles_near(robot, q, 2, seed=5, offset=0.25)
+    centres = obstacles_near(robot, q, 2, seed=5, offset=0.35)
     radii = np.array([0.05, 0.1])
     ctrl = DangerFieldController(robot)
     ctrl.torque(q, dq, centres, radii=radii)
-    closest, _, dist = robot.closest_points(q, centres)
-    k = dist.argmin(axis=1)
-    nearest = closest[np.arange(2), k]
-    u = (nearest - centres) / dist.min(axis=1)[:, None]
-    expected = centres + radii[:, None] * u
-    assert np.allclose(ctrl.last_points, expected, atol=1e-14)
-    assert np.allclose(ctrl.last_distance, dist.min(axis=1) - radii, atol=1e-14)
-    assert np.allclose(ctrl.last_danger, robot.field(q, dq, expected), rtol=1e-13)
-    # A scalar radius is broadcast; a sphere touching the robot suspends the task.
-    ctrl.torque(q, dq, centres, radii=0.05)
-    assert np.allclose(ctrl.last_points[0], expected[0], atol=1e-14)
+    # On the surface, at least the field anywhere on a dense sampling of it.
+    assert np.allclose(np.linalg.norm(ctrl.last_points - centres, axis=1), radii, rtol=1e-14)
+    for j in range(2):
+        u = fibonacci_sphere(10_000)
+        sampled = robot.field(q, dq, centres[j] + radii[j] * u)
+        assert ctrl.last_danger[j] >= sampled.max() * (1 - 1e-12)
+    np.testing.assert_allclose(ctrl.last_danger, robot.field(q, dq, ctrl.last_points), rtol=1e-13)
+    gaps = robot.distances(q, Obstacles.spheres(centres, radii)).min(axis=1)
+    np.testing.assert_allclose(ctrl.last_distance, gaps, rtol=1e-13)
+    # A scalar radius is broadcast; the same obstacles as Obstacles give the same torque.
+    tau_a = ctrl.torque(q, dq, centres, radii=0.05)
+    tau_b = ctrl.torque(q, dq, Obstacles.spheres(centres, 0.05))
+    np.testing.assert_allclose(tau_a, tau_b, rtol=1e-12)
+    # A sphere reaching into a link's capsule: +inf, the task suspended, the
+    # torque finite, and the status says which obstacle touches which link.
     tau = ctrl.torque(q, dq, centres, radii=[1.0, 0.05])
     assert np.all(np.isfinite(tau))
     assert ctrl.last_danger[0] == math.inf and ctrl.last_m == 0.0
+    assert ctrl.last_distance[0] <= 0.0
     assert np.all(ctrl.last_danger_vector[0] == 0.0)
+    assert ctrl.last_status.startswith("contact: obstacle 0 touches link ")
+
+
+def fibonacci_sphere(n):
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    r = np.sqrt(1 - z * z)
+    phi = np.pi * (3 - np.sqrt(5)) * i
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
 def test_no_obstacles_and_default_target(loaded):
@@ -239,8 +271,8 @@ def test_subtask_pushes_robot_away(loaded, name):
         if robot.segment_joints[k] == 0:
             continue  # nearest to a link fixed to the base: nothing can move it
         checked += 1
-        # thresholds = 0: m = 0, the subtask acts alone
-        ctrl = DangerFieldController(robot, k_F=1.0, thresholds=0.0)
+        # a tiny threshold: m = 0, the subtask acts alone
+        ctrl = DangerFieldController(robot, k_F=1.0, thresholds=1e-9)
         ctrl.torque(q, dq, obs)
         t_sub = ctrl.last_tau_subtask
         c, r = closest[k], obs[0]
@@ -277,8 +309,8 @@ def test_m_switches_at_the_threshold(loaded):
     probe.torque(q, dq, obs)
     danger = probe.last_danger.copy()
     np.testing.assert_allclose(danger, robot.field(q, dq, obs), rtol=1e-13)
-    # ... and eq. (17) compares exactly that value with the threshold.
-    ctrl = DangerFieldController(robot, thresholds=danger.max())  # CDF <= Δ: m = 1
+    # ... and eq. (17) as printed compares exactly that value with the threshold.
+    ctrl = DangerFieldController(robot, thresholds=danger.max(), switch="step")  # CDF <= Δ: m = 1
     ctrl.torque(q, dq, obs)
     assert ctrl.last_m == 1.0 and ctrl.last_m_raw == 1.0
     ctrl.thresholds = np.nextafter(danger.max(), 0.0)
@@ -288,11 +320,11 @@ def test_m_switches_at_the_threshold(loaded):
     j = int(danger.argmin())
     th = np.full(3, 1e9)
     th[j] = danger[j]
-    ctrl = DangerFieldController(robot, thresholds=th)
+    ctrl = DangerFieldController(robot, thresholds=th, switch="step")
     ctrl.torque(q, dq, obs)
     assert ctrl.last_m == 1.0
     th[j] = np.nextafter(danger[j], 0.0)
-    ctrl = DangerFieldController(robot, thresholds=th)
+    ctrl = DangerFieldController(robot, thresholds=th, switch="step")
     ctrl.torque(q, dq, obs)
     assert ctrl.last_m == 0.0
     # inf never suspends.
@@ -301,13 +333,39 @@ def test_m_switches_at_the_threshold(loaded):
     assert ctrl.last_m == 1.0
 
 
+@pytest.mark.parametrize("ramp", (0.1, 0.3))
+def test_m_ramps_between_the_thresholds(loaded, ramp):
+    """The default switch: m = smoothstep((Δ − CDF)/(wΔ)), the least over the obstacles."""
+    robot = loaded["panda"]
+    q, dq = robot.q_home, np.full(robot.nv, 0.1)
+    obs = obstacles_near(robot, q, 3, seed=8)
+    danger = robot.field(q, dq, obs)
+    for frac in (-0.5, 0.0, 0.2, 0.5, 0.9, 1.0, 1.5):
+        # Δ such that the worst obstacle sits at `frac` of the ramp below Δ.
+        th = danger.max() / (1 - frac * ramp)
+        ctrl = DangerFieldController(robot, thresholds=th, ramp=ramp)
+        ctrl.torque(q, dq, obs)
+        u = (th - danger) / (ramp * th)
+        expect = min(float(np.clip(x, 0, 1) ** 2 * (3 - 2 * np.clip(x, 0, 1))) for x in u)
+        assert math.isclose(ctrl.last_m, expect, rel_tol=1e-9, abs_tol=1e-12), (frac, ctrl.last_m)
+        assert ctrl.last_status == ("ok" if ctrl.last_m == 1.0 else "suspended")
+    # m is continuous in the danger: no jump between neighbouring thresholds.
+    ms = []
+    for th in np.linspace(danger.max() * 0.95, danger.max() / (1 - ramp) * 1.05, 400):
+        ctrl = DangerFieldController(robot, thresholds=th, ramp=ramp)
+        ctrl.torque(q, dq, obs)
+        ms.append(ctrl.last_m)
+    assert np.abs(np.diff(ms)).max() < 0.05
+    assert ms[0] == 0.0 and ms[-1] == 1.0
+
+
 def test_m_filter_is_first_order(loaded):
     robot = loaded["puma560"]
     q, dq = robot.q_home, np.zeros(6)
     obs = obstacles_near(robot, q, 1, seed=9)
     danger = float(robot.field(q, dq, obs)[0])
     tau_f, dt = 0.02, 1e-3
-    ctrl = DangerFieldController(robot, thresholds=2 * danger, m_filter=tau_f, dt=dt)
+    ctrl = DangerFieldController(robot, thresholds=2 * danger, m_filter=tau_f, dt=dt, switch="step")
     ctrl.torque(q, dq, obs)
     assert ctrl.last_m == 1.0  # starts at the raw value
     ctrl.thresholds = danger / 2  # raw m drops to 0
@@ -327,8 +385,8 @@ def test_m_filter_is_first_order(loaded):
     m = ctrl.last_m
     tau_mid = ctrl.torque(q, dq, obs, dt=1e-9)  # m stays put (within 1e-7)
     m = ctrl.last_m
-    c1 = DangerFieldController(robot, thresholds=2 * danger)
-    c0 = DangerFieldController(robot, thresholds=danger / 2)
+    c1 = DangerFieldController(robot, thresholds=2 * danger, switch="step")
+    c0 = DangerFieldController(robot, thresholds=danger / 2, switch="step")
     tau1, tau0 = c1.torque(q, dq, obs), c0.torque(q, dq, obs)
     assert np.allclose(tau_mid, m * tau1 + (1 - m) * tau0, rtol=1e-10, atol=1e-10)
     # Without a period the filter cannot run.
@@ -387,8 +445,17 @@ def test_torque_input_errors(loaded, ctrl_panda, kwargs, match):
         (dict(kp=[1.0, 2.0]), r"kp must be a scalar or have shape \(3,\)"),
         (dict(damping=math.inf), "damping"),
         (dict(thresholds=[[1.0]]), "thresholds must be a scalar or have shape"),
-        (dict(thresholds=-1.0), "thresholds must be >= 0"),
-        (dict(thresholds=math.nan), "thresholds must be >= 0"),
+        (dict(thresholds=-1.0), r"thresholds must be > 0 \(inf allowed\), got -1.0"),
+        (dict(thresholds=0.0), r"thresholds must be > 0"),
+        (dict(thresholds=[20.0, 0.0]), r"thresholds must be > 0"),
+        (dict(thresholds=math.nan), "thresholds must be > 0"),
+        (dict(switch="bang"), r"switch must be one of \('ramp', 'step'\), got 'bang'"),
+        (dict(ramp=1.0), r"ramp must be in \(0, 1\), got 1.0"),
+        (dict(ramp=0.0), "ramp must be a finite number > 0"),
+        (dict(k2=1e300, gamma=1e300), "k2 \\* gamma must be finite"),
+        (dict(speed_scaling=True), "speed_scaling needs a trajectory"),
+        (dict(trajectory=42), "trajectory must be callable"),
+        (dict(speed_rate=0.0), "speed_rate must be a finite number > 0"),
         (dict(m_filter=-0.1), "m_filter must be a finite number > 0"),
         (dict(weighting="arc"), "weighting"),
         (dict(x_desired=[0.0, 1.0]), r"x_desired must have shape \(3,\)"),
@@ -402,7 +469,7 @@ def test_constructor_errors(loaded, kwargs, match):
 def test_thresholds_fix_the_number_of_obstacles(loaded):
     robot = loaded["panda"]
     ctrl = DangerFieldController(robot, thresholds=[20.0, 30.0])
-    with pytest.raises(ValueError, match=r"obstacles must have 2 rows \(one per threshold\)"):
+    with pytest.raises(ValueError, match=r"obstacles must number 2 \(one per threshold\), got 3"):
         ctrl.torque(robot.q_home, np.zeros(7), np.zeros((3, 3)) + 0.5)
 
 
@@ -461,22 +528,60 @@ def test_core_chain_subtask_rejects_bad_shapes():
     chain = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]])
     jac = np.zeros((6, 2))
     ps, ss = np.ones((3, 2)), np.ones((2, 2))
-    args = [np.zeros((1, 3)), None, chain, jac, np.zeros(2), ps, ss, 1.0, 1.0, 1.0, 1.0, 0]
+    obs = Obstacles.points([[0.5, 1.0, 0.0]]).rows
+    args = [obs, None, chain, np.zeros(2), jac, np.zeros(2), None, ps, ss, 1.0, 1.0, 1.0, 1.0, 0]
+    with pytest.raises(ValueError, match="at least 2 points"):
+        _core.chain_subtask(*args[:2], chain[:1], np.zeros(0), *args[4:])
     out = _core.chain_subtask(*args)
-    assert [a.shape for a in out] == [(1, 2, 3), (1, 3), (1,), (1,), (1, 3), (2,)]
+    assert [a.shape for a in out] == [
+        (1, 3),
+        (1, 3),
+        (1,),
+        (1,),
+        (1,),
+        (1, 3),
+        (1,),
+        (1,),
+        (1,),
+        (1,),
+        (1, 2, 3),
+        (2,),
+    ]
     for i, bad, match in [
-        (0, np.zeros((1, 2)), "obstacles must have shape"),
-        (1, np.zeros(2), "radii must have one entry per obstacle"),
-        (2, chain[:1], "at least 2 points"),
-        (3, np.zeros((5, 2)), r"jacobian must have shape \(6, nv\)"),
-        (4, np.zeros(3), "dq must have one entry per Jacobian column"),
-        (5, np.ones((2, 2)), r"point_support must have shape \(3, 2\)"),
-        (6, np.ones((3, 2)), r"segment_support must have shape \(2, 2\)"),
-        (7, -1.0, "k_F must be"),
-        (8, math.nan, "k1 must be"),
-        (11, 7, "weighting must be"),
+        (0, np.zeros((1, 3)), r"obstacles must have shape \(N, 13\), got \(1, 3\)"),
+        (0, np.r_[obs[0, :12], -1.0][None], "obstacle 0: the obstacle's radius must be"),
+        (1, np.zeros((2, 3)), "warm starts must have one row per obstacle"),
+        (3, np.zeros(3), r"link_radii must have shape \(2,\)"),
+        (3, np.array([0.0, -1.0]), "link_radii must be finite and >= 0, got -1.0"),
+        (4, np.zeros((5, 2)), r"jacobian must have shape \(6, nv\)"),
+        (5, np.zeros(3), "dq must have one entry per Jacobian column"),
+        (6, np.array([0.0, math.nan]), "dq_nominal must be finite"),
+        (7, np.ones((2, 2)), r"point_support must have shape \(3, 2\)"),
+        (8, np.ones((3, 2)), r"segment_support must have shape \(2, 2\)"),
+        (9, -1.0, "k_F must be"),
+        (10, math.nan, "k1 must be"),
+        (13, 7, "weighting must be"),
     ]:
         bad_args = list(args)
         bad_args[i] = bad
         with pytest.raises(ValueError, match=match):
             _core.chain_subtask(*bad_args)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_subtask_torque_adds_no_tool_acceleration_with_m_1_1e_10(loaded, name):
+    """The controller's own output: with m = 1, J M⁻¹ (τ − τ|k_F=0) = 0."""
+    robot = loaded[name]
+    for i, (q, dq) in enumerate(states(robot, 3, seed=31)):
+        obs = obstacles_near(robot, q, 3, seed=60 + i)
+        target = robot.tool_point(q) + [0.01, 0.0, -0.01]
+        on = DangerFieldController(robot, k_F=3.0, thresholds=math.inf, x_desired=target)
+        off = DangerFieldController(robot, k_F=0.0, thresholds=math.inf, x_desired=target)
+        tau_on, tau_off = on.torque(q, dq, obs), off.torque(q, dq, obs)
+        assert on.last_m == 1.0
+        tm = on.task_model(q, dq)
+        diff = tau_on - tau_off
+        assert np.linalg.norm(on.last_tau_subtask) > 1.0
+        acc = tm.J @ np.linalg.solve(tm.M, diff)
+        free = tm.J @ np.linalg.solve(tm.M, on.last_tau_subtask)
+        assert np.abs(acc).max() < 1e-10 * np.abs(free).max()

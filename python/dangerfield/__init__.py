@@ -5,8 +5,13 @@ form by a Rust kernel. The layers on them are imported on first use, so that
 ``import dangerfield`` does not pay for Pinocchio or matplotlib:
 
 - ``dangerfield.robots``: robot models on Pinocchio (``robots.load("puma560")``);
-- ``dangerfield.DangerFieldController``: the controller of Sections IV–V;
-- ``dangerfield.simulation``: the simulations of Section VI;
+- ``dangerfield.obstacles``, ``dangerfield.human``: moving points, spheres and
+  capsules (``Obstacles``), human arms and upper bodies as capsules;
+- ``dangerfield.DangerFieldController``: the controller of Sections IV–V, with
+  trajectories (``dangerfield.trajectory``) and speed scaling;
+- ``dangerfield.scenarios``, ``dangerfield.simulation``, ``dangerfield.report``,
+  ``dangerfield.figures``: the simulations of Section VI and beyond, their
+  files and figures;
 - ``dangerfield.plots``: the pictures (Figs. 1 and 3, robot fields).
 """
 
@@ -18,7 +23,9 @@ from .field import (
     cumulative_field_gradient,
     danger_vector,
     elementary_field,
+    field_parts,
     link_integrals,
+    speed_scale,
 )
 
 __version__ = "0.1.0"
@@ -26,12 +33,20 @@ __version__ = "0.1.0"
 _LAZY = {
     "robots": ("dangerfield.robots", None),
     "control": ("dangerfield.control", None),
+    "human": ("dangerfield.human", None),
+    "obstacles": ("dangerfield.obstacles", None),
+    "trajectory": ("dangerfield.trajectory", None),
+    "scenarios": ("dangerfield.scenarios", None),
     "simulation": ("dangerfield.simulation", None),
+    "report": ("dangerfield.report", None),
+    "figures": ("dangerfield.figures", None),
     "plots": ("dangerfield.plots", None),
     "DangerFieldController": ("dangerfield.control", "DangerFieldController"),
     "TaskModel": ("dangerfield.control", "TaskModel"),
+    "Obstacles": ("dangerfield.obstacles", "Obstacles"),
+    "Trajectory": ("dangerfield.trajectory", "Trajectory"),
     "simulate": ("dangerfield.simulation", "simulate"),
-    "write_outputs": ("dangerfield.simulation", "write_outputs"),
+    "write_outputs": ("dangerfield.report", "write_outputs"),
     "SimulationResult": ("dangerfield.simulation", "SimulationResult"),
     "SimulationDivergedError": ("dangerfield.simulation", "SimulationDivergedError"),
 }
@@ -47,6 +62,8 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "DangerFieldController",
+    "Obstacles",
+    "Trajectory",
     "SimulationDivergedError",
     "SimulationResult",
     "TaskModel",
@@ -54,8 +71,16 @@ __all__ = [
     "cumulative_field_gradient",
     "danger_vector",
     "elementary_field",
+    "field_parts",
+    "figures",
+    "human",
     "link_integrals",
+    "obstacles",
     "plots",
+    "report",
+    "scenarios",
+    "speed_scale",
+    "trajectory",
     "robots",
     "simulate",
     "simulation",

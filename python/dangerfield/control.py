@@ -1,14 +1,22 @@
 """Danger-field based control of a redundant manipulator (Section V of the paper).
 
 :class:`DangerFieldController` implements the control law of Lacevic & Rocco
-(IROS 2010), eqs. (13)–(19), on a :class:`dangerfield.robots.Robot`:
+(IROS 2010), eqs. (13)–(19), on a :class:`dangerfield.robots.Robot`, with
+what a robot next to moving people needs beyond the paper:
 
-* the task: hold the tool point at ``x_desired`` with an operational-space PD
-  controller on the task-space model (14)–(16);
+* the task: the tool point follows ``x_desired`` (a fixed point) or a
+  :class:`~dangerfield.trajectory.Trajectory` with velocity and acceleration
+  feed-forward, by an operational-space PD controller on the task-space
+  model (14)–(16);
 * the subtask: virtual forces ``F = k_F · CDF⃗(r_j)`` (eqs. 10, 19) at every
-  link's point closest to every obstacle;
-* the switch ``m`` of eq. (17), optionally low-pass filtered, which suspends
-  the task while the danger at some obstacle exceeds its threshold.
+  link's point closest to each obstacle's *worst point* r_j;
+* obstacles that move and have volume (:class:`~dangerfield.obstacles.Obstacles`:
+  points, spheres, capsules such as a human arm); the danger at an obstacle
+  is the largest field over its surface, for the robot's motion relative to
+  the obstacle;
+* the switch ``m`` of eq. (17) without chatter (a continuous ramp, see
+  below), and optionally speed scaling, which slows the trajectory's clock so
+  that the predicted danger stays below a threshold.
 
 The control law
 ---------------
@@ -20,13 +28,16 @@ Jacobian (world-aligned), ``J̇q̇`` its classical acceleration at ``q̈ = 0``::
     J̄  = M⁻¹ Jᵀ A,   N = I − J̄ J            dynamically consistent inverse, projector
     h  = J̄ᵀ b − A J̇q̇,   p = J̄ᵀ g            (15), (16)
 
-    ẍ* = Kp (x_d − x) − Kd ẋ                the task's desired acceleration
+    ẍ* = ẍ_d + Kp (x_d − x) + Kd (ẋ_d − ẋ)   the task's desired acceleration
     T_task    = Jᵀ (A ẍ* + h + p) + Nᵀ (b + g − D q̇)
     T_subtask = Σ_j Σ_k J(q, j, k)ᵀ k_F CDF⃗(r_j)                        (19)
     T = m T_task + [(1 − m) I + m Nᵀ] T_subtask + (1 − m)(b + g − D q̇)  (18)
 
-``D = ζ M`` is a mass-weighted joint damping (``damping`` = ζ, in 1/s). Two
-terms are added to the paper's (18), and both are needed by a real arm:
+``D = ζ M`` is a mass-weighted joint damping (``damping`` = ζ, in 1/s); with
+``posture_gain`` = κ > 0, ``D q̇`` stands for ``M (ζ q̇ + κ (q ⊖ q_rest))`` throughout,
+a weak pull towards a rest posture against the drift of a repeated task in the
+null space. Two terms are added to the paper's (18), and both are needed by a
+real arm:
 
 * ``Nᵀ (b + g − D q̇)`` in ``T_task``: ``Jᵀ (h + p)`` compensates gravity and
   Coriolis forces only in the task directions; without the null-space part the
@@ -40,7 +51,8 @@ terms are added to the paper's (18), and both are needed by a real arm:
 
 Altogether ``T = b + g + m Jᵀ A (ẍ* − J̇q̇) + [(1 − m) I + m Nᵀ](T_subtask − D q̇)``:
 with ``m = 1`` the closed loop is exactly ``ẍ = ẍ*`` and the subtask acts only
-in the null space; with ``m = 0`` it is ``M q̈ = T_subtask − D q̇``.
+in the null space; with ``m = 0`` it is ``M q̈ = T_subtask − D q̇``. The task
+is the tool point's 3-D position, so the robot needs at least 3 joints.
 
 The sign of the virtual force
 -----------------------------
@@ -51,43 +63,76 @@ robot away from the obstacle. So ``F_k = +k_F · CDF⃗(r_j)`` with ``k_F > 0``,
 as printed; ``tests/test_control.py`` checks that a pure subtask torque moves
 the closest point away.
 
-Obstacles
----------
-``obstacles`` are the points ``r_j`` of eq. (17): the points of the obstacles
-nearest the robot. With ``radii=`` they are instead sphere centres, and the
-controller evaluates the field at each sphere's point nearest the robot (the
-centre moved by its radius towards the robot's closest point; if a sphere
-reaches the robot that point is on the robot, the danger is ``+inf`` and the
-task is suspended). ``J(q, j, k)`` is the Jacobian of the material point of link
-``k`` closest to obstacle ``j`` (to the sphere, i.e. to its centre).
+Obstacles and their danger
+--------------------------
+``obstacles`` are :class:`~dangerfield.obstacles.Obstacles` (or (N, 3)
+points at rest, spheres with ``radii=``). For each obstacle j the Rust core
+(``rust/src/chain.rs``) takes the velocity ``v_o`` of the obstacle's axis
+point nearest the robot, subtracts it from every link end velocity (the
+kinetic terms then see the robot's motion relative to the obstacle; a
+constant shift keeps the closed form exact), and finds the worst point r_j:
+the point of the obstacle's surface where that field is largest (projected
+gradient ascent with the exact gradient, warm-started from the last call's
+worst point). The danger ``CDF(r_j) = S_j + K_j`` splits into its static part
+S (the k1 term) and kinetic part K (the k2 terms). ``J(q, j, k)`` is the
+Jacobian of the material point of link k closest to r_j.
+
+Contact: the robot's links are capsules (:attr:`Robot.link_radii`); where an
+obstacle's surface touches or enters one, the danger is ``+inf``, the task is
+suspended (m = 0), that obstacle's danger vector is zero (the arm floats,
+gravity compensated and damped, pushed only by the other obstacles) and
+:attr:`~DangerFieldController.last_status` names the obstacle and the link.
+The torque stays finite.
+
+The switch (17) without chatter
+-------------------------------
+Eq. (17) as printed (``switch="step"``) sets m = 1 while every danger is at
+most its threshold Δ_j and m = 0 otherwise; at 1 kHz, with the danger sliding
+along Δ, it flips hundreds of times a second. The default ``switch="ramp"``
+makes m continuous in the danger: with ``u_j = (Δ_j − CDF(r_j)) / (w Δ_j)``
+(``w`` = ``ramp``, default 0.1), ``m = min_j smoothstep(u_j)``, smoothstep(u) =
+3u² − 2u³ on [0, 1] (0 below, 1 above): m = 1 up to (1 − w) Δ, 0 from Δ on, C¹
+in between. ``m_filter = τ`` adds the first-order low-pass of the paper,
+``τ ṁ = m_ramp − m`` (discretised exactly).
+
+Trajectories and speed scaling
+------------------------------
+With ``trajectory=`` the task follows x(τ) with feed-forward, its clock τ
+running at the speed scale s times the switch m: with r = s m, τ̇ = r,
+``x_d = x(τ)``, ``ẋ_d = r x'(τ)``, ``ẍ_d = r² x''(τ) + ṡ m x'(τ)``: a suspended
+task waits on its path rather than being pulled along it into the danger.
+Without speed scaling s = 1. With
+``speed_scaling=True`` s follows, rate-limited (``speed_rate`` 1/s, and the
+first-order lag ``speed_lag`` s), the scale s* that keeps the predicted danger
+at every obstacle at most ``speed_threshold`` (default (1 − 2w) Δ, a ramp
+width below where the ramp of m begins, so that slowing down comes first):
+moving at s times its nominal velocity (J̄ x'(τ), the path at full rate),
+the danger at r_j is at most ``S + K_o + s K₁`` (K₁ the
+kinetic part of the nominal motion, K_o that of the obstacle's own motion;
+I3 is linear in the velocity and I2 subadditive), so
+``s* = min_j clamp((Δ_s − S − K_o) / K₁, 0, 1)`` over obstacles with K₁ > 0.
+When even s = 0 leaves the danger above Δ (the static part, or the obstacle
+coming at the robot), the switch and the subtask take over as in the paper.
+``torque(..., speed_scale=s)`` imposes s instead.
 
 The filter and the control period
 ---------------------------------
-``m_filter = τ`` (seconds) passes the raw switch of eq. (17) through the
-first-order low-pass ``τ ṁ = m_raw − m``, discretised exactly:
-``m ← m + (1 − e^(−dt/τ)) (m_raw − m)``. The first call starts it at ``m_raw``.
 The period ``dt`` is given to the constructor (``dt=0.001``) or to each
-:meth:`~DangerFieldController.torque` call (which takes precedence). Without a
-filter ``dt`` is not needed and ``m`` is exactly 0 or 1.
+:meth:`~DangerFieldController.torque` call (which takes precedence). It is
+needed by a filter on m, by speed scaling and by a trajectory (whose clock
+it advances).
 
 Cost
 ----
 One :meth:`~DangerFieldController.torque` call runs Pinocchio's ``crba``,
 ``computeMinverse``, ``nonLinearEffects``, ``forwardKinematics`` with
-``q̈ = 0`` and ``computeJointJacobians`` on its result, reads the L + 1 chain
-points (:attr:`dangerfield.robots.Robot.chain_points`) from the joint
-placements, makes one call of the Rust core for the whole subtask
-(``_core.chain_subtask``: chain point velocities, closest points, the spheres'
-nearest points, CDF and ∇CDF, CDF⃗ and T_subtask of eq. 19), and solves the
-3 × 3 task-space system by cofactors; about ten small numpy operations in all
-(≈ 30 µs for the Panda with 3 obstacles, ≈ 9 times the bare Pinocchio pass of
-a torque controller; ``benches/test_bench_control.py``). Float64 arrays of the
-right shapes are not scanned for NaN up front: Pinocchio propagates it, the
-Rust core rejects non-finite obstacles and radii, and a failed call re-checks
-the inputs so that the ``ValueError`` names the bad one. The controller owns
-a copy of the robot's model (with a frame added at the tool point) and its own
-``pinocchio.Data``, so it does not disturb ``robot.data``; use one controller
-per thread.
+``q̈ = 0`` and ``computeJointJacobians`` on its result, reads the chain points
+from the joint placements (:meth:`Robot.chain_positions`), makes one call of
+the Rust core for the whole subtask (``_core.chain_subtask``), and solves the
+3 × 3 task-space system by cofactors (``benches/test_bench_control.py``). The
+controller owns a copy of the robot's model (with a frame added at the tool
+point) and its own ``pinocchio.Data``, so it does not disturb ``robot.data``;
+use one controller per thread.
 """
 
 from __future__ import annotations
@@ -102,8 +147,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from . import robots as _robots
+from .obstacles import Obstacles, as_obstacles
+from .trajectory import Trajectory
 
-__all__ = ["DangerFieldController", "TaskModel"]
+__all__ = ["DangerFieldController", "TaskModel", "SWITCHES"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -112,6 +159,11 @@ DEFAULT_THRESHOLD = 20.0
 DEFAULT_K_F = 1.0
 DEFAULT_KP = 100.0
 DEFAULT_DAMPING = 10.0
+DEFAULT_RAMP = 0.1
+DEFAULT_SPEED_RATE = 2.0
+DEFAULT_SPEED_LAG = 0.05
+#: The forms of the switch m of eq. (17).
+SWITCHES = ("ramp", "step")
 
 
 @dataclass(frozen=True)
@@ -139,13 +191,23 @@ class TaskModel:
     dx: NDArray[np.float64]
 
 
-def _nonneg(value: object, name: str, *, allow_inf: bool = False) -> float:
+def _nonneg(value: object, name: str) -> float:
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not allow_inf) or v < 0:
+    if not (math.isfinite(v) and v >= 0):
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def _positive(value: object, name: str) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return v
 
 
@@ -169,18 +231,39 @@ def _check_shape(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
     return _robots._vector(value, name, n)
 
 
+def _thresholds(value: ArrayLike) -> Union[float, NDArray[np.float64]]:
+    """Δ_j: a number > 0 (``inf`` allowed) or an (N,) array of them."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"thresholds must be a number or an (N,) array, got {value!r}") from None
+    if arr.ndim > 1:
+        raise ValueError(f"thresholds must be a scalar or have shape (N,), got {arr.shape}")
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ValueError(f"thresholds must be > 0 (inf allowed), got {arr.tolist()}")
+    return float(arr) if arr.ndim == 0 else arr
+
+
+def _smoothstep(u: float) -> float:
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u * u * (3.0 - 2.0 * u)
+
+
 class DangerFieldController:
     """Kinetostatic danger field control, eqs. (14)–(19) (see the module docstring).
 
     Parameters
     ----------
     robot : Robot or str
-        A :class:`dangerfield.robots.Robot`, or a name/URDF path for
-        :func:`dangerfield.robots.load`. Its task is the tool point's position
-        (m = 3 task coordinates).
+        A :class:`dangerfield.robots.Robot` with at least 3 joints, or a
+        name/URDF path for :func:`dangerfield.robots.load`. Its task is the
+        tool point's position (3 task coordinates).
     thresholds : float or (N,) array_like, default 20
-        Δ_j of eq. (17), in field units; ``inf`` never suspends the task. An
-        array fixes the number of obstacles N.
+        Δ_j of eq. (17), in field units, > 0; ``inf`` never suspends the task.
+        An array fixes the number of obstacles N.
     k_F : float, default 1
         Gain of the virtual force ``F = k_F · CDF⃗(r_j)`` (eq. 19), newtons per
         field unit; 0 switches the danger subtask off.
@@ -189,46 +272,72 @@ class DangerFieldController:
     weighting : {"parameter", "length"}, default "parameter"
         The link integral, see :func:`dangerfield.cumulative_field`.
     kp : float or (3,), default 100
-        Task stiffness, 1/s² (the closed-loop task is ``ë + Kd ė + Kp e = 0``,
-        so ``kp = ω²``; 100 gives ω = 10 rad/s).
+        Task stiffness, 1/s² (the closed-loop task is ``ë + Kd ė + Kp e = 0``).
     kd : float or (3,), optional
         Task damping, 1/s. Default ``2 √kp`` (critical damping).
     damping : float, default 10
-        ζ of the joint damping ``D = ζ M`` (1/s), applied in the null space
-        while the task runs and to the whole arm while it is suspended.
+        ζ of the joint damping ``D = ζ M`` (1/s).
+    posture_gain : float, default 0
+        κ of a posture stiffness ``κ M (q ⊖ q_rest)`` (1/s², mass-weighted
+        like the damping) acting where the damping does (the null space, or
+        the whole arm while the task is suspended): 0 is the paper's law; a
+        repeated task otherwise drifts in the null space.
+    q_rest : (nq,) array_like, optional
+        The rest posture. Default ``robot.q_home``.
+    switch : {"ramp", "step"}, default "ramp"
+        The switch m of eq. (17): a C¹ ramp between (1 − ramp) Δ and Δ, or the
+        paper's step (see the module docstring).
+    ramp : float, default 0.1
+        Width w of the ramp as a fraction of Δ, in (0, 1).
     m_filter : float, optional
-        Time constant (s) of the first-order low-pass filter on m; None or 0:
-        no filter. Needs ``dt``.
+        Time constant (s) of a first-order low-pass filter on m; None or 0:
+        no filter.
     dt : float, optional
-        Control period (s), for the filter; can also be given per call.
+        Control period (s); can also be given per call.
     x_desired : (3,) array_like, optional
-        Target of the tool point. Default: the tool point at the first call of
-        :meth:`torque` (or after :meth:`reset`).
+        Fixed target of the tool point. Default: the tool point at the first
+        call of :meth:`torque` (or after :meth:`reset`). Not with ``trajectory``.
+    trajectory : Trajectory or callable, optional
+        A time-varying task: ``trajectory(tau) -> (x, dx, ddx)`` in path time
+        (see :mod:`dangerfield.trajectory`).
+    speed_scaling : bool, default False
+        Scale the trajectory's speed to keep the predicted danger at most
+        ``speed_threshold`` (needs ``trajectory``).
+    speed_threshold : float or (N,), optional
+        Default ``(1 − 2 ramp) · thresholds``.
+    speed_rate : float, default 2
+        Largest |ṡ|, 1/s.
+    speed_lag : float, default 0.05
+        Time constant (s) with which s follows s*: ṡ = (s* − s)/lag, clipped.
 
     Attributes (after each :meth:`torque` call)
     -------------------------------------------
-    last_m : float
-        The m applied (filtered if there is a filter).
-    last_m_raw : float
-        m of eq. (17) before the filter.
-    last_danger : (N,) ndarray
-        CDF at each obstacle point r_j.
+    last_m, last_m_raw : float
+        The m applied, and before the filter.
+    last_danger, last_static, last_kinetic : (N,) ndarray
+        CDF at each worst point r_j and its static and kinetic parts.
     last_danger_vector : (N, 3) ndarray
         CDF⃗(r_j) of eq. (10).
     last_points : (N, 3) ndarray
-        The field points r_j (the obstacles, or the spheres' nearest points).
+        The worst points r_j.
+    last_obstacle_velocity : (N, 3) ndarray
+        The obstacle velocity subtracted for each obstacle.
     last_closest : (N, L, 3) ndarray
-        Point of each link closest to each obstacle.
+        Point of each link closest to each r_j.
     last_distance : (N,) ndarray
-        Distance from each r_j to the robot.
-    last_x : (3,) ndarray
-        The tool point; ``last_x_error`` = ``x_desired − last_x``.
+        Distance from each obstacle's surface to the robot's link capsules
+        (≤ 0: contact).
+    last_s, last_s_target : float
+        The speed scale applied and s* (1 without speed scaling).
+    last_tau : float
+        The trajectory's clock τ after the call.
+    last_status : str
+        ``"ok"``, ``"suspended"`` (m < 1) or ``"contact: obstacle j touches
+        link k"``.
+    last_x, last_x_desired : (3,) ndarray
+        The tool point and its target; ``last_x_error`` their difference.
     last_tau_task, last_tau_subtask : (n,) ndarray
         T_task and T_subtask of eq. (18).
-
-    Each call sets new arrays (never views of a workspace that a later call
-    overwrites); the empty ones of a call without obstacles are shared and
-    read-only.
     """
 
     def __init__(
@@ -244,9 +353,18 @@ class DangerFieldController:
         kp: ArrayLike = DEFAULT_KP,
         kd: Optional[ArrayLike] = None,
         damping: float = DEFAULT_DAMPING,
+        posture_gain: float = 0.0,
+        q_rest: Optional[ArrayLike] = None,
+        switch: str = "ramp",
+        ramp: float = DEFAULT_RAMP,
         m_filter: Optional[float] = None,
         dt: Optional[float] = None,
         x_desired: Optional[ArrayLike] = None,
+        trajectory: Optional[Union[Trajectory, callable]] = None,
+        speed_scaling: bool = False,
+        speed_threshold: Optional[ArrayLike] = None,
+        speed_rate: float = DEFAULT_SPEED_RATE,
+        speed_lag: float = DEFAULT_SPEED_LAG,
     ) -> None:
         if isinstance(robot, str):
             robot = _robots.load(robot)
@@ -254,23 +372,57 @@ class DangerFieldController:
             raise TypeError(
                 f"robot must be a dangerfield Robot or a name, got {type(robot).__name__}"
             )
+        if robot.nv < 3:
+            raise ValueError(
+                f"the controller's task is the tool point's 3-D position, which needs at least "
+                f"3 joints; robot {robot.name!r} has nv = {robot.nv}"
+            )
+        if robot.n_segments == 0:
+            raise ValueError(f"robot {robot.name!r} has no segments (its tool point is its base)")
         self.robot = robot
         self.k1, self.k2, self.gamma, self._w = _core.field_params(k1, k2, gamma, weighting)
         self.weighting = weighting
+        if not math.isfinite(self.k2 * self.gamma):
+            raise ValueError(
+                f"k2 * gamma must be finite (the weight of I2), got k2 = {self.k2!r}, "
+                f"gamma = {self.gamma!r}"
+            )
         self.k_F = _nonneg(k_F, "k_F")
         self.thresholds = _thresholds(thresholds)
         self.kp = kp
         self.kd = 2.0 * np.sqrt(self.kp) if kd is None else kd
         self.damping = _nonneg(damping, "damping")
+        self.posture_gain = _nonneg(posture_gain, "posture_gain")
+        self.q_rest = np.array(
+            robot.q_home if q_rest is None else _robots._vector(q_rest, "q_rest", robot.nq)
+        )
+        self.q_rest.setflags(write=False)
+        if switch not in SWITCHES:
+            raise ValueError(f"switch must be one of {SWITCHES}, got {switch!r}")
+        self.switch = switch
+        self.ramp = _positive(ramp, "ramp")
+        if self.ramp >= 1.0:
+            raise ValueError(f"ramp must be in (0, 1), got {ramp!r}")
         self.m_filter = (
             None if m_filter is None or float(m_filter) == 0.0 else _positive(m_filter, "m_filter")
         )
         self.dt = None if dt is None else _positive(dt, "dt")
+        if x_desired is not None and trajectory is not None:
+            raise ValueError("give x_desired or trajectory, not both")
+        if trajectory is not None and not isinstance(trajectory, Trajectory):
+            trajectory = Trajectory(trajectory)
+        self.trajectory = trajectory
+        self.speed_scaling = bool(speed_scaling)
+        if self.speed_scaling and trajectory is None:
+            raise ValueError("speed_scaling needs a trajectory to scale")
+        if speed_threshold is None:
+            self.speed_threshold = (1.0 - 2.0 * self.ramp) * self.thresholds
+        else:
+            self.speed_threshold = _thresholds(speed_threshold)
+        self.speed_rate = _positive(speed_rate, "speed_rate")
+        self.speed_lag = _positive(speed_lag, "speed_lag")
         self._x_desired_init = (
             None if x_desired is None else _robots._vector(x_desired, "x_desired", 3).copy()
-        )
-        self.x_desired: Optional[NDArray[np.float64]] = (
-            None if self._x_desired_init is None else self._x_desired_init.copy()
         )
 
         # Own model copy with a frame at the tool point, and own data.
@@ -285,56 +437,34 @@ class DangerFieldController:
         self.model = model
         self.data = model.createData()
         self.nq, self.nv = robot.nq, robot.nv
+        self.n_links = robot.n_segments
 
-        # The chain (Robot.chain_points): L + 1 points, each fixed in a joint's body.
-        chain_points = robot.chain_points
-        self._points = [
-            (int(j), None if not np.any(off) else np.array(off, dtype=float))
-            for j, off in chain_points
-        ]
-        self._n_points = len(self._points)
-        self.n_links = self._n_points - 1
-        nv = self.nv
-        support = np.zeros((model.njoints, nv))
-        for j in range(1, model.njoints):
-            for s in model.supports[j][1:]:
-                jm = model.joints[s]
-                support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
-        # (P, nv) / (L, nv): which dofs move each chain point / each link.
-        self._point_support = np.ascontiguousarray(support[[j for j, _ in self._points]])
-        self._seg_support = np.ascontiguousarray(support[np.asarray(robot.segment_joints)])
-
-        # Workspace.
         L = self.n_links
-        self._zeros = np.zeros(nv)
+        self._zeros = np.zeros(self.nv)
         self._zeros.setflags(write=False)
-        self._no_points = np.zeros((0, 3))
-        self._no_values = np.zeros(0)
-        self._no_closest = np.zeros((0, L, 3))
-        for a in (self._no_points, self._no_values, self._no_closest):
-            a.setflags(write=False)
-        self._last_parts = None
-        self.last_m = 1.0
-        self.last_m_raw = 1.0
-        self._m_state: Optional[float] = None
+        self._no_rows = np.zeros((0, 13))
+        self._no_rows.setflags(write=False)
+        self.reset()
         self.last_danger = np.zeros(0)
+        self.last_static = np.zeros(0)
+        self.last_kinetic = np.zeros(0)
         self.last_danger_vector = np.zeros((0, 3))
         self.last_points = np.zeros((0, 3))
+        self.last_obstacle_velocity = np.zeros((0, 3))
         self.last_closest = np.zeros((0, L, 3))
         self.last_distance = np.zeros(0)
         self.last_x = np.zeros(3)
+        self.last_x_desired = np.zeros(3)
         self.last_x_error = np.zeros(3)
-        self.last_tau_subtask = np.zeros(nv)
+        self.last_tau_subtask = np.zeros(self.nv)
+        self.last_status = "ok"
 
         # The tool point frame must be the chain's last point.
         q0 = np.array(robot.q_home, dtype=float)
         pin.forwardKinematics(self.model, self.data, q0)
-        expected = robot.segment_points(q0)
-        pos = self._chain_positions()
-        if expected.shape != pos.shape or not np.allclose(expected, pos, atol=1e-12):
-            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
         pin.updateFramePlacement(self.model, self.data, self._tool_frame)
-        if not np.allclose(self.data.oMf[self._tool_frame].translation, expected[-1], atol=1e-12):
+        pos = robot.chain_positions(self.data)
+        if not np.allclose(self.data.oMf[self._tool_frame].translation, pos[-1], atol=1e-12):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
 
     @property
@@ -345,7 +475,6 @@ class DangerFieldController:
     @kp.setter
     def kp(self, value: ArrayLike) -> None:
         self._kp = _gain(value, "kp")
-        self._kp3 = tuple(self._kp.tolist())
 
     @property
     def kd(self) -> NDArray[np.float64]:
@@ -355,78 +484,47 @@ class DangerFieldController:
     @kd.setter
     def kd(self, value: ArrayLike) -> None:
         self._kd = _gain(value, "kd")
-        self._kd3 = tuple(self._kd.tolist())
 
     def __repr__(self) -> str:
         return (
             f"DangerFieldController({self.robot.name!r}, thresholds={_fmt(self.thresholds)}, "
             f"k_F={self.k_F:g}, k1={self.k1:g}, k2={self.k2:g}, gamma={self.gamma:g}, "
             f"kp={_fmt(self.kp)}, kd={_fmt(self.kd)}, damping={self.damping:g}, "
-            f"m_filter={self.m_filter})"
+            f"switch={self.switch!r}, m_filter={self.m_filter}, "
+            f"speed_scaling={self.speed_scaling})"
         )
 
     # ------------------------------------------------------------------ state
 
     def reset(self) -> None:
-        """Forget the filter state and the default target (re-taken at the next call)."""
-        self._m_state = None
+        """Forget the filter state, the default target, the trajectory's clock
+        and the speed scale (re-taken at the next call)."""
+        self._m_state: Optional[float] = None
         self.x_desired = None if self._x_desired_init is None else self._x_desired_init.copy()
-
-    def _chain_positions(self) -> NDArray[np.float64]:
-        """The chain points (P, 3) from ``data.oMi`` (kinematics already run)."""
-        # tolist() once: indexing the placements one by one costs ~1 µs each.
-        oMi = self.data.oMi.tolist()
-        return np.array(
-            [oMi[j].translation if loc is None else oMi[j].act(loc) for j, loc in self._points]
-        )
+        self._warm: Optional[NDArray[np.float64]] = None
+        self.last_tau = 0.0
+        self.last_s = 1.0
+        self.last_s_target = 1.0
+        self._s_dot = 0.0
+        self.last_m = 1.0
+        self.last_m_raw = 1.0
+        self._last_parts = None
 
     # ------------------------------------------------------------------ inputs
 
-    def _obstacles(self, obstacles, radii, *, lean: bool = False):
-        """Checked (N, 3) obstacles and (N,) radii or None.
-
-        With ``lean``, float64 arrays of the right shapes pass without the
-        finiteness and sign checks (see :meth:`torque`).
-        """
-        if obstacles is None:
-            pts = self._no_points
-        elif (
-            type(obstacles) is np.ndarray
-            and obstacles.dtype == np.float64
-            and obstacles.ndim == 2
-            and obstacles.shape[1] == 3
-            and (lean or math.isfinite(obstacles.sum()))
-        ):
-            pts = obstacles
+    def _obstacle_rows(self, obstacles, radii) -> NDArray[np.float64]:
+        if isinstance(obstacles, Obstacles) and radii is None:
+            rows = obstacles.rows
+        elif obstacles is None and radii is None:
+            rows = self._no_rows
         else:
-            pts = _robots._real_array(obstacles, "obstacles")
-            if pts.shape == (3,):
-                pts = pts.reshape(1, 3)
-            elif pts.shape == (0,):
-                pts = pts.reshape(0, 3)
-            if pts.ndim != 2 or pts.shape[1] != 3:
-                raise ValueError(f"obstacles must have shape (N, 3) or (3,), got {pts.shape}")
-        n = pts.shape[0]
-        if isinstance(self.thresholds, np.ndarray) and self.thresholds.shape[0] != n:
+            rows = as_obstacles(obstacles, radii).rows
+        th = self.thresholds
+        if isinstance(th, np.ndarray) and th.shape[0] != rows.shape[0]:
             raise ValueError(
-                f"obstacles must have {self.thresholds.shape[0]} rows (one per threshold), "
-                f"got shape {pts.shape}"
+                f"obstacles must number {th.shape[0]} (one per threshold), got {rows.shape[0]}"
             )
-        if radii is not None and not (
-            type(radii) is np.ndarray
-            and radii.dtype == np.float64
-            and radii.shape == (n,)
-            and (lean or (radii.min(initial=0.0) >= 0.0 and math.isfinite(radii.sum())))
-        ):
-            r = _robots._real_array(np.atleast_1d(radii), "radii")
-            if r.shape == (1,) and np.ndim(radii) == 0:
-                r = np.full(n, float(r[0]))
-            if r.shape != (n,):
-                raise ValueError(f"radii must be a scalar or have shape ({n},), got {r.shape}")
-            if np.any(r < 0):
-                raise ValueError(f"radii must be >= 0, got {r.tolist()}")
-            radii = r
-        return pts, radii
+        return rows
 
     # ------------------------------------------------------------------ model
 
@@ -464,11 +562,12 @@ class DangerFieldController:
         self,
         q: ArrayLike,
         dq: ArrayLike,
-        obstacles: Optional[ArrayLike] = None,
+        obstacles: Union[Obstacles, ArrayLike, None] = None,
         x_desired: Optional[ArrayLike] = None,
         *,
         radii: Optional[ArrayLike] = None,
         dt: Optional[float] = None,
+        speed_scale: Optional[float] = None,
     ) -> NDArray[np.float64]:
         """Joint torques T of eq. (18), (n,).
 
@@ -478,144 +577,188 @@ class DangerFieldController:
             Configuration (rad).
         dq : (nv,) array_like
             Joint velocity (rad/s).
-        obstacles : (N, 3) or (3,) array_like, optional
-            The obstacle points r_j nearest the robot (world frame, m), or
-            sphere centres when ``radii`` is given. None or (0, 3): no obstacle
-            (m = 1, no subtask).
+        obstacles : Obstacles or (N, 3) array_like, optional
+            The obstacles (see :mod:`dangerfield.obstacles`); (N, 3) points at
+            rest, or spheres with ``radii``. None: no obstacle (m = 1, no
+            subtask).
         x_desired : (3,) array_like, optional
-            Target of the tool point for this call. Default: the controller's
-            ``x_desired`` (the tool point at the first call unless given).
+            Target of the tool point for this call (not with a trajectory).
         radii : float or (N,) array_like, optional
-            The obstacles are spheres with these radii (m); see the module
-            docstring.
+            With (N, 3) ``obstacles``: they are spheres with these radii (m).
         dt : float, optional
-            Control period (s) for the m filter; default the constructor's.
+            Control period (s); default the constructor's.
+        speed_scale : float, optional
+            Impose the trajectory's speed scale s ∈ [0, 1] for this period
+            (instead of speed scaling's, or of 1).
 
         Raises
         ------
         ValueError
-            A wrong shape or a non-finite value in q, dq, obstacles, radii or
-            x_desired (the message names it), or a filter without a period.
+            A wrong shape or a non-finite value in any input (the message
+            names it), a period missing where it is needed, or a state at which
+            the torque cannot be computed (a kinematic singularity of the task;
+            never a non-finite torque).
         """
-        # Float64 arrays of the right shapes pass unchecked for finiteness (and
-        # radii for sign): Pinocchio propagates NaN, the Rust core rejects
-        # non-finite obstacles, radii, velocities and Jacobians, and the torque
-        # is checked. Only when something fails are the inputs checked in full,
-        # for a message that names the bad one.
         q = _check_shape(q, "q", self.nq)
         dq = _check_shape(dq, "dq", self.nv)
-        pts, radii = self._obstacles(obstacles, radii, lean=True)
+        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
+            _robots._real_array(q, "q")
+            _robots._real_array(dq, "dq")
+        rows = self._obstacle_rows(obstacles, radii)
         if x_desired is not None:
+            if self.trajectory is not None:
+                raise ValueError("x_desired cannot be given to a controller with a trajectory")
             x_desired = _robots._vector(x_desired, "x_desired", 3)
         if dt is None:
             dt = self.dt
         elif not (isinstance(dt, float) and dt > 0 and math.isfinite(dt)):
             dt = _positive(dt, "dt")
-        if self.m_filter is not None and dt is None:
+        if dt is None and (
+            self.m_filter is not None or self.trajectory is not None or self.speed_scaling
+        ):
             raise ValueError(
-                "m_filter needs the control period: give dt= to the constructor or to torque()"
+                "this controller needs the control period (a filter on m, a trajectory or "
+                "speed scaling): give dt= to the constructor or to torque()"
             )
-        try:
-            return self._torque(q, dq, pts, radii, x_desired, dt)
-        except ValueError:
-            _recheck(q, dq, pts, radii)  # raises for a non-finite input
-            raise
+        if speed_scale is not None:
+            s = float(speed_scale)
+            if not (0.0 <= s <= 1.0):
+                raise ValueError(f"speed_scale must be in [0, 1], got {speed_scale!r}")
+            speed_scale = s
+        return self._torque(q, dq, rows, x_desired, dt, speed_scale)
 
-    def _torque(
-        self,
-        q: NDArray[np.float64],
-        dq: NDArray[np.float64],
-        pts: NDArray[np.float64],
-        radii: Optional[NDArray[np.float64]],
-        x_desired: Optional[NDArray[np.float64]],
-        dt: Optional[float],
-    ) -> NDArray[np.float64]:
-        """:meth:`torque` on checked inputs (the simulation's fast path).
-
-        ``q`` (nq,), ``dq`` (nv,) finite float64; ``pts`` (N, 3) finite float64
-        (N matching the thresholds); ``radii`` None or (N,) finite, >= 0;
-        ``x_desired`` None or (3,) finite; ``dt`` None or > 0 (not None with a
-        filter). Nothing here re-checks them.
-        """
+    def _torque(self, q, dq, rows, x_desired, dt, speed_scale) -> NDArray[np.float64]:
         model, data = self.model, self.data
+        robot = self.robot
         # Dynamics first (they rewrite the kinematics in data with q̈ = 0 and
         # gravity), then the kinematics with q̈ = 0 (data.a = bias
-        # accelerations) and the world-frame joint Jacobians data.J. Pinocchio
-        # returns M, M⁻¹ and b + g as fresh arrays.
+        # accelerations) and the world-frame joint Jacobians data.J.
         M = pin.crba(model, data, q)
         Minv = pin.computeMinverse(model, data, q)
         nle = pin.nonLinearEffects(model, data, q, dq)
         pin.forwardKinematics(model, data, q, dq, self._zeros)
-        pos = self._chain_positions()
+        pos = robot.chain_positions(data)
         f = self._tool_frame
         dJdq = pin.getFrameClassicalAcceleration(model, data, f, _LWA).linear
         pin.computeJointJacobians(model, data)
         J = pin.getFrameJacobian(model, data, f, _LWA)[:3]  # (3, nv)
-
         x = pos[-1]  # the tool point is the chain's last point
+        MiJt = Minv @ J.T  # (n, 3)
+        S = J @ MiJt  # A⁻¹
 
-        # ---- danger subtask (eqs. 10, 17, 19), in one call of the Rust core:
-        # chain point velocities, closest points, the spheres' nearest points,
-        # CDF and ∇CDF there, CDF⃗ and T_subtask = Σ_j Σ_k J(q, j, k)ᵀ k_F CDF⃗(r_j).
-        if pts.shape[0]:
-            closest, field_pts, distance, values, dvec, tau_sub = _core.chain_subtask(
-                pts,
-                radii,
+        # ---- the task's target: fixed, or the trajectory at its clock τ
+        traj = self.trajectory
+        if traj is None:
+            if self.x_desired is None:
+                self.x_desired = x.copy()
+            xd = self.x_desired if x_desired is None else x_desired
+            vd = ad = None
+            x1 = None
+        else:
+            xd, x1, x2 = traj(self.last_tau)
+
+        # ---- danger subtask (eqs. 10, 17, 19), in one call of the Rust core
+        n_obs = rows.shape[0]
+        if n_obs:
+            warm = self._warm if self._warm is not None and len(self._warm) == n_obs else None
+            dq_nominal = None
+            if self.speed_scaling:
+                # The joint velocity of the path at full rate: J̄ x'(τ) = M⁻¹Jᵀ A x'.
+                dq_nominal = MiJt @ _solve3(S, *x1.tolist())
+            (
+                points,
+                v_obs,
+                static,
+                kinetic,
+                values,
+                dvec,
+                distance,
+                nearest,
+                k_obs,
+                k_nom,
+                closest,
+                tau_sub,
+            ) = _core.chain_subtask(
+                rows,
+                warm,
                 pos,
+                robot.link_radii,
                 data.J,
                 dq,
-                self._point_support,
-                self._seg_support,
+                dq_nominal,
+                robot.point_support,
+                robot.segment_support,
                 self.k_F,
                 self.k1,
                 self.k2,
                 self.gamma,
                 self._w,
             )
-            th = self.thresholds
-            if type(th) is float:
-                m_raw = 1.0 if values.max() <= th else 0.0
-            else:
-                m_raw = 1.0 if bool((values <= th).all()) else 0.0
+            self._warm = points
+            m_raw = self._switch(values)
         else:
-            field_pts = pts
-            values = self._no_values
-            dvec = self._no_points
-            closest = self._no_closest
-            distance = self._no_values
-            m_raw = 1.0
+            points = v_obs = dvec = np.zeros((0, 3))
+            static = kinetic = values = distance = k_obs = k_nom = np.zeros(0)
+            nearest = np.zeros(0, dtype=np.int64)
+            closest = np.zeros((0, self.n_links, 3))
             tau_sub = self._zeros
+            m_raw = 1.0
 
-        # ---- switch (eq. 17) and filter
+        # ---- filter
         if self.m_filter is None or self._m_state is None:
             m = m_raw
         else:
-            alpha = -math.expm1(-dt / self.m_filter)  # type: ignore[operator]
+            alpha = -math.expm1(-dt / self.m_filter)
             m = self._m_state + alpha * (m_raw - self._m_state)
         self._m_state = m
+
+        # ---- speed scale and the trajectory's clock
+        s_target = 1.0
+        if traj is not None:
+            s_old = self.last_s
+            if speed_scale is not None:
+                s, s_dot = speed_scale, (speed_scale - s_old) / dt
+            elif self.speed_scaling:
+                s_target = _speed_target(self.speed_threshold, static, k_obs, k_nom)
+                s_dot = min(
+                    max((s_target - s_old) / self.speed_lag, -self.speed_rate), self.speed_rate
+                )
+                s = min(max(s_old + s_dot * dt, 0.0), 1.0)
+                s_dot = (s - s_old) / dt
+            else:
+                s, s_dot = 1.0, 0.0
+            # The clock runs at the rate s·m: a (partly) suspended task waits
+            # on its path instead of being pulled along it into the danger.
+            # The feed-forward takes ṡ but not ṁ, which the ramp may change
+            # within a few periods; the PD terms absorb it.
+            rate = s * m
+            vd = rate * x1
+            ad = (rate * rate) * x2 + (s_dot * m) * x1
+            self.last_s = s
+            self.last_tau = self.last_tau + rate * dt
+        self.last_s_target = s_target
 
         # ---- task (eqs. 14–16) and the law (18), as
         # T = b + g + u + m Jᵀ A (ẍ* − J̇q̇ − J M⁻¹ u),  u = T_subtask − D q̇
         # (J̄ᵀ u = A J M⁻¹ u, so [(1 − m) I + m Nᵀ] u = u − m Jᵀ A J M⁻¹ u).
-        if self.x_desired is None:
-            self.x_desired = x.copy()
-        xd = self.x_desired if x_desired is None else x_desired
-        MiJt = Minv @ J.T  # (n, 3)
-        S = J @ MiJt  # A⁻¹
         err = xd - x
-        # ẍ* − J̇q̇ = Kp e − Kd ẋ − J̇q̇, in Python floats (3-vectors).
-        kp0, kp1, kp2 = self._kp3
-        kd0, kd1, kd2 = self._kd3
-        e0, e1, e2 = err.tolist()
-        v0, v1, v2 = (J @ dq).tolist()
-        a0, a1, a2 = dJdq.tolist()
-        w0 = (kp0 * e0 - kd0 * v0 - a0, kp1 * e1 - kd1 * v1 - a1, kp2 * e2 - kd2 * v2 - a2)
+        xdot = J @ dq
+        w0 = self._kp * err - dJdq
+        if vd is None:
+            w0 -= self._kd * xdot
+        else:
+            w0 += self._kd * (vd - xdot) + ad
         d_dq = self.damping * (M @ dq)  # D q̇
+        if self.posture_gain:
+            # D q̇ + κ M (q ⊖ q_rest): damping and posture stiffness together.
+            d_dq = M @ (
+                self.damping * dq + self.posture_gain * pin.difference(model, self.q_rest, q)
+            )
         u = tau_sub - d_dq
         if m == 0.0:
             tau = nle + u
         else:
-            s0, s1, s2 = (u @ MiJt).tolist()  # J M⁻¹ u
+            s0, s1, s2 = (u @ MiJt).tolist()
             y = _solve3(S, w0[0] - s0, w0[1] - s1, w0[2] - s2)  # A (ẍ* − J̇q̇ − J M⁻¹ u)
             tau = nle + u + (J.T @ y if m == 1.0 else m * (J.T @ y))
         if not math.isfinite(tau @ tau):
@@ -624,18 +767,44 @@ class DangerFieldController:
                 "the gains are out of range (a diverging simulation?)"
             )
 
+        contact = np.flatnonzero(distance <= 0.0)
+        if contact.size:
+            j = int(contact[0])
+            self.last_status = (
+                f"contact: obstacle {j} touches link {int(nearest[j])} "
+                f"(distance {float(distance[j]):.3g} m)"
+            )
+        elif m < 1.0:
+            self.last_status = "suspended"
+        else:
+            self.last_status = "ok"
         self.last_m = m
         self.last_m_raw = m_raw
         self.last_danger = values
+        self.last_static = static
+        self.last_kinetic = kinetic
         self.last_danger_vector = dvec
-        self.last_points = field_pts
+        self.last_points = points
+        self.last_obstacle_velocity = v_obs
         self.last_closest = closest
         self.last_distance = distance
         self.last_x = x
+        self.last_x_desired = np.array(xd, dtype=float)
         self.last_x_error = err
         self.last_tau_subtask = tau_sub
         self._last_parts = (nle, J, MiJt, S, w0, d_dq)
         return tau
+
+    def _switch(self, values: NDArray[np.float64]) -> float:
+        """m of eq. (17) from the dangers at the obstacles: the step or the ramp."""
+        th = self.thresholds
+        if self.switch == "step":
+            return 1.0 if bool(np.all(values <= th)) else 0.0
+        with np.errstate(invalid="ignore"):
+            u = (th - values) / (self.ramp * th)
+        # An infinite threshold never suspends, whatever the danger (inf − inf).
+        u = np.where(np.isinf(th), np.inf, u)
+        return _smoothstep(float(np.min(u)))
 
     @property
     def last_tau_task(self) -> NDArray[np.float64]:
@@ -648,15 +817,14 @@ class DangerFieldController:
         return nle - d_dq + J.T @ _solve3(S, w0[0] + s0, w0[1] + s1, w0[2] + s2)
 
 
-def _recheck(q, dq, pts, radii) -> None:
-    """Raise the ValueError of the first non-finite (or negative radius) input."""
-    _robots._real_array(q, "q")
-    _robots._real_array(dq, "dq")
-    _robots._real_array(pts, "obstacles")
-    if radii is not None:
-        r = _robots._real_array(radii, "radii")
-        if np.any(r < 0):
-            raise ValueError(f"radii must be >= 0, got {r.tolist()}")
+def _speed_target(threshold, static, k_obs, k_nom) -> float:
+    """s* = min_j clamp((Δ_s − S − K_o)/K₁, 0, 1) over obstacles with K₁ > 0."""
+    moving = k_nom > 0.0
+    if not np.any(moving):
+        return 1.0
+    th = threshold if np.ndim(threshold) == 0 else np.asarray(threshold)[moving]
+    room = (th - static[moving] - k_obs[moving]) / k_nom[moving]
+    return float(min(max(np.min(room), 0.0), 1.0))
 
 
 def _solve3(S: NDArray[np.float64], x: float, y: float, z: float) -> NDArray[np.float64]:
@@ -685,29 +853,6 @@ def _solve3(S: NDArray[np.float64], x: float, y: float, z: float) -> NDArray[np.
             (C * x + (b * g - a * h) * y + (a * e - b * d) * z) * r,
         ]
     )
-
-
-def _thresholds(value: ArrayLike) -> Union[float, NDArray[np.float64]]:
-    """Δ_j: a number >= 0 (``inf`` allowed) or an (N,) array of them."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"thresholds must be a number or an (N,) array, got {value!r}") from None
-    if arr.ndim > 1:
-        raise ValueError(f"thresholds must be a scalar or have shape (N,), got {arr.shape}")
-    if np.any(np.isnan(arr)) or np.any(arr < 0):
-        raise ValueError(f"thresholds must be >= 0 (inf allowed), got {arr.tolist()}")
-    return float(arr) if arr.ndim == 0 else arr
-
-
-def _positive(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
 
 
 def _fmt(value) -> str:

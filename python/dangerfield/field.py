@@ -32,6 +32,7 @@ from ._core import (
     cumulative_field_gradient,
     danger_vector,
     elementary_field,
+    field_parts,
     link_integrals,
 )
 
@@ -40,8 +41,42 @@ __all__ = [
     "cumulative_field_gradient",
     "danger_vector",
     "elementary_field",
+    "field_parts",
     "link_integrals",
+    "speed_scale",
 ]
+
+
+def speed_scale(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    threshold: float,
+    k1: float = 1.0,
+    k2: float = 1.0,
+    gamma: float = 1.0,
+    weighting: str = "parameter",
+):
+    """The speed scale s* ∈ [0, 1] that keeps the danger at each point at most ``threshold``.
+
+    With the links' velocities scaled by s the field is ``S + s K``
+    (:func:`field_parts`), so ``s* = clamp((threshold − S) / K, 0, 1)`` where
+    the kinetic part K > 0; where K ≤ 0 moving does not raise the danger and
+    s* = 1 (also when S alone exceeds the threshold: slowing down cannot
+    help there). Same arguments as :func:`cumulative_field`, plus
+    ``threshold`` (> 0, field units). Returns (N,) (a float for one point).
+    """
+    th = float(threshold)
+    if not (th > 0 and np.isfinite(th)):
+        raise ValueError(f"threshold must be a finite number > 0, got {threshold!r}")
+    S, K = field_parts(points, r_a, v_a, r_b, v_b, k1=k1, k2=k2, gamma=gamma, weighting=weighting)
+    S, K = np.asarray(S, dtype=float), np.asarray(K, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(K > 0, np.clip((th - S) / np.where(K > 0, K, 1.0), 0.0, 1.0), 1.0)
+    return float(s) if s.ndim == 0 else s
 
 
 def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

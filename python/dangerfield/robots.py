@@ -65,6 +65,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from . import _core
 from . import field as _field
 
 __all__ = ["KNOWN_ROBOTS", "Robot", "load"]
@@ -134,6 +135,13 @@ class Robot:
     q_home : (nq,) array_like, optional
         A default configuration. Default ``pinocchio.neutral(model)``, which
         may be singular.
+    link_radii : float, (L,) array_like or dict, optional
+        The radius of each segment's capsule, metres (default 0), or a dict
+        from joint names to the radius of the segments their bodies carry
+        (others 0): used for
+        contact and distances (:meth:`distances`), never for the field, which
+        is the paper's, of the segments themselves. :func:`load` sets them
+        (see "Link radii" in the module docstring).
 
     Attributes
     ----------
@@ -153,6 +161,10 @@ class Robot:
     chain_points : tuple of (int, (3,) ndarray)
         The L + 1 chain points as (joint id, offset in that joint's frame);
         see :attr:`chain_points`.
+    link_radii : (L,) ndarray
+        The segments' capsule radii, metres.
+    point_support, segment_support : (L+1, nv), (L, nv) ndarrays
+        1 where a dof moves a chain point / a segment, else 0.
     """
 
     def __init__(
@@ -163,6 +175,7 @@ class Robot:
         tool_offset: Optional[ArrayLike] = None,
         name: Optional[str] = None,
         q_home: Optional[ArrayLike] = None,
+        link_radii: Optional[ArrayLike] = None,
     ) -> None:
         if not isinstance(model, pin.Model):
             raise TypeError(f"model must be a pinocchio.Model, got {type(model).__name__}")
@@ -221,6 +234,25 @@ class Robot:
         self.segment_joints = np.array([full[i - 1][0] for i in kept[1:]], dtype=np.intp)
         self.segment_joints.setflags(write=False)
         self.n_segments = len(self.segment_joints)
+        if isinstance(link_radii, dict):
+            unknown = [name for name in link_radii if not model.existJointName(name)]
+            if unknown:
+                raise ValueError(f"link_radii names unknown joints: {unknown}")
+            link_radii = [
+                link_radii.get(str(model.names[int(j)]), 0.0) for j in self.segment_joints
+            ]
+        self.link_radii = _link_radii(link_radii, self.n_segments)
+
+        # Which dofs move each chain point and each segment: (P, nv) and (L, nv).
+        support = np.zeros((model.njoints, self.nv))
+        for j in range(1, model.njoints):
+            for s in model.supports[j][1:]:
+                jm = model.joints[s]
+                support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        self.point_support = np.ascontiguousarray(support[self._point_joints])
+        self.segment_support = np.ascontiguousarray(support[np.asarray(self.segment_joints)])
+        for a in (self.point_support, self.segment_support):
+            a.setflags(write=False)
 
         # Workspace.
         n_points = len(kept)
@@ -233,7 +265,8 @@ class Robot:
     def __repr__(self) -> str:
         return (
             f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tip_frame={self.tip_frame_name!r}, "
-            f"tool_offset={self.tool_offset.tolist()}, segments={self.n_segments})"
+            f"tool_offset={self.tool_offset.tolist()}, segments={self.n_segments}, "
+            f"link_radii={[round(float(r), 4) for r in self.link_radii]})"
         )
 
     @property
@@ -260,6 +293,24 @@ class Robot:
         return _vector(dq, "dq", self.nv)
 
     # ---- kinematics
+
+    def chain_positions(self, data: pin.Data) -> NDArray[np.float64]:
+        """The L + 1 chain points, (L+1, 3), from ``data.oMi``.
+
+        ``data`` is any ``pinocchio.Data`` of this robot's model (or of a copy
+        with frames added) on which the forward kinematics have run; the
+        controller passes its own.
+        """
+        # tolist() once: indexing the placements one by one costs ~1 µs each.
+        oMi = data.oMi.tolist()
+        return np.array(
+            [
+                oMi[j].translation if origin else oMi[j].act(local)
+                for j, origin, local in zip(
+                    self._point_joints, self._point_is_origin, self._point_local
+                )
+            ]
+        ).reshape(-1, 3)
 
     def _fill_positions(self) -> None:
         """Chain points into ``_pos`` from ``data.oMi`` (kinematics already run)."""
@@ -343,14 +394,19 @@ class Robot:
         """
         q = self._q(q)
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
         j = self._tip_joint
-        if j == 0:
+        if j == 0 or self.nv == 0:
             return np.zeros((3, self.nv))
-        J = pin.getJointJacobian(model, data, j, _LWA)
+        pin.computeJointJacobians(model, data, q)
+        J = self._joint_jacobian(j)
         M = data.oMi[j]
         r = M.rotation @ self._tool_local  # from the joint origin to the tool point
         return J[:3] + np.cross(J[3:].T, r).T
+
+    def _joint_jacobian(self, j: int) -> NDArray[np.float64]:
+        """Joint j's world-aligned Jacobian (6, nv) after computeJointJacobians
+        (Pinocchio returns a (6,) vector for nv = 1)."""
+        return np.asarray(pin.getJointJacobian(self.model, self.data, j, _LWA)).reshape(6, self.nv)
 
     def closest_points(
         self, q: ArrayLike, points: ArrayLike
@@ -408,7 +464,10 @@ class Robot:
         q = self._q(q)
         pts, single = _points(points)
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)  # also runs the kinematics
+        if self.nv == 0:
+            pin.forwardKinematics(model, data, q)
+        else:
+            pin.computeJointJacobians(model, data, q)  # also runs the kinematics
         self._fill_positions()
         closest, _, _ = self._closest(pts)
         jv, jw, origins = self._jv, self._jw, self._origins
@@ -418,7 +477,7 @@ class Robot:
                 jw[k] = 0.0
                 origins[k] = 0.0
                 continue
-            J = pin.getJointJacobian(model, data, int(j), _LWA)
+            J = self._joint_jacobian(int(j))
             jv[k] = J[:3]
             jw[k] = J[3:]
             origins[k] = data.oMi[int(j)].translation
@@ -427,6 +486,20 @@ class Robot:
         cross = np.cross(jw.transpose(0, 2, 1)[None, :, :, :], r[:, :, None, :])  # (N, L, nv, 3)
         jac = jv[None, :, :, :] + cross.transpose(0, 1, 3, 2)
         return jac[0] if single else jac
+
+    def distances(self, q: ArrayLike, obstacles) -> NDArray[np.float64]:
+        """Distances between obstacles and the links' capsules, (N, L), metres.
+
+        ``obstacles``: a :class:`dangerfield.obstacles.Obstacles` or (N, 3)
+        points. Entry ``[j, k]`` is the distance between obstacle j's surface
+        and segment k's capsule (its radius :attr:`link_radii`); ≤ 0 is contact.
+        """
+        from .obstacles import as_obstacles
+
+        q = self._q(q)
+        obs = as_obstacles(obstacles)
+        pin.forwardKinematics(self.model, self.data, q)
+        return _core.link_distances(obs.rows, self.chain_positions(self.data), self.link_radii)
 
     # ---- the danger field of the robot
 
@@ -477,6 +550,25 @@ class Robot:
         return _field.danger_vector(
             points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
         )
+
+
+def _link_radii(value: Optional[ArrayLike], n: int) -> NDArray[np.float64]:
+    if value is None:
+        out = np.zeros(n)
+    else:
+        out = _real_array(np.atleast_1d(value), "link_radii")
+        if out.shape == (1,) and np.ndim(value) == 0:
+            out = np.full(n, float(out[0]))
+        if out.shape != (n,):
+            raise ValueError(
+                f"link_radii must be a scalar or have shape ({n},) (one per segment), "
+                f"got {out.shape}"
+            )
+        if np.any(out < 0):
+            raise ValueError(f"link_radii must be >= 0, got {out.tolist()}")
+        out = out.copy()
+    out.setflags(write=False)
+    return out
 
 
 def _frame_id(model: pin.Model, tip_frame: Union[str, int, None]) -> int:
@@ -538,6 +630,17 @@ _PUMA560_DYN = (
 _PUMA560_QLIM_DEG = ((-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266))
 _PUMA560_QN = (0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0)
 _PUMA560_TOOL = (0.0, 0.0, 0.2)
+# Capsule radii of the segments each joint's body carries (pedestal column,
+# upper arm, shoulder offset, forearm, wrist, tool), metres: the Puma 560's
+# housings, from its published dimensions, rounded up.
+_PUMA560_RADII = {
+    "joint1": 0.10,
+    "joint2": 0.09,
+    "joint3": 0.08,
+    "joint4": 0.06,
+    "joint5": 0.05,
+    "joint6": 0.04,
+}
 
 
 def _dh_transform(d: float, a: float, alpha: float) -> pin.SE3:
@@ -625,6 +728,85 @@ def _urdf_model(path: Path) -> pin.Model:
         raise ValueError(f"could not build a model from the URDF file {path}: {exc}") from None
 
 
+def collision_radii(
+    robot: "Robot", urdf: Union[str, "os.PathLike[str]"], package_dirs=()
+) -> NDArray[np.float64]:
+    """Capsule radii of a robot's segments from a URDF's collision geometry, (L,).
+
+    Each segment's radius is the smallest that makes its capsule (at
+    ``robot.q_home``) contain the collision geometry assigned to it: the
+    geometry of the bodies that carry the segment, and that of a body that
+    carries none (its joint origin merged with a neighbour's) goes to the
+    nearest segment. Meshes count by their vertices, spheres and capsules by
+    their centres plus radius, cylinders by their rim, boxes by their corners.
+    A segment with no geometry gets 0; a URDF without collision geometry, or
+    whose meshes cannot be loaded, gives zeros.
+    """
+    path = Path(os.fspath(urdf))
+    L = robot.n_segments
+    try:
+        geom = pin.buildGeomFromUrdf(
+            robot.model,
+            str(path),
+            pin.GeometryType.COLLISION,
+            package_dirs=[str(d) for d in package_dirs] or None,
+        )
+    except Exception:  # no or unloadable collision geometry: no radii from it
+        return np.zeros(L)
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, robot.q_home)
+    chain = robot.chain_positions(data)
+    a, e = chain[:-1], chain[1:] - chain[:-1]
+    carried = {}
+    for k, j in enumerate(robot.segment_joints):
+        carried.setdefault(int(j), []).append(k)
+    radii = np.zeros(L)
+    for obj in geom.geometryObjects:
+        local, pad = _geometry_points(obj.geometry)
+        if local is None:
+            continue
+        world = data.oMi[obj.parentJoint] * obj.placement
+        pts = local @ world.rotation.T + world.translation  # (n, 3)
+        w = pts[:, None, :] - a[None]
+        t = np.clip(np.einsum("nlk,lk->nl", w, e) / np.einsum("lk,lk->l", e, e), 0.0, 1.0)
+        dist = np.linalg.norm(w - t[:, :, None] * e[None], axis=2)  # (n, L)
+        segs = carried.get(int(obj.parentJoint))
+        sub = dist if segs is None else dist[:, segs]
+        owner = np.argmin(sub, axis=1)
+        ids = np.arange(L) if segs is None else np.asarray(segs)
+        for k in np.unique(owner):
+            radii[ids[k]] = max(radii[ids[k]], float(sub[owner == k, k].max()) + pad)
+    return radii
+
+
+def _geometry_points(shape):
+    """Points (n, 3) in the shape's frame whose capsule cover is the shape's,
+    and the padding to add to their distances; (None, 0) for unknown shapes."""
+    kind = type(shape).__name__
+    if kind.startswith("BVHModel") or kind.startswith("Convex"):
+        try:
+            return np.asarray(shape.vertices(), dtype=float).reshape(-1, 3), 0.0
+        except Exception:
+            return None, 0.0
+    if kind == "Sphere":
+        return np.zeros((1, 3)), float(shape.radius)
+    if kind == "Capsule":
+        h = float(shape.halfLength)
+        return np.array([[0.0, 0.0, -h], [0.0, 0.0, h]]), float(shape.radius)
+    if kind == "Cylinder":
+        h, r = float(shape.halfLength), float(shape.radius)
+        ang = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+        rim = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.zeros_like(ang)])
+        return np.vstack([rim + [0.0, 0.0, -h], rim + [0.0, 0.0, h]]), 0.0
+    if kind == "Box":
+        hx, hy, hz = (float(x) for x in np.asarray(shape.halfSide))
+        c = np.array(
+            [[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        )
+        return c, 0.0
+    return None, 0.0
+
+
 def _panda() -> Tuple[pin.Model, dict]:
     path = _example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     full = _urdf_model(path)
@@ -632,6 +814,7 @@ def _panda() -> Tuple[pin.Model, dict]:
     model = pin.buildReducedModel(full, locked, pin.neutral(full))
     model.name = "panda"
     defaults = dict(
+        urdf=path,
         tip_frame="panda_hand",
         tool_offset=(0.0, 0.0, 0.1034),
         q_home=(0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4),
@@ -644,6 +827,7 @@ def _ur5() -> Tuple[pin.Model, dict]:
     model = _urdf_model(path)
     model.name = "ur5"
     defaults = dict(
+        urdf=path,
         tip_frame="tool0",
         tool_offset=(0.0, 0.0, 0.0),
         q_home=(0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0),
@@ -652,10 +836,18 @@ def _ur5() -> Tuple[pin.Model, dict]:
 
 
 def _puma560() -> Tuple[pin.Model, dict]:
-    return puma560_model(), dict(tip_frame="link6", tool_offset=_PUMA560_TOOL, q_home=_PUMA560_QN)
+    return puma560_model(), dict(
+        tip_frame="link6", tool_offset=_PUMA560_TOOL, q_home=_PUMA560_QN, link_radii=_PUMA560_RADII
+    )
 
 
 _BUILTINS = {"puma560": _puma560, "panda": _panda, "ur5": _ur5}
+
+
+def _package_dirs(path: Path):
+    """Where ``package://`` mesh paths of a URDF may resolve: its folder and
+    those above it (a package's share directory holds the package)."""
+    return list(path.resolve().parents)
 
 
 def load(
@@ -693,13 +885,27 @@ def load(
     key = name_or_urdf.lower() if isinstance(name_or_urdf, str) else None
     if key in _BUILTINS:
         model, defaults = _BUILTINS[key]()
-        return Robot(
+        robot = Robot(
             model,
             defaults["tip_frame"] if tip_frame is None else tip_frame,
             tool_offset=defaults["tool_offset"] if tool_offset is None else tool_offset,
             name=key,
             q_home=defaults["q_home"],
+            link_radii=defaults.get("link_radii"),
         )
+        if "urdf" in defaults:
+            radii = collision_radii(
+                robot, defaults["urdf"], package_dirs=_package_dirs(defaults["urdf"])
+            )
+            robot = Robot(
+                model,
+                robot.tip_frame,
+                tool_offset=robot.tool_offset,
+                name=key,
+                q_home=robot.q_home,
+                link_radii=radii,
+            )
+        return robot
     if isinstance(name_or_urdf, os.PathLike) or (
         isinstance(name_or_urdf, str)
         and (
@@ -711,7 +917,15 @@ def load(
     ):
         path = Path(os.fspath(name_or_urdf)).expanduser()
         model = _urdf_model(path)
-        return Robot(model, tip_frame, tool_offset=tool_offset, name=model.name or path.stem)
+        robot = Robot(model, tip_frame, tool_offset=tool_offset, name=model.name or path.stem)
+        radii = collision_radii(robot, path, package_dirs=_package_dirs(path))
+        return Robot(
+            model,
+            robot.tip_frame,
+            tool_offset=robot.tool_offset,
+            name=robot.name,
+            link_radii=radii,
+        )
     if isinstance(name_or_urdf, str):
         raise ValueError(
             f"unknown robot {name_or_urdf!r}; known robots: {', '.join(KNOWN_ROBOTS)} "

@@ -1,33 +1,43 @@
 //! The danger subtask of the controller on a robot chain (eqs. 10, 17, 19).
 //!
-//! One call does, for N obstacle points (or sphere centres) and a chain of
-//! P = L + 1 points fixed in the robot's bodies, everything between
-//! Pinocchio's kinematics and the task law of the controller
-//! (`python/dangerfield/control.py`):
+//! One call does, for N obstacles ([`Obstacle`]: points, spheres, segments,
+//! capsules, each moving) and a chain of P = L + 1 points fixed in the
+//! robot's bodies, everything between Pinocchio's kinematics and the task
+//! law of the controller (`python/dangerfield/control.py`):
 //!
 //! * the linear velocity of every chain point from the world-frame joint
 //!   Jacobian: `v_p = Σ_c s_pc q̇_c (J_v[:, c] + J_ω[:, c] × r_p)`, with
-//!   `s_pc` = 1 if joint dof c moves point p;
-//! * the point of every segment closest to every obstacle (clamped
-//!   projection), its distance, and the segment nearest each obstacle;
-//! * with radii, each sphere's point nearest the robot (the centre moved by
-//!   min(radius, distance) towards the nearest segment point) and the
-//!   distance of the sphere's surface to the robot (≤ 0: it reaches the robot);
-//! * the cumulative field and its gradient at those points
-//!   ([`crate::batch::field_gradient`], the same sums as the Python API), set
-//!   to (+inf, 0) where a sphere reaches the robot;
-//! * the danger vector of eq. (10), `CDF ∇CDF / |∇CDF|` (zero where the
-//!   direction is undefined);
+//!   `s_pc` = 1 if joint dof c moves point p ([`point_velocities`]);
+//! * per obstacle, the distance between its surface and every link's capsule
+//!   (the link's segment with its radius): contact where it is ≤ 0;
+//! * the obstacle velocity the field subtracts, `v_o`: that of the obstacle's
+//!   axis point nearest the robot. The kinetic terms see the robot's motion
+//!   relative to the obstacle: every link end velocity minus `v_o`, a
+//!   constant, so the closed form stays exact;
+//! * the worst point of the obstacle, where the cumulative field of that
+//!   relative motion is largest over the obstacle's surface
+//!   ([`crate::obstacle::worst_point`]), and there the field split into its
+//!   static part S (k1 I1) and kinetic part K (k2 (γ I2 + I3)), its gradient
+//!   and the danger vector of eq. (10). In contact the danger is +inf (S =
+//!   +inf, K = 0) and the danger vector zero;
+//! * for speed scaling, at the worst point: the kinetic part K₁ of the
+//!   robot's nominal motion with the obstacle still, and K_o of the obstacle's
+//!   motion with the robot still: with the robot moving at s times its
+//!   nominal velocity, the danger is at most S + K_o + s K₁ (I3 is linear in
+//!   the velocity and I2 subadditive);
 //! * the torque of eq. (19), `Σ_j Σ_k J(q, j, k)ᵀ k_F CDF⃗(r_j)`, with
 //!   `J(q, j, k)` the Jacobian of the material point of segment k's body at
-//!   its point closest to obstacle j. Written with world-frame wrenches about
-//!   the origin: `τ_c = Σ_k s_kc (J_v[:, c]·Σ_j F_j + J_ω[:, c]·Σ_j c_jk × F_j)`.
+//!   its point closest to the worst point r_j. Written with world-frame
+//!   wrenches about the origin:
+//!   `τ_c = Σ_k s_kc (J_v[:, c]·Σ_j F_j + J_ω[:, c]·Σ_j c_jk × F_j)`.
 //!
 //! Plain data in, plain data out; no input makes it panic (shape mismatches
 //! are errors, non-finite numbers propagate as NaN/inf).
 
-use crate::batch;
-use crate::kernel::{Link, Params};
+use crate::geometry::{closest_on_segment, cross, dot, lerp, segment_segment, sub, V3};
+use crate::kernel::{link_integrals, Link, Params, Seed};
+use crate::obstacle::{worst_point, Obstacle};
+use crate::real::Dual3;
 
 /// A wrong input: a message naming it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -45,54 +55,16 @@ impl std::error::Error for ChainError {}
 /// `data.J` after `computeJointJacobians`, column c as `[J[0..3, c], J[3..6, c]]`).
 pub type Column = [f64; 6];
 
-/// The results of [`subtask`], per obstacle j (N) and segment k (L).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Subtask {
-    /// Point of segment k closest to obstacle j, at `closest[j * L + k]`.
-    pub closest: Vec<[f64; 3]>,
-    /// Where the field is evaluated: the obstacle point, or the sphere's point
-    /// nearest the robot.
-    pub field_points: Vec<[f64; 3]>,
-    /// Distance of the obstacle point (without radii) or of the sphere's
-    /// surface (with radii; ≤ 0 if it reaches the robot) to the robot.
-    pub distances: Vec<f64>,
-    /// CDF at the field points (+inf on the robot).
-    pub values: Vec<f64>,
-    /// CDF⃗ of eq. (10) at the field points.
-    pub danger_vectors: Vec<[f64; 3]>,
-    /// The torque of eq. (19), one entry per dof (zeros for k_F = 0).
-    pub torque: Vec<f64>,
-}
-
-#[inline]
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline]
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 /// Linear velocities of the chain points (see the module docs).
 ///
 /// `support` is row-major (P, nv): `support[p * nv + c]` weights dof c for
 /// point p (1 if joint c moves point p, else 0).
 pub fn point_velocities(
-    points: &[[f64; 3]],
+    points: &[V3],
     jacobian: &[Column],
     dq: &[f64],
     support: &[f64],
-) -> Result<Vec<[f64; 3]>, ChainError> {
+) -> Result<Vec<V3>, ChainError> {
     let nv = jacobian.len();
     if dq.len() != nv {
         return Err(ChainError(format!(
@@ -125,20 +97,243 @@ pub fn point_velocities(
     Ok(out)
 }
 
+/// The cumulative field at r split into its static part S = Σ k1 I1 and its
+/// kinetic part K = Σ k2 (γ I2 + I3) (each link weighted as `p` says).
+/// On a link: (+inf, 0), the danger being +inf and its split undefined.
+/// With k2 = 0 the kinetic integrals are not used.
+#[inline]
+pub fn field_parts<T: Seed>(r: &V3, links: &[Link], p: &Params) -> (T, T) {
+    let mut s = T::cst(0.0);
+    let mut k = T::cst(0.0);
+    for link in links {
+        let w = if p.length_weighted { link.len } else { 1.0 };
+        if w == 0.0 {
+            continue;
+        }
+        let [i1, i2, i3] = link_integrals::<T>(link, r);
+        if i1.val() == f64::INFINITY {
+            return (T::cst(f64::INFINITY), T::cst(0.0));
+        }
+        s = s + i1 * (p.k1 * w);
+        if p.k2 != 0.0 {
+            k = k + (i2 * p.gamma + i3) * (p.k2 * w);
+        }
+    }
+    (s, k)
+}
+
+/// The danger vector of eq. (10), CDF ∇CDF/|∇CDF|, zero where the direction
+/// is undefined (a vanishing gradient, or an infinite danger).
+#[inline]
+pub fn danger_vector(v: f64, g: &V3) -> V3 {
+    let n = dot(g, g).sqrt();
+    if !v.is_finite() || n == 0.0 {
+        return [0.0; 3];
+    }
+    [v * g[0] / n, v * g[1] / n, v * g[2] / n]
+}
+
+/// The links of a chain whose point velocities are `vel` minus `v_o`.
+fn relative_links(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<Link> {
+    (0..chain.len() - 1)
+        .map(|k| {
+            Link::new(
+                chain[k],
+                sub(&vel[k], v_o),
+                chain[k + 1],
+                sub(&vel[k + 1], v_o),
+            )
+        })
+        .collect()
+}
+
+/// What the subtask finds at one obstacle.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Danger {
+    /// The worst point: where the field is evaluated.
+    pub point: V3,
+    /// The obstacle velocity subtracted from the robot's (`v_o`).
+    pub velocity: V3,
+    /// S, K and the danger S + K at the worst point.
+    pub static_part: f64,
+    pub kinetic_part: f64,
+    pub value: f64,
+    pub gradient: V3,
+    /// CDF⃗ of eq. (10) at the worst point.
+    pub danger_vector: V3,
+    /// Least distance between the obstacle's surface and the robot's link
+    /// capsules (≤ 0: contact), and the link where it is reached.
+    pub distance: f64,
+    pub nearest_link: usize,
+    /// K_o and K₁ (see the module docs); zero without nominal velocities.
+    pub kinetic_obstacle: f64,
+    pub kinetic_nominal: f64,
+    /// Field evaluations spent on the worst point.
+    pub evaluations: usize,
+}
+
+/// The results of [`subtask`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Subtask {
+    pub dangers: Vec<Danger>,
+    /// Point of segment k closest to the worst point of obstacle j, at
+    /// `closest[j * L + k]`.
+    pub closest: Vec<V3>,
+    /// The torque of eq. (19), one entry per dof (zeros for k_F = 0).
+    pub torque: Vec<f64>,
+}
+
+/// The chain the subtask acts on: its P ≥ 2 points, their velocities, the
+/// radii of its L = P − 1 links, and (for speed scaling) the velocities of
+/// the points in the nominal motion.
+pub struct Chain<'a> {
+    pub points: &'a [V3],
+    pub velocities: &'a [V3],
+    pub radii: &'a [f64],
+    pub nominal_velocities: Option<&'a [V3]>,
+}
+
+impl Chain<'_> {
+    fn check(&self) -> Result<usize, ChainError> {
+        let n = self.points.len();
+        if n < 2 {
+            return Err(ChainError(format!(
+                "the chain must have at least 2 points (one segment), got {n}"
+            )));
+        }
+        for (what, v) in [
+            ("velocities", Some(self.velocities)),
+            ("nominal velocities", self.nominal_velocities),
+        ] {
+            if let Some(v) = v {
+                if v.len() != n {
+                    return Err(ChainError(format!(
+                        "the chain has {n} points but {} {what}",
+                        v.len()
+                    )));
+                }
+            }
+        }
+        if self.radii.len() != n - 1 {
+            return Err(ChainError(format!(
+                "the link radii must have one entry per link ({}), got {}",
+                n - 1,
+                self.radii.len()
+            )));
+        }
+        if let Some(bad) = self.radii.iter().find(|r| !(**r >= 0.0 && r.is_finite())) {
+            return Err(ChainError(format!(
+                "the link radii must be finite and >= 0, got {bad:?}"
+            )));
+        }
+        Ok(n - 1)
+    }
+}
+
+/// The distance between an obstacle's surface and the capsule of radius
+/// `radius` around the link r0 → r1 (≤ 0: contact), with the parameters of
+/// the closest points on the link and on the obstacle's axis.
+#[inline]
+pub fn link_gap(obstacle: &Obstacle, r0: &V3, r1: &V3, radius: f64) -> (f64, f64, f64) {
+    let (s, t, d) = segment_segment(r0, r1, &obstacle.a, &obstacle.b);
+    (s, t, d - obstacle.radius - radius)
+}
+
+/// The distances of [`link_gap`] of every obstacle to every link of a chain
+/// of points, row-major (N, L).
+pub fn link_distances(obstacles: &[Obstacle], points: &[V3], radii: &[f64]) -> Vec<f64> {
+    let l = points.len().saturating_sub(1);
+    let mut out = Vec::with_capacity(obstacles.len() * l);
+    for o in obstacles {
+        for k in 0..l {
+            out.push(link_gap(o, &points[k], &points[k + 1], radii[k]).2);
+        }
+    }
+    out
+}
+
+/// The danger at one obstacle (see the module docs); `warm` is a start for
+/// the worst point's search (the last one found).
+pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Option<V3>) -> Danger {
+    let pts = chain.points;
+    let l = pts.len() - 1;
+    // Distances between the axis and each link: the nearest robot point of
+    // each link (a start for the search) and the obstacle's nearest axis point.
+    let mut starts = Vec::with_capacity(l + 1);
+    starts.extend(warm);
+    let (mut distance, mut nearest, mut t_near) = (f64::INFINITY, 0, 0.0);
+    for k in 0..l {
+        let (s, t, gap) = link_gap(obstacle, &pts[k], &pts[k + 1], chain.radii[k]);
+        if gap < distance || k == 0 {
+            (distance, nearest, t_near) = (gap, k, t);
+        }
+        starts.push(lerp(&pts[k], &pts[k + 1], s));
+    }
+    let (_, v_o) = obstacle.axis_point(t_near);
+    let mut out = Danger {
+        velocity: v_o,
+        distance,
+        nearest_link: nearest,
+        ..Danger::default()
+    };
+    if distance <= 0.0 {
+        // Contact: the worst point is the surface point nearest that link.
+        let fallback = [0.0, 0.0, 1.0];
+        out.point = obstacle
+            .project(&starts[starts.len() - l + nearest], &fallback)
+            .0;
+        out.static_part = f64::INFINITY;
+        out.value = f64::INFINITY;
+        return out;
+    }
+    let links = relative_links(pts, chain.velocities, &v_o);
+    let worst = worst_point(
+        obstacle,
+        &starts,
+        |r| {
+            let (s, k) = field_parts::<f64>(r, &links, p);
+            s + k
+        },
+        |r| {
+            let (s, k) = field_parts::<Dual3>(r, &links, p);
+            let d = s + k;
+            (d.v, d.g)
+        },
+    );
+    let (s, k) = field_parts::<Dual3>(&worst.point, &links, p);
+    let d = s + k;
+    out.point = worst.point;
+    out.static_part = s.v;
+    out.kinetic_part = k.v;
+    out.value = d.v;
+    out.gradient = if d.v.is_finite() { d.g } else { [0.0; 3] };
+    out.danger_vector = danger_vector(d.v, &out.gradient);
+    out.evaluations = worst.evaluations + 1;
+    if let Some(nominal) = chain.nominal_velocities {
+        if p.k2 != 0.0 {
+            let zero = [0.0; 3];
+            let robot = relative_links(pts, nominal, &zero);
+            out.kinetic_nominal = field_parts::<f64>(&out.point, &robot, p).1;
+            let still = vec![zero; pts.len()];
+            let obstacle_only = relative_links(pts, &still, &v_o);
+            out.kinetic_obstacle = field_parts::<f64>(&out.point, &obstacle_only, p).1;
+        }
+    }
+    out
+}
+
 /// The danger subtask of the controller (see the module docs).
 ///
-/// * `obstacles`: N points (sphere centres if `radii` is given, N radii ≥ 0);
-/// * `chain`, `chain_velocities`: the P ≥ 2 chain points and their linear
-///   velocities (segment k runs from point k to point k + 1);
+/// * `obstacles`: N obstacles; `warm`: none, or N starts for their worst
+///   points (the last ones found);
+/// * `chain`: the robot's chain;
 /// * `jacobian`: nv world-frame Jacobian columns;
 /// * `segment_support`: row-major (L, nv), 1 where dof c moves segment k;
 /// * `k_f` ≥ 0: the gain of the virtual force, `p`: the field parameters.
-#[allow(clippy::too_many_arguments)]
 pub fn subtask(
-    obstacles: &[[f64; 3]],
-    radii: Option<&[f64]>,
-    chain: &[[f64; 3]],
-    chain_velocities: &[[f64; 3]],
+    obstacles: &[Obstacle],
+    warm: Option<&[V3]>,
+    chain: &Chain,
     jacobian: &[Column],
     segment_support: &[f64],
     k_f: f64,
@@ -146,117 +341,43 @@ pub fn subtask(
 ) -> Result<Subtask, ChainError> {
     let n = obstacles.len();
     let nv = jacobian.len();
-    if chain.len() < 2 {
-        return Err(ChainError(format!(
-            "the chain must have at least 2 points (one segment), got {}",
-            chain.len()
-        )));
-    }
-    let l = chain.len() - 1;
-    if chain_velocities.len() != chain.len() {
-        return Err(ChainError(format!(
-            "the chain has {} points but {} velocities",
-            chain.len(),
-            chain_velocities.len()
-        )));
-    }
+    let l = chain.check()?;
     if segment_support.len() != l.saturating_mul(nv) {
         return Err(ChainError(format!(
             "the segment support must have shape ({l}, {nv}), got {} entries",
             segment_support.len()
         )));
     }
-    if let Some(r) = radii {
-        if r.len() != n {
+    if let Some(w) = warm {
+        if w.len() != n {
             return Err(ChainError(format!(
-                "radii must have one entry per obstacle ({n}), got {}",
-                r.len()
+                "the warm starts must have one row per obstacle ({n}), got {}",
+                w.len()
             )));
-        }
-        if let Some(bad) = r.iter().find(|x| x.is_nan() || **x < 0.0) {
-            return Err(ChainError(format!("radii must be >= 0, got {bad}")));
         }
     }
     if !(k_f >= 0.0 && k_f.is_finite()) {
         return Err(ChainError(format!(
-            "k_F must be finite and >= 0, got {k_f}"
+            "k_F must be finite and >= 0, got {k_f:?}"
         )));
     }
-
-    // Closest points, nearest segment, sphere points.
-    let mut closest = Vec::with_capacity(n * l);
-    let mut field_points = Vec::with_capacity(n);
-    let mut distances = Vec::with_capacity(n);
-    for (j, r) in obstacles.iter().enumerate() {
-        let mut best = f64::INFINITY;
-        let mut best_diff = [0.0; 3];
-        let mut found = false;
-        for k in 0..l {
-            let a = &chain[k];
-            let e = sub(&chain[k + 1], a);
-            // NaN (a zero-length segment) clamps to 0: f64::max ignores NaN, clamp would not.
-            #[allow(clippy::manual_clamp)]
-            let t = (dot(&sub(r, a), &e) / dot(&e, &e)).max(0.0).min(1.0);
-            let c = [a[0] + t * e[0], a[1] + t * e[1], a[2] + t * e[2]];
-            let d = sub(r, &c);
-            let d2 = dot(&d, &d);
-            // The first minimum, as numpy's argmin; a NaN distance wins.
-            if !found || d2 < best || (d2.is_nan() && !best.is_nan()) {
-                best = d2;
-                best_diff = d;
-                found = true;
-            }
-            closest.push(c);
-        }
-        let dmin = best.sqrt();
-        match radii {
-            None => {
-                field_points.push(*r);
-                distances.push(dmin);
-            }
-            Some(rad) => {
-                let step = rad[j].min(dmin);
-                let scale = if dmin > 0.0 { step / dmin } else { 0.0 };
-                field_points.push([
-                    r[0] - scale * best_diff[0],
-                    r[1] - scale * best_diff[1],
-                    r[2] - scale * best_diff[2],
-                ]);
-                distances.push(dmin - step);
-            }
-        }
-    }
-
-    // The field at those points.
-    let links: Vec<Link> = (0..l)
-        .map(|k| {
-            Link::new(
-                chain[k],
-                chain_velocities[k],
-                chain[k + 1],
-                chain_velocities[k + 1],
-            )
+    let dangers: Vec<Danger> = obstacles
+        .iter()
+        .enumerate()
+        .map(|(j, o)| {
+            let start = warm
+                .map(|w| w[j])
+                .filter(|w| w.iter().all(|x| x.is_finite()));
+            obstacle_danger(o, chain, p, start)
         })
         .collect();
-    let mut fg = vec![(0.0, [0.0; 3]); n];
-    batch::field_gradient(&field_points, &links, p, &mut fg);
-    let mut values = Vec::with_capacity(n);
-    let mut danger_vectors = Vec::with_capacity(n);
-    for (j, (v, g)) in fg.into_iter().enumerate() {
-        let (v, g) = if radii.is_some() && distances[j] <= 0.0 {
-            (f64::INFINITY, [0.0; 3]) // the sphere reaches the robot
-        } else {
-            (v, g)
-        };
-        let gn = dot(&g, &g).sqrt();
-        let dv = if gn > 0.0 && v.is_finite() {
-            let s = v / gn;
-            [g[0] * s, g[1] * s, g[2] * s]
-        } else {
-            [0.0; 3]
-        };
-        values.push(v);
-        danger_vectors.push(dv);
+    let pts = chain.points;
+    let mut closest = Vec::with_capacity(n * l);
+    for d in &dangers {
+        for k in 0..l {
+            let t = closest_on_segment(&d.point, &pts[k], &pts[k + 1]);
+            closest.push(lerp(&pts[k], &pts[k + 1], t));
+        }
     }
 
     // Eq. (19): world wrenches about the origin, mapped by the joint Jacobian.
@@ -264,8 +385,12 @@ pub fn subtask(
     if k_f > 0.0 && n > 0 {
         let mut force = [0.0; 3];
         let mut moments = vec![[0.0; 3]; l];
-        for (j, dv) in danger_vectors.iter().enumerate() {
-            let f = [k_f * dv[0], k_f * dv[1], k_f * dv[2]];
+        for (j, d) in dangers.iter().enumerate() {
+            let f = [
+                k_f * d.danger_vector[0],
+                k_f * d.danger_vector[1],
+                k_f * d.danger_vector[2],
+            ];
             for i in 0..3 {
                 force[i] += f[i];
             }
@@ -288,13 +413,9 @@ pub fn subtask(
             *tc = acc;
         }
     }
-
     Ok(Subtask {
+        dangers,
         closest,
-        field_points,
-        distances,
-        values,
-        danger_vectors,
         torque,
     })
 }
@@ -303,6 +424,8 @@ pub fn subtask(
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
+    use crate::batch;
+    use crate::geometry::{axpy, norm, scale};
 
     fn params() -> Params {
         Params {
@@ -314,9 +437,9 @@ mod tests {
     }
 
     /// A planar 2-link arm along x, joints about z at the origin and at (1, 0, 0).
-    fn arm() -> (Vec<[f64; 3]>, Vec<Column>, Vec<f64>, Vec<f64>) {
+    fn arm() -> (Vec<V3>, Vec<Column>, Vec<f64>, Vec<f64>) {
         let chain = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
-        // World Jacobian columns [v; ω] of revolute z joints at p: v = p × ω... = −ω × p.
+        // World Jacobian columns [v; ω] of revolute z joints at p: v = −ω × p.
         let jac = vec![
             [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
             [0.0, -1.0, 0.0, 0.0, 0.0, 1.0],
@@ -328,6 +451,10 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+    }
+
+    fn pt(r: V3, v: V3) -> Obstacle {
+        Obstacle::point(r, v).unwrap()
     }
 
     #[test]
@@ -342,44 +469,198 @@ mod tests {
     }
 
     #[test]
-    fn closest_points_and_sphere_points() {
-        let (chain, jac, ps, ss) = arm();
-        let vel = point_velocities(&chain, &jac, &[0.0, 0.0], &ps).unwrap();
-        let obs = [[0.5, 1.0, 0.0], [3.0, 0.0, 0.0]];
-        let s = subtask(&obs, None, &chain, &vel, &jac, &ss, 1.0, &params()).unwrap();
-        assert_eq!(s.closest.len(), 4);
-        assert_eq!(s.closest[0], [0.5, 0.0, 0.0]);
-        assert_eq!(s.closest[1], [1.0, 0.0, 0.0]);
-        assert_eq!(s.closest[3], [2.0, 0.0, 0.0]);
-        assert_eq!(s.distances, vec![1.0, 1.0]);
-        assert_eq!(s.field_points, obs.to_vec());
-        let radii = [0.25, 2.0];
-        let s = subtask(&obs, Some(&radii), &chain, &vel, &jac, &ss, 1.0, &params()).unwrap();
-        assert_eq!(s.field_points[0], [0.5, 0.75, 0.0]);
-        assert_eq!(s.distances[0], 0.75);
-        // The second sphere reaches the robot: its point is on it, the danger infinite.
-        assert_eq!(s.field_points[1], [2.0, 0.0, 0.0]);
-        assert_eq!(s.distances[1], 0.0);
-        assert_eq!(s.values[1], f64::INFINITY);
-        assert_eq!(s.danger_vectors[1], [0.0; 3]);
-        assert!(s.torque.iter().all(|t| t.is_finite()));
-    }
-
-    #[test]
-    fn field_matches_the_batch_kernel() {
+    fn points_see_the_batch_field_and_its_parts() {
         let (chain, jac, ps, ss) = arm();
         let vel = point_velocities(&chain, &jac, &[0.3, -0.7], &ps).unwrap();
-        let obs = [[0.5, 0.4, 0.1], [1.7, -0.3, 0.2], [-0.5, 0.0, 0.9]];
-        let s = subtask(&obs, None, &chain, &vel, &jac, &ss, 2.0, &params()).unwrap();
+        let radii = [0.0, 0.0];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let obs: Vec<Obstacle> = [[0.5, 0.4, 0.1], [1.7, -0.3, 0.2], [-0.5, 0.0, 0.9]]
+            .iter()
+            .map(|r| pt(*r, [0.0; 3]))
+            .collect();
+        let s = subtask(&obs, None, &c, &jac, &ss, 2.0, &params()).unwrap();
         let links: Vec<Link> = (0..2)
             .map(|k| Link::new(chain[k], vel[k], chain[k + 1], vel[k + 1]))
             .collect();
-        for (j, r) in obs.iter().enumerate() {
-            let (v, g) = batch::field_gradient_at(r, &links, &params());
-            assert_eq!(s.values[j], v);
-            let n = dot(&g, &g).sqrt();
+        for (o, d) in obs.iter().zip(&s.dangers) {
+            assert_eq!(d.point, o.a);
+            let (v, g) = batch::field_gradient_at(&o.a, &links, &params());
+            assert!(close(d.value, v, 1e-15), "{} {v}", d.value);
+            let stat = batch::field_at(
+                &o.a,
+                &links,
+                &Params {
+                    k2: 0.0,
+                    ..params()
+                },
+            );
+            assert!(close(d.static_part, stat, 1e-15));
             for i in 0..3 {
-                assert!(close(s.danger_vectors[j][i], v * g[i] / n, 1e-15));
+                assert!(close(d.gradient[i], g[i], 1e-14));
+                assert!(close(d.danger_vector[i], v * g[i] / norm(&g), 1e-14));
+            }
+        }
+    }
+
+    #[test]
+    fn an_obstacle_moving_with_a_link_sees_only_the_static_part() {
+        // One link translating at v; a point obstacle moving at v too.
+        let chain = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+        let v = [0.3, -0.2, 0.7];
+        let vel = [v, v];
+        let radii = [0.0];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let jac: Vec<Column> = vec![];
+        let o = pt([0.4, 0.5, 0.1], v);
+        let d = &subtask(&[o], None, &c, &jac, &[], 1.0, &params())
+            .unwrap()
+            .dangers[0];
+        assert_eq!(d.velocity, v);
+        assert_eq!(d.kinetic_part, 0.0);
+        assert!(d.static_part > 0.0 && d.value == d.static_part);
+        // Standing still, the same point sees the link's motion.
+        let still = pt(o.a, [0.0; 3]);
+        let d2 = &subtask(&[still], None, &c, &jac, &[], 1.0, &params())
+            .unwrap()
+            .dangers[0];
+        assert_eq!(d2.static_part, d.static_part);
+        assert!(d2.kinetic_part > 0.0);
+    }
+
+    #[test]
+    fn approaching_is_more_dangerous_than_retreating() {
+        let chain = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+        let vel = [[0.0; 3]; 2];
+        let radii = [0.05];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let jac: Vec<Column> = vec![];
+        let r = [0.5, 0.6, 0.0];
+        for speed in [0.1, 1.0, 3.0] {
+            let towards = pt(r, [0.0, -speed, 0.0]);
+            let away = pt(r, [0.0, speed, 0.0]);
+            let s = subtask(&[towards, away], None, &c, &jac, &[], 0.0, &params()).unwrap();
+            let (a, b) = (&s.dangers[0], &s.dangers[1]);
+            assert_eq!(a.static_part, b.static_part);
+            assert!(a.value > b.value, "{speed}: {} <= {}", a.value, b.value);
+            assert!(a.kinetic_part > 0.0);
+        }
+    }
+
+    /// Points spread evenly over the unit sphere (a Fibonacci lattice).
+    fn sphere_points(n: usize) -> Vec<V3> {
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                let r = (1.0 - z * z).sqrt();
+                let phi = golden * i as f64;
+                [r * phi.cos(), r * phi.sin(), z]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_worst_point_of_a_sphere_beats_a_dense_sampling() {
+        let (chain, jac, ps, ss) = arm();
+        let vel = point_velocities(&chain, &jac, &[0.8, -1.3], &ps).unwrap();
+        let radii = [0.02, 0.02];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let p = params();
+        for (centre, radius, v) in [
+            ([0.6, 0.5, 0.1], 0.2, [0.0; 3]),
+            ([1.4, -0.4, 0.3], 0.15, [0.3, 0.4, 0.0]),
+            ([2.3, 0.2, 0.0], 0.25, [-0.5, 0.0, 0.2]),
+            ([0.9, 0.0, 0.6], 0.4, [0.0, 0.0, -1.0]),
+        ] {
+            let o = Obstacle::sphere(centre, v, radius).unwrap();
+            let d = &subtask(&[o], None, &c, &jac, &ss, 1.0, &p).unwrap().dangers[0];
+            assert!(d.distance > 0.0);
+            assert!((norm(&sub(&d.point, &centre)) - radius).abs() < 1e-14);
+            let links = relative_links(&chain, &vel, &d.velocity);
+            let mut sampled = f64::NEG_INFINITY;
+            for u in sphere_points(10_000) {
+                sampled = sampled.max(batch::field_at(&axpy(&centre, radius, &u), &links, &p));
+            }
+            assert!(
+                d.value >= sampled * (1.0 - 1e-12),
+                "{} < {sampled}",
+                d.value
+            );
+            // The gradient is normal to the sphere there.
+            let n = scale(&sub(&d.point, &centre), 1.0 / radius);
+            let gt = axpy(&d.gradient, -dot(&d.gradient, &n), &n);
+            assert!(norm(&gt) <= 1e-8 * norm(&d.gradient), "{gt:?}");
+        }
+    }
+
+    #[test]
+    fn contact_is_infinite_danger() {
+        let (chain, jac, ps, ss) = arm();
+        let vel = point_velocities(&chain, &jac, &[0.1, 0.2], &ps).unwrap();
+        let radii = [0.1, 0.1];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        // A sphere 0.25 from the second link: touching with its radius 0.15.
+        let o = Obstacle::sphere([1.5, 0.25, 0.0], [0.0; 3], 0.15).unwrap();
+        let s = subtask(&[o], None, &c, &jac, &ss, 1.0, &params()).unwrap();
+        let d = &s.dangers[0];
+        assert_eq!(d.value, f64::INFINITY);
+        assert_eq!(d.nearest_link, 1);
+        assert!(d.distance <= 0.0 && d.distance > -1e-15);
+        assert_eq!(d.danger_vector, [0.0; 3]);
+        assert!(s.torque.iter().all(|t| t.is_finite()));
+        assert!((norm(&sub(&d.point, &o.a)) - 0.15).abs() < 1e-15);
+    }
+
+    #[test]
+    fn speed_parts_bound_the_scaled_danger() {
+        // Robot moving at s times its nominal velocity, obstacle moving:
+        // danger ≤ S + K_o + s K₁, with equality for a still obstacle.
+        let (chain, jac, ps, ss) = arm();
+        let nominal = point_velocities(&chain, &jac, &[0.9, -0.4], &ps).unwrap();
+        let radii = [0.0, 0.0];
+        let p = params();
+        for v_o in [[0.0; 3], [0.2, -0.5, 0.1]] {
+            let o = Obstacle::sphere([1.2, 0.6, 0.1], v_o, 0.1).unwrap();
+            for s in [0.0, 0.3, 1.0] {
+                let vel: Vec<V3> = nominal.iter().map(|v| scale(v, s)).collect();
+                let c = Chain {
+                    points: &chain,
+                    velocities: &vel,
+                    radii: &radii,
+                    nominal_velocities: Some(&nominal),
+                };
+                let d = &subtask(&[o], None, &c, &jac, &ss, 1.0, &p).unwrap().dangers[0];
+                let bound = d.static_part + d.kinetic_obstacle + s * d.kinetic_nominal;
+                assert!(d.value <= bound * (1.0 + 1e-14), "{} > {bound}", d.value);
+                if v_o == [0.0; 3] {
+                    assert_eq!(d.kinetic_obstacle, 0.0);
+                    assert!(close(d.value, bound, 1e-14), "{} {bound}", d.value);
+                }
             }
         }
     }
@@ -389,17 +670,29 @@ mod tests {
         // τ = Σ_j Σ_k J(c_jk)ᵀ F_j with J(c) column c = s_kc (v_c + ω_c × c).
         let (chain, jac, ps, ss) = arm();
         let vel = point_velocities(&chain, &jac, &[0.1, 0.2], &ps).unwrap();
-        let obs = [[0.5, 0.4, 0.1], [1.7, -0.3, 0.2]];
+        let radii = [0.0, 0.0];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let obs = [
+            pt([0.5, 0.4, 0.1], [0.0; 3]),
+            Obstacle::sphere([1.7, -0.3, 0.2], [0.1, 0.0, 0.0], 0.05).unwrap(),
+        ];
         let kf = 0.7;
-        let s = subtask(&obs, None, &chain, &vel, &jac, &ss, kf, &params()).unwrap();
+        let s = subtask(&obs, None, &c, &jac, &ss, kf, &params()).unwrap();
         let mut expected = [0.0; 2];
         for j in 0..2 {
-            let f = s.danger_vectors[j].map(|x| kf * x);
+            let f = s.dangers[j].danger_vector.map(|x| kf * x);
             for k in 0..2 {
-                let c = s.closest[j * 2 + k];
+                let cp = s.closest[j * 2 + k];
+                let t = closest_on_segment(&s.dangers[j].point, &chain[k], &chain[k + 1]);
+                assert_eq!(cp, lerp(&chain[k], &chain[k + 1], t));
                 for (col, e) in expected.iter_mut().enumerate() {
                     let jc = &jac[col];
-                    let w = cross(&[jc[3], jc[4], jc[5]], &c);
+                    let w = cross(&[jc[3], jc[4], jc[5]], &cp);
                     let v = [jc[0] + w[0], jc[1] + w[1], jc[2] + w[2]];
                     *e += ss[k * 2 + col] * dot(&v, &f);
                 }
@@ -408,22 +701,28 @@ mod tests {
         for c in 0..2 {
             assert!(
                 close(s.torque[c], expected[c], 1e-14),
-                "{:?} {:?}",
-                s.torque,
-                expected
+                "{:?} {expected:?}",
+                s.torque
             );
         }
-        let zero = subtask(&obs, None, &chain, &vel, &jac, &ss, 0.0, &params()).unwrap();
+        let zero = subtask(&obs, None, &c, &jac, &ss, 0.0, &params()).unwrap();
         assert_eq!(zero.torque, vec![0.0, 0.0]);
-        assert_eq!(zero.values, s.values);
+        assert_eq!(zero.dangers, s.dangers);
     }
 
     #[test]
     fn no_obstacles() {
         let (chain, jac, ps, ss) = arm();
         let vel = point_velocities(&chain, &jac, &[0.1, 0.2], &ps).unwrap();
-        let s = subtask(&[], None, &chain, &vel, &jac, &ss, 1.0, &params()).unwrap();
-        assert!(s.closest.is_empty() && s.values.is_empty());
+        let radii = [0.0, 0.0];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        let s = subtask(&[], None, &c, &jac, &ss, 1.0, &params()).unwrap();
+        assert!(s.closest.is_empty() && s.dangers.is_empty());
         assert_eq!(s.torque, vec![0.0, 0.0]);
     }
 
@@ -432,51 +731,88 @@ mod tests {
         let (chain, jac, ps, ss) = arm();
         let vel = point_velocities(&chain, &jac, &[0.0, 0.0], &ps).unwrap();
         let p = params();
-        let obs = [[0.5, 1.0, 0.0]];
+        let obs = [pt([0.5, 1.0, 0.0], [0.0; 3])];
         assert!(point_velocities(&chain, &jac, &[0.0], &ps).is_err());
         assert!(point_velocities(&chain, &jac, &[0.0, 0.0], &ps[..4]).is_err());
-        assert!(subtask(&obs, None, &chain[..1], &vel[..1], &jac, &[], 1.0, &p).is_err());
-        assert!(subtask(&obs, None, &chain, &vel[..2], &jac, &ss, 1.0, &p).is_err());
-        assert!(subtask(&obs, None, &chain, &vel, &jac, &ss[..3], 1.0, &p).is_err());
-        assert!(subtask(&obs, Some(&[]), &chain, &vel, &jac, &ss, 1.0, &p).is_err());
-        assert!(subtask(&obs, Some(&[-1.0]), &chain, &vel, &jac, &ss, 1.0, &p).is_err());
-        assert!(subtask(&obs, Some(&[f64::NAN]), &chain, &vel, &jac, &ss, 1.0, &p).is_err());
-        assert!(subtask(&obs, None, &chain, &vel, &jac, &ss, -1.0, &p).is_err());
-        assert!(subtask(&obs, None, &chain, &vel, &jac, &ss, f64::NAN, &p).is_err());
-        let e = subtask(&obs, None, &chain, &vel, &jac, &ss, f64::INFINITY, &p).unwrap_err();
+        let chain_of = |points: &'static [V3], velocities: &'static [V3], radii: &'static [f64]| {
+            subtask(
+                &obs,
+                None,
+                &Chain {
+                    points,
+                    velocities,
+                    radii,
+                    nominal_velocities: None,
+                },
+                &jac,
+                &ss,
+                1.0,
+                &p,
+            )
+            .unwrap_err()
+        };
+        const P: [V3; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+        const Z: [V3; 3] = [[0.0; 3]; 3];
+        assert!(chain_of(&P[..1], &Z[..1], &[])
+            .0
+            .contains("at least 2 points"));
+        assert!(chain_of(&P, &Z[..2], &[0.0, 0.0])
+            .0
+            .contains("3 points but 2 velocities"));
+        assert!(chain_of(&P, &Z, &[0.0]).0.contains("link radii"));
+        assert!(chain_of(&P, &Z, &[0.0, -1.0]).0.contains("link radii"));
+        let radii = [0.0, 0.0];
+        let good = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: None,
+        };
+        assert!(subtask(&obs, None, &good, &jac, &ss[..3], 1.0, &p).is_err());
+        assert!(subtask(&obs, Some(&[]), &good, &jac, &ss, 1.0, &p).is_err());
+        assert!(subtask(&obs, None, &good, &jac, &ss, -1.0, &p).is_err());
+        assert!(subtask(&obs, None, &good, &jac, &ss, f64::NAN, &p).is_err());
+        let e = subtask(&obs, None, &good, &jac, &ss, f64::INFINITY, &p).unwrap_err();
         assert!(e.to_string().contains("k_F"));
     }
 
     #[test]
     fn degenerate_inputs_do_not_panic() {
-        // Zero-length segments, coincident points, NaN and inf inputs, no dofs.
+        // Zero-length segments, coincident points, huge values, no dofs.
         let p = params();
         let chain = [[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0]];
         let vel = [[0.0; 3]; 3];
+        let radii = [0.0, 0.0];
+        let c = Chain {
+            points: &chain,
+            velocities: &vel,
+            radii: &radii,
+            nominal_velocities: Some(&vel),
+        };
         let jac: Vec<Column> = vec![];
-        for obs in [
-            [0.0, 0.0, 0.0],
-            [0.5, 0.0, 0.0],
-            [f64::NAN, 0.0, 0.0],
-            [f64::INFINITY, 1.0, 0.0],
-            [1e300, -1e300, 1e-300],
-        ] {
-            for radii in [
-                None,
-                Some(&[0.0][..]),
-                Some(&[f64::INFINITY][..]),
-                Some(&[1e300][..]),
-            ] {
-                let s = subtask(&[obs], radii, &chain, &vel, &jac, &[], 1.0, &p).unwrap();
+        for r in [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1e300, -1e300, 1e-300]] {
+            for radius in [0.0, 1e-300, 1e300] {
+                let o = Obstacle::sphere(r, [0.0; 3], radius).unwrap();
+                let s = subtask(&[o], None, &c, &jac, &[], 1.0, &p).unwrap();
                 assert_eq!(s.closest.len(), 2);
-                assert_eq!(s.values.len(), 1);
+                // (NaN-freedom at 1e±300 is the kernel's; here: no panic.)
+                if r[0].abs() < 1e3 && radius < 1e3 {
+                    assert!(!s.dangers[0].value.is_nan(), "{r:?} {radius}");
+                }
                 assert!(s.torque.is_empty());
             }
         }
         let bad = [[f64::NAN; 3], [1.0, f64::INFINITY, 0.0]];
         let jac = vec![[f64::NAN; 6]];
         let v = point_velocities(&bad, &jac, &[f64::INFINITY], &[1.0, 1.0]).unwrap();
-        let s = subtask(&[[0.0; 3]], Some(&[0.1]), &bad, &v, &jac, &[1.0], 1.0, &p).unwrap();
+        let c = Chain {
+            points: &bad,
+            velocities: &v,
+            radii: &[0.1],
+            nominal_velocities: None,
+        };
+        let o = Obstacle::sphere([0.0; 3], [0.0; 3], 0.1).unwrap();
+        let s = subtask(&[o], None, &c, &jac, &[1.0], 1.0, &p).unwrap();
         assert_eq!(s.torque.len(), 1);
     }
 }

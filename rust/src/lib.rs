@@ -7,7 +7,9 @@
 pub mod batch;
 pub mod chain;
 pub mod dd;
+pub mod geometry;
 pub mod kernel;
+pub mod obstacle;
 pub mod real;
 
 #[cfg(feature = "python")]

@@ -6,7 +6,7 @@
 //! in place; anything else (lists, other dtypes) is converted by
 //! `dangerfield.field._as_float_array` first.
 
-use numpy::ndarray::ArrayView2;
+use numpy::ndarray::{ArrayView1, ArrayView2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArray, PyUntypedArrayMethods,
@@ -19,6 +19,7 @@ use pyo3::types::{PyFloat, PyString};
 use crate::batch;
 use crate::chain;
 use crate::kernel::{self, Link, Params};
+use crate::obstacle::Obstacle;
 
 fn value_error<T>(msg: String) -> PyResult<T> {
     Err(PyValueError::new_err(msg))
@@ -695,28 +696,150 @@ fn row_major(a: ArrayView2<'_, f64>, rows: usize, cols: usize, name: &str) -> Py
     Ok(a.iter().copied().collect())
 }
 
+/// The cumulative field split into its static and kinetic parts.
+///
+/// Same arguments as :func:`cumulative_field`. Returns ``(static, kinetic)``,
+/// each (N,) (floats for a single (3,) point): ``static`` is the k1 term
+/// (k1 I1, summed over the links), ``kinetic`` the k2 terms (k2 (γ I2 + I3)),
+/// and ``static + kinetic`` is the field. Scaling every link velocity by
+/// s ≥ 0 scales the kinetic part by s (I2 and I3 are linear in the speed) and
+/// leaves the static part: the field at scaled velocities is
+/// ``static + s * kinetic``. At a point on a link the static part is ``+inf``
+/// and the kinetic part 0 (the field is ``+inf``; its split is undefined).
+#[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
+#[allow(clippy::too_many_arguments)]
+fn field_parts<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let n = c.points.len();
+    let (mut s, mut k) = (vec![0.0; n], vec![0.0; n]);
+    let still = Params {
+        k2: 0.0,
+        ..c.params
+    };
+    let moving = Params {
+        k1: 0.0,
+        ..c.params
+    };
+    run_kernel(py, 2 * n * c.rows.len(), || {
+        batch::field_from_rows(&c.points, &c.rows, &still, &mut s);
+        batch::field_from_rows(&c.points, &c.rows, &moving, &mut k);
+    });
+    for (sv, kv) in s.iter().zip(k.iter_mut()) {
+        if *sv == f64::INFINITY {
+            *kv = 0.0;
+        }
+    }
+    if c.single {
+        return Ok((
+            PyFloat::new(py, s[0]).into_any(),
+            PyFloat::new(py, k[0]).into_any(),
+        ));
+    }
+    Ok((s.into_pyarray(py).into_any(), k.into_pyarray(py).into_any()))
+}
+
+/// Obstacles from the (N, 13) rows of `dangerfield.obstacles.Obstacles.rows`.
+fn obstacle_rows(rows: ArrayView2<'_, f64>) -> PyResult<Vec<Obstacle>> {
+    if rows.ncols() != 13 {
+        return value_error(format!(
+            "obstacles must have shape (N, 13), got {}",
+            shape_repr(rows.shape())
+        ));
+    }
+    let mut obs = Vec::with_capacity(rows.nrows());
+    for (j, row) in rows.rows().into_iter().enumerate() {
+        let v = |i: usize| [row[i], row[i + 1], row[i + 2]];
+        let o = Obstacle::new(v(0), v(3), v(6), v(9), row[12])
+            .map_err(|e| PyValueError::new_err(format!("obstacle {j}: {e}")))?;
+        obs.push(o);
+    }
+    Ok(obs)
+}
+
+/// Link radii, (L,): finite and >= 0.
+fn link_radii_of(radii: ArrayView1<'_, f64>, l: usize) -> PyResult<Vec<f64>> {
+    let r: Vec<f64> = radii.iter().copied().collect();
+    if r.len() != l {
+        return value_error(format!(
+            "link_radii must have shape ({l},) (one per link), got ({},)",
+            r.len()
+        ));
+    }
+    if let Some(bad) = r.iter().find(|x| !(**x >= 0.0 && x.is_finite())) {
+        return value_error(format!("link_radii must be finite and >= 0, got {bad:?}"));
+    }
+    Ok(r)
+}
+
+/// Distances (N, L) between obstacles (N, 13) and the capsules of the links
+/// of a chain (P, 3) with radii (L,) (rust/src/chain.rs, `link_distances`).
+#[pyfunction]
+fn link_distances<'py>(
+    py: Python<'py>,
+    obstacles: PyReadonlyArray2<'py, f64>,
+    chain: PyReadonlyArray2<'py, f64>,
+    link_radii: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let obs = obstacle_rows(obstacles.as_array())?;
+    let pts = rows3_view(chain.as_array(), "chain", "(P, 3)")?;
+    let l = pts.len().saturating_sub(1);
+    let radii = link_radii_of(link_radii.as_array(), l)?;
+    let d = chain::link_distances(&obs, &pts, &radii);
+    numpy::ndarray::Array2::from_shape_vec((obs.len(), l), d)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// (worst points (N, 3), obstacle velocities subtracted (N, 3), static (N,),
+/// kinetic (N,), danger (N,), danger vectors (N, 3), distances (N,), nearest
+/// links (N,), K_o (N,), K₁ (N,), closest points (N, L, 3), torque (nv,)).
 type SubtaskArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<f64>>,
 );
 
 /// The controller's danger subtask on a chain (rust/src/chain.rs), for
-/// python/dangerfield/control.py: returns (closest (N, L, 3), field points
-/// (N, 3), distances (N,), values (N,), danger vectors (N, 3), torque (nv,)).
+/// python/dangerfield/control.py. ``obstacles`` is (N, 13): per row the axis
+/// ends a, b with their velocities and the radius, as (a, va, b, vb, radius);
+/// ``warm`` None or (N, 3) starts for the worst points; ``dq_nominal`` None or
+/// the nominal joint velocity for the speed-scaling parts.
 #[pyfunction]
-#[pyo3(signature = (obstacles, radii, chain, jacobian, dq, point_support, segment_support, k_f, k1, k2, gamma, weighting))]
+#[pyo3(signature = (obstacles, warm, chain, link_radii, jacobian, dq, dq_nominal, point_support, segment_support, k_f, k1, k2, gamma, weighting))]
 #[allow(clippy::too_many_arguments)]
 fn chain_subtask<'py>(
     py: Python<'py>,
     obstacles: PyReadonlyArray2<'py, f64>,
-    radii: Option<PyReadonlyArray1<'py, f64>>,
+    warm: Option<PyReadonlyArray2<'py, f64>>,
     chain: PyReadonlyArray2<'py, f64>,
+    link_radii: PyReadonlyArray1<'py, f64>,
     jacobian: PyReadonlyArray2<'py, f64>,
     dq: PyReadonlyArray1<'py, f64>,
+    dq_nominal: Option<PyReadonlyArray1<'py, f64>>,
     point_support: PyReadonlyArray2<'py, f64>,
     segment_support: PyReadonlyArray2<'py, f64>,
     k_f: f64,
@@ -725,46 +848,52 @@ fn chain_subtask<'py>(
     gamma: f64,
     weighting: u8,
 ) -> PyResult<SubtaskArrays<'py>> {
-    let obs = rows3_view(obstacles.as_array(), "obstacles", "(N, 3)")?;
+    let obs = obstacle_rows(obstacles.as_array())?;
+    let warm = match &warm {
+        None => None,
+        Some(w) => Some(rows3_view(w.as_array(), "warm", "(N, 3)")?),
+    };
     let pts = rows3_view(chain.as_array(), "chain", "(N, 3)")?;
-    if pts.len() < 2 {
-        return Err(PyValueError::new_err(format!(
-            "the chain must have at least 2 points (one segment), got {}",
-            pts.len()
-        )));
-    }
+    let radii = link_radii_of(link_radii.as_array(), pts.len().saturating_sub(1))?;
     let jac = jacobian.as_array();
     if jac.nrows() != 6 {
-        return Err(PyValueError::new_err(format!(
-            "jacobian must have shape (6, nv), got ({}, {})",
-            jac.nrows(),
-            jac.ncols()
-        )));
+        return value_error(format!(
+            "jacobian must have shape (6, nv), got {}",
+            shape_repr(jac.shape())
+        ));
     }
     let nv = jac.ncols();
     let mut cols = Vec::with_capacity(nv);
     for c in 0..nv {
         let col: chain::Column = std::array::from_fn(|i| jac[[i, c]]);
         if !col.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err(format!(
+            return value_error(format!(
                 "jacobian must be finite, got {col:?} in column {c}"
-            )));
+            ));
         }
         cols.push(col);
     }
-    let dq: Vec<f64> = dq.as_array().iter().copied().collect();
-    if !dq.iter().all(|x| x.is_finite()) {
-        return Err(PyValueError::new_err("dq must be finite"));
+    let finite_vec = |a: &PyReadonlyArray1<'py, f64>, name: &str| -> PyResult<Vec<f64>> {
+        let v: Vec<f64> = a.as_array().iter().copied().collect();
+        if !v.iter().all(|x| x.is_finite()) {
+            return value_error(format!("{name} must be finite"));
+        }
+        Ok(v)
+    };
+    let dq = finite_vec(&dq, "dq")?;
+    let dq_nominal = dq_nominal
+        .as_ref()
+        .map(|a| finite_vec(a, "dq_nominal"))
+        .transpose()?;
+    if pts.len() < 2 {
+        return value_error(format!(
+            "the chain must have at least 2 points (one segment), got {}",
+            pts.len()
+        ));
     }
     let ps = row_major(point_support.as_array(), pts.len(), nv, "point_support")?;
-    let l = pts.len().saturating_sub(1);
+    let l = pts.len() - 1;
     let ss = row_major(segment_support.as_array(), l, nv, "segment_support")?;
-    let radii: Option<Vec<f64>> = radii.map(|r| r.as_array().iter().copied().collect());
-    if let Some(r) = &radii {
-        if !r.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err("radii must be finite"));
-        }
-    }
     if weighting > 1 {
         return value_error(format!(
             "weighting must be 0 (parameter) or 1 (length), got {weighting}"
@@ -775,32 +904,42 @@ fn chain_subtask<'py>(
     let s = py
         .detach(|| {
             let vel = chain::point_velocities(&pts, &cols, &dq, &ps)?;
-            chain::subtask(&obs, radii.as_deref(), &pts, &vel, &cols, &ss, k_f, &p)
+            let nominal = dq_nominal
+                .as_ref()
+                .map(|d| chain::point_velocities(&pts, &cols, d, &ps))
+                .transpose()?;
+            let c = chain::Chain {
+                points: &pts,
+                velocities: &vel,
+                radii: &radii,
+                nominal_velocities: nominal.as_deref(),
+            };
+            chain::subtask(&obs, warm.as_deref(), &c, &cols, &ss, k_f, &p)
         })
         .map_err(err)?;
     let n = obs.len();
-    let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+    let d = &s.dangers;
+    let col = |f: fn(&chain::Danger) -> f64| d.iter().map(f).collect::<Vec<f64>>().into_pyarray(py);
     let closest = numpy::ndarray::Array3::from_shape_vec(
         (n, l, 3),
         s.closest.into_iter().flatten().collect(),
     )
-    .map_err(shape)?;
-    let field_points = numpy::ndarray::Array2::from_shape_vec(
-        (n, 3),
-        s.field_points.into_iter().flatten().collect(),
-    )
-    .map_err(shape)?;
-    let dvec = numpy::ndarray::Array2::from_shape_vec(
-        (n, 3),
-        s.danger_vectors.into_iter().flatten().collect(),
-    )
-    .map_err(shape)?;
+    .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((
+        rows_array(py, d.iter().map(|x| x.point)),
+        rows_array(py, d.iter().map(|x| x.velocity)),
+        col(|x| x.static_part),
+        col(|x| x.kinetic_part),
+        col(|x| x.value),
+        rows_array(py, d.iter().map(|x| x.danger_vector)),
+        col(|x| x.distance),
+        d.iter()
+            .map(|x| x.nearest_link as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+        col(|x| x.kinetic_obstacle),
+        col(|x| x.kinetic_nominal),
         closest.into_pyarray(py),
-        field_points.into_pyarray(py),
-        s.distances.into_pyarray(py),
-        s.values.into_pyarray(py),
-        dvec.into_pyarray(py),
         s.torque.into_pyarray(py),
     ))
 }
@@ -813,6 +952,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cumulative_field_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(danger_vector, m)?)?;
     m.add_function(wrap_pyfunction!(elementary_field, m)?)?;
+    m.add_function(wrap_pyfunction!(field_parts, m)?)?;
+    m.add_function(wrap_pyfunction!(link_distances, m)?)?;
     m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
     Ok(())
 }
