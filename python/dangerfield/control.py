@@ -244,14 +244,6 @@ def _thresholds(value: ArrayLike) -> Union[float, NDArray[np.float64]]:
     return float(arr) if arr.ndim == 0 else arr
 
 
-def _smoothstep(u: float) -> float:
-    if u <= 0.0:
-        return 0.0
-    if u >= 1.0:
-        return 1.0
-    return u * u * (3.0 - 2.0 * u)
-
-
 class DangerFieldController:
     """Kinetostatic danger field control, eqs. (14)–(19) (see the module docstring).
 
@@ -439,33 +431,61 @@ class DangerFieldController:
         self.nq, self.nv = robot.nq, robot.nv
         self.n_links = robot.n_segments
 
-        L = self.n_links
         self._zeros = np.zeros(self.nv)
         self._zeros.setflags(write=False)
         self._no_rows = np.zeros((0, 13))
         self._no_rows.setflags(write=False)
-        self.reset()
-        self.last_danger = np.zeros(0)
-        self.last_static = np.zeros(0)
-        self.last_kinetic = np.zeros(0)
-        self.last_danger_vector = np.zeros((0, 3))
-        self.last_points = np.zeros((0, 3))
-        self.last_obstacle_velocity = np.zeros((0, 3))
-        self.last_closest = np.zeros((0, L, 3))
-        self.last_distance = np.zeros(0)
-        self.last_x = np.zeros(3)
-        self.last_x_desired = np.zeros(3)
-        self.last_x_error = np.zeros(3)
-        self.last_tau_subtask = np.zeros(self.nv)
+        self._kinematics = robot.chain_description()
+        self._core = self._build_core()
+        self._empty_outputs()
         self.last_status = "ok"
 
         # The tool point frame must be the chain's last point.
         q0 = np.array(robot.q_home, dtype=float)
         pin.forwardKinematics(self.model, self.data, q0)
         pin.updateFramePlacement(self.model, self.data, self._tool_frame)
-        pos = robot.chain_positions(self.data)
+        pos = self._core.chain_points(q0)
         if not np.allclose(self.data.oMf[self._tool_frame].translation, pos[-1], atol=1e-12):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
+        if not np.allclose(pos, robot.chain_positions(self.data), atol=1e-12):
+            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
+
+    def _build_core(self):
+        """The Rust controller (rust/src/control.rs) with the current settings."""
+        robot = self.robot
+        th = np.atleast_1d(np.asarray(self.thresholds, dtype=float)).tolist()
+        speed = (
+            np.atleast_1d(np.asarray(self.speed_threshold, dtype=float)).tolist()
+            if self.speed_scaling
+            else None
+        )
+        x_init = None if self._x_desired_init is None else self._x_desired_init.tolist()
+        return _core.Controller(
+            *self._kinematics, robot.point_support, robot.segment_support, robot.link_radii,
+            robot.nq, self.k1, self.k2, self.gamma, self._w, self.k_F, th,
+            None if self.switch == "step" else self.ramp, self.m_filter,
+            self._kp.tolist(), self._kd.tolist(), self.damping, self.posture_gain,
+            speed, self.speed_rate, self.speed_lag, x_init,
+        )  # fmt: skip
+
+    def _empty_outputs(self):
+        L, n = self.n_links, self.nv
+        self._out = (
+            np.zeros(n), np.zeros(n), np.zeros(n),
+            np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0, 0, 0, 0, 0, 0]),
+            np.zeros((0, 16)), np.zeros((0, L, 3)),
+        )  # fmt: skip
+
+    @property
+    def thresholds(self):
+        """Δ_j: a number or an (N,) array; settable (> 0, inf allowed)."""
+        return self._thresholds
+
+    @thresholds.setter
+    def thresholds(self, value) -> None:
+        self._thresholds = _thresholds(value)
+        if hasattr(self, "_core"):
+            self._core.set_thresholds(np.atleast_1d(self._thresholds).astype(float).tolist())
 
     @property
     def kp(self) -> NDArray[np.float64]:
@@ -475,6 +495,8 @@ class DangerFieldController:
     @kp.setter
     def kp(self, value: ArrayLike) -> None:
         self._kp = _gain(value, "kp")
+        if hasattr(self, "_core"):
+            self._core.set_gains(self._kp.tolist(), self._kd.tolist())
 
     @property
     def kd(self) -> NDArray[np.float64]:
@@ -484,6 +506,8 @@ class DangerFieldController:
     @kd.setter
     def kd(self, value: ArrayLike) -> None:
         self._kd = _gain(value, "kd")
+        if hasattr(self, "_core"):
+            self._core.set_gains(self._kp.tolist(), self._kd.tolist())
 
     def __repr__(self) -> str:
         return (
@@ -497,18 +521,44 @@ class DangerFieldController:
     # ------------------------------------------------------------------ state
 
     def reset(self) -> None:
-        """Forget the filter state, the default target, the trajectory's clock
-        and the speed scale (re-taken at the next call)."""
-        self._m_state: Optional[float] = None
-        self.x_desired = None if self._x_desired_init is None else self._x_desired_init.copy()
-        self._warm: Optional[NDArray[np.float64]] = None
-        self.last_tau = 0.0
-        self.last_s = 1.0
-        self.last_s_target = 1.0
-        self._s_dot = 0.0
-        self.last_m = 1.0
-        self.last_m_raw = 1.0
-        self._last_parts = None
+        """Forget the filter state, the default target, the trajectory's clock,
+        the speed scale and the last worst points (re-taken at the next call)."""
+        self._core.reset()
+        self._empty_outputs()
+        self.last_status = "ok"
+
+    @property
+    def x_desired(self) -> Optional[NDArray[np.float64]]:
+        """The fixed target (the tool point at the first call unless given), or None."""
+        x = self._core.x_desired
+        return None if x is None else np.array(x)
+
+    # ---- the last call's results (views of the arrays it returned)
+
+    last_tau_subtask = property(lambda self: self._out[1], doc="T_subtask of eq. (18), (n,).")
+    last_tau_task = property(
+        lambda self: self._out[2], doc="T_task: Jᵀ(A ẍ* + h + p) + Nᵀ(b + g − D q̇), (n,)."
+    )
+    last_m = property(lambda self: float(self._out[3][0]), doc="The m applied.")
+    last_m_raw = property(lambda self: float(self._out[3][1]), doc="m before the filter.")
+    last_s = property(lambda self: float(self._out[3][2]), doc="The speed scale applied.")
+    last_s_target = property(lambda self: float(self._out[3][3]), doc="s* of speed scaling.")
+    last_tau = property(lambda self: float(self._out[3][4]), doc="The trajectory's clock τ.")
+    last_x = property(lambda self: self._out[3][5:8], doc="The tool point, (3,).")
+    last_x_desired = property(lambda self: self._out[3][8:11], doc="Its target, (3,).")
+    last_x_error = property(lambda self: self._out[3][8:11] - self._out[3][5:8])
+    last_points = property(lambda self: self._out[4][:, 0:3], doc="Worst points r_j, (N, 3).")
+    last_obstacle_velocity = property(
+        lambda self: self._out[4][:, 3:6], doc="The obstacle velocity subtracted, (N, 3)."
+    )
+    last_danger_vector = property(lambda self: self._out[4][:, 6:9], doc="CDF⃗(r_j), (N, 3).")
+    last_static = property(lambda self: self._out[4][:, 9], doc="Static part at r_j, (N,).")
+    last_kinetic = property(lambda self: self._out[4][:, 10], doc="Kinetic part at r_j, (N,).")
+    last_danger = property(lambda self: self._out[4][:, 11], doc="CDF(r_j), (N,).")
+    last_distance = property(
+        lambda self: self._out[4][:, 12], doc="Obstacle to link capsules, (N,); ≤ 0: contact."
+    )
+    last_closest = property(lambda self: self._out[5], doc="Closest link points, (N, L, 3).")
 
     # ------------------------------------------------------------------ inputs
 
@@ -605,10 +655,11 @@ class DangerFieldController:
             _robots._real_array(q, "q")
             _robots._real_array(dq, "dq")
         rows = self._obstacle_rows(obstacles, radii)
+        point = None
         if x_desired is not None:
             if self.trajectory is not None:
                 raise ValueError("x_desired cannot be given to a controller with a trajectory")
-            x_desired = _robots._vector(x_desired, "x_desired", 3)
+            point = _robots._vector(x_desired, "x_desired", 3)
         if dt is None:
             dt = self.dt
         elif not (isinstance(dt, float) and dt > 0 and math.isfinite(dt)):
@@ -625,235 +676,30 @@ class DangerFieldController:
             if not (0.0 <= s <= 1.0):
                 raise ValueError(f"speed_scale must be in [0, 1], got {speed_scale!r}")
             speed_scale = s
-        return self._torque(q, dq, rows, x_desired, dt, speed_scale)
-
-    def _torque(self, q, dq, rows, x_desired, dt, speed_scale) -> NDArray[np.float64]:
+        # Pinocchio: M, b + g, the kinematics with q̈ = 0 (for J̇q̇) and the
+        # world-frame joint Jacobians; everything after is one Rust call.
         model, data = self.model, self.data
-        robot = self.robot
-        # Dynamics first (they rewrite the kinematics in data with q̈ = 0 and
-        # gravity), then the kinematics with q̈ = 0 (data.a = bias
-        # accelerations) and the world-frame joint Jacobians data.J.
         M = pin.crba(model, data, q)
-        Minv = pin.computeMinverse(model, data, q)
         nle = pin.nonLinearEffects(model, data, q, dq)
         pin.forwardKinematics(model, data, q, dq, self._zeros)
-        pos = robot.chain_positions(data)
-        f = self._tool_frame
-        dJdq = pin.getFrameClassicalAcceleration(model, data, f, _LWA).linear
+        bias = pin.getFrameClassicalAcceleration(model, data, self._tool_frame, _LWA).linear
         pin.computeJointJacobians(model, data)
-        J = pin.getFrameJacobian(model, data, f, _LWA)[:3]  # (3, nv)
-        x = pos[-1]  # the tool point is the chain's last point
-        MiJt = Minv @ J.T  # (n, 3)
-        S = J @ MiJt  # A⁻¹
-
-        # ---- the task's target: fixed, or the trajectory at its clock τ
-        traj = self.trajectory
-        if traj is None:
-            if self.x_desired is None:
-                self.x_desired = x.copy()
-            xd = self.x_desired if x_desired is None else x_desired
-            vd = ad = None
-            x1 = None
-        else:
-            xd, x1, x2 = traj(self.last_tau)
-
-        # ---- danger subtask (eqs. 10, 17, 19), in one call of the Rust core
-        n_obs = rows.shape[0]
-        if n_obs:
-            warm = self._warm if self._warm is not None and len(self._warm) == n_obs else None
-            dq_nominal = None
-            if self.speed_scaling:
-                # The joint velocity of the path at full rate: J̄ x'(τ) = M⁻¹Jᵀ A x'.
-                dq_nominal = MiJt @ _solve3(S, *x1.tolist())
-            (
-                points,
-                v_obs,
-                static,
-                kinetic,
-                values,
-                dvec,
-                distance,
-                nearest,
-                k_obs,
-                k_nom,
-                closest,
-                tau_sub,
-            ) = _core.chain_subtask(
-                rows,
-                warm,
-                pos,
-                robot.link_radii,
-                data.J,
-                dq,
-                dq_nominal,
-                robot.point_support,
-                robot.segment_support,
-                self.k_F,
-                self.k1,
-                self.k2,
-                self.gamma,
-                self._w,
-            )
-            self._warm = points
-            m_raw = self._switch(values)
-        else:
-            points = v_obs = dvec = np.zeros((0, 3))
-            static = kinetic = values = distance = k_obs = k_nom = np.zeros(0)
-            nearest = np.zeros(0, dtype=np.int64)
-            closest = np.zeros((0, self.n_links, 3))
-            tau_sub = self._zeros
-            m_raw = 1.0
-
-        # ---- filter
-        if self.m_filter is None or self._m_state is None:
-            m = m_raw
-        else:
-            alpha = -math.expm1(-dt / self.m_filter)
-            m = self._m_state + alpha * (m_raw - self._m_state)
-        self._m_state = m
-
-        # ---- speed scale and the trajectory's clock
-        s_target = 1.0
-        if traj is not None:
-            s_old = self.last_s
-            if speed_scale is not None:
-                s, s_dot = speed_scale, (speed_scale - s_old) / dt
-            elif self.speed_scaling:
-                s_target = _speed_target(self.speed_threshold, static, k_obs, k_nom)
-                s_dot = min(
-                    max((s_target - s_old) / self.speed_lag, -self.speed_rate), self.speed_rate
-                )
-                s = min(max(s_old + s_dot * dt, 0.0), 1.0)
-                s_dot = (s - s_old) / dt
-            else:
-                s, s_dot = 1.0, 0.0
-            # The clock runs at the rate s·m: a (partly) suspended task waits
-            # on its path instead of being pulled along it into the danger.
-            # The feed-forward takes ṡ but not ṁ, which the ramp may change
-            # within a few periods; the PD terms absorb it.
-            rate = s * m
-            vd = rate * x1
-            ad = (rate * rate) * x2 + (s_dot * m) * x1
-            self.last_s = s
-            self.last_tau = self.last_tau + rate * dt
-        self.last_s_target = s_target
-
-        # ---- task (eqs. 14–16) and the law (18), as
-        # T = b + g + u + m Jᵀ A (ẍ* − J̇q̇ − J M⁻¹ u),  u = T_subtask − D q̇
-        # (J̄ᵀ u = A J M⁻¹ u, so [(1 − m) I + m Nᵀ] u = u − m Jᵀ A J M⁻¹ u).
-        err = xd - x
-        xdot = J @ dq
-        w0 = self._kp * err - dJdq
-        if vd is None:
-            w0 -= self._kd * xdot
-        else:
-            w0 += self._kd * (vd - xdot) + ad
-        d_dq = self.damping * (M @ dq)  # D q̇
-        if self.posture_gain:
-            # D q̇ + κ M (q ⊖ q_rest): damping and posture stiffness together.
-            d_dq = M @ (
-                self.damping * dq + self.posture_gain * pin.difference(model, self.q_rest, q)
-            )
-        u = tau_sub - d_dq
-        if m == 0.0:
-            tau = nle + u
-        else:
-            s0, s1, s2 = (u @ MiJt).tolist()
-            y = _solve3(S, w0[0] - s0, w0[1] - s1, w0[2] - s2)  # A (ẍ* − J̇q̇ − J M⁻¹ u)
-            tau = nle + u + (J.T @ y if m == 1.0 else m * (J.T @ y))
-        if not math.isfinite(tau @ tau):
-            raise ValueError(
-                "the torque is not finite although q, dq and the obstacles are: the state or "
-                "the gains are out of range (a diverging simulation?)"
-            )
-
-        contact = np.flatnonzero(distance <= 0.0)
-        if contact.size:
-            j = int(contact[0])
-            self.last_status = (
-                f"contact: obstacle {j} touches link {int(nearest[j])} "
-                f"(distance {float(distance[j]):.3g} m)"
-            )
-        elif m < 1.0:
-            self.last_status = "suspended"
-        else:
-            self.last_status = "ok"
-        self.last_m = m
-        self.last_m_raw = m_raw
-        self.last_danger = values
-        self.last_static = static
-        self.last_kinetic = kinetic
-        self.last_danger_vector = dvec
-        self.last_points = points
-        self.last_obstacle_velocity = v_obs
-        self.last_closest = closest
-        self.last_distance = distance
-        self.last_x = x
-        self.last_x_desired = np.array(xd, dtype=float)
-        self.last_x_error = err
-        self.last_tau_subtask = tau_sub
-        self._last_parts = (nle, J, MiJt, S, w0, d_dq)
-        return tau
-
-    def _switch(self, values: NDArray[np.float64]) -> float:
-        """m of eq. (17) from the dangers at the obstacles: the step or the ramp."""
-        th = self.thresholds
-        if self.switch == "step":
-            return 1.0 if bool(np.all(values <= th)) else 0.0
-        with np.errstate(invalid="ignore"):
-            u = (th - values) / (self.ramp * th)
-        # An infinite threshold never suspends, whatever the danger (inf − inf).
-        u = np.where(np.isinf(th), np.inf, u)
-        return _smoothstep(float(np.min(u)))
-
-    @property
-    def last_tau_task(self) -> NDArray[np.float64]:
-        """T_task of the last call: Jᵀ(A ẍ* + h + p) + Nᵀ(b + g − D q̇), (n,)."""
-        if self._last_parts is None:
-            return np.zeros(self.nv)
-        nle, J, MiJt, S, w0, d_dq = self._last_parts
-        # Jᵀ(h + p) + Nᵀ(b + g) = b + g, and Nᵀ D q̇ = D q̇ − Jᵀ A J M⁻¹ D q̇.
-        s0, s1, s2 = (d_dq @ MiJt).tolist()
-        return nle - d_dq + J.T @ _solve3(S, w0[0] + s0, w0[1] + s1, w0[2] + s2)
-
-
-def _speed_target(threshold, static, k_obs, k_nom) -> float:
-    """s* = min_j clamp((Δ_s − S − K_o)/K₁, 0, 1) over obstacles with K₁ > 0."""
-    moving = k_nom > 0.0
-    if not np.any(moving):
-        return 1.0
-    th = threshold if np.ndim(threshold) == 0 else np.asarray(threshold)[moving]
-    room = (th - static[moving] - k_obs[moving]) / k_nom[moving]
-    return float(min(max(np.min(room), 0.0), 1.0))
-
-
-def _solve3(S: NDArray[np.float64], x: float, y: float, z: float) -> NDArray[np.float64]:
-    """``S⁻¹ (x, y, z)`` for a 3 × 3 ``S`` by cofactors, in Python floats (a
-    fraction of the cost of ``np.linalg.solve`` on so small a system).
-
-    ``S = J M⁻¹ Jᵀ`` is symmetric positive definite away from singularities;
-    a singular ``S`` (the tool point at a kinematic singularity) raises
-    ``ValueError``.
-    """
-    (a, b, c), (d, e, f), (g, h, i) = S.tolist()
-    A = e * i - f * h
-    B = f * g - d * i
-    C = d * h - e * g
-    det = a * A + b * B + c * C
-    if not (abs(det) > 1e-300 and math.isfinite(det)):
-        raise ValueError(
-            "the tool point's task-space inertia is singular (J M⁻¹ Jᵀ has determinant "
-            f"{det!r}): the arm is at a kinematic singularity or the state is not finite"
+        posture = pin.difference(model, self.q_rest, q) if self.posture_gain else None
+        path = None if self.trajectory is None else self.trajectory(self.last_tau)
+        out = self._core.step(
+            q, dq, M, nle, data.J, bias, posture, rows, point, path, dt, speed_scale
         )
-    r = 1.0 / det
-    return np.array(
-        [
-            (A * x + (c * h - b * i) * y + (b * f - c * e) * z) * r,
-            (B * x + (a * i - c * g) * y + (c * d - a * f) * z) * r,
-            (C * x + (b * g - a * h) * y + (a * e - b * d) * z) * r,
-        ]
-    )
-
+        self._out = out
+        table = out[4]
+        if table.shape[0] and table[:, 12].min() <= 0.0:
+            j = int(np.argmin(table[:, 12] > 0.0))
+            self.last_status = (
+                f"contact: obstacle {j} touches link {int(table[j, 13])} "
+                f"(distance {float(table[j, 12]):.3g} m)"
+            )
+        else:
+            self.last_status = "ok" if out[3][0] == 1.0 else "suspended"
+        return out[0]
 
 def _fmt(value) -> str:
     if isinstance(value, np.ndarray):

@@ -312,6 +312,55 @@ class Robot:
             ]
         ).reshape(-1, 3)
 
+    def chain_description(self):
+        """The chain as forward kinematics along its path of joints needs it.
+
+        Returns ``(kinds, axes, placements, idx_q, depths, offsets)``: per
+        path joint (base to tip) its motion (0 revolute, 1 continuous, 2
+        spherical, 3 spherical ZYX, 4 universal), its axes (J, 6), its
+        placement in its parent's frame (J, 12: rotation row-major, then
+        translation) and where its configuration starts in q; per chain point
+        the number of path joints its body sits after and its offset in that
+        body's frame. The Rust core (``rust/src/kinematics.rs``) computes the
+        chain points from q with it, without reading Pinocchio's placements
+        one by one.
+        """
+        model = self.model
+        path = [int(j) for j in model.supports[self._tip_joint]][1:]
+        kinds, axes, placements, idx_q = [], [], [], []
+        for j in path:
+            jm = model.joints[j]
+            name = jm.shortname()
+            axis = np.zeros(6)
+            if name == "JointModelSpherical":
+                kind = 2
+            elif name == "JointModelSphericalZYX":
+                kind = 3
+            elif name == "JointModelUniversal":
+                kind = 4
+                e = jm.extract()
+                axis[:3], axis[3:] = e.axis1, e.axis2
+            else:  # revolute and continuous: the axis is the motion subspace's
+                jd = jm.createData()
+                jm.calc(jd, pin.neutral(model))
+                axis[:3] = np.asarray(jd.S).reshape(6, -1)[3:, 0]
+                kind = 0 if jm.nq == 1 else 1
+            kinds.append(kind)
+            axes.append(axis)
+            M = model.jointPlacements[j]
+            placements.append(np.concatenate([np.asarray(M.rotation).ravel(), M.translation]))
+            idx_q.append(int(jm.idx_q))
+        depth = {0: 0, **{j: i + 1 for i, j in enumerate(path)}}
+        depths = [depth[j] for j in self._point_joints]
+        return (
+            kinds,
+            np.array(axes, dtype=float).reshape(-1, 6),
+            np.array(placements, dtype=float).reshape(-1, 12),
+            idx_q,
+            depths,
+            np.array(self._point_local, dtype=float).reshape(-1, 3),
+        )
+
     def _fill_positions(self) -> None:
         """Chain points into ``_pos`` from ``data.oMi`` (kinematics already run)."""
         oMi = self.data.oMi

@@ -6,9 +6,11 @@
 
 pub mod batch;
 pub mod chain;
+pub mod control;
 pub mod dd;
 pub mod geometry;
 pub mod kernel;
+pub mod kinematics;
 pub mod obstacle;
 pub mod real;
 

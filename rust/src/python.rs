@@ -21,12 +21,14 @@ use crate::chain;
 use crate::kernel::{self, Link, Params};
 use crate::obstacle::Obstacle;
 
-fn value_error<T>(msg: String) -> PyResult<T> {
+mod controller;
+
+pub(crate) fn value_error<T>(msg: String) -> PyResult<T> {
     Err(PyValueError::new_err(msg))
 }
 
 /// Python's repr of a shape tuple: (), (4,), (3, 2).
-fn shape_repr(shape: &[usize]) -> String {
+pub(crate) fn shape_repr(shape: &[usize]) -> String {
     match shape {
         [n] => format!("({n},)"),
         _ => {
@@ -346,7 +348,12 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Weighting {
 }
 
 /// Checks the parameters of eq. (11).
-fn check_params(k1: f64, k2: f64, gamma: f64, length_weighted: bool) -> PyResult<Params> {
+pub(crate) fn check_params(
+    k1: f64,
+    k2: f64,
+    gamma: f64,
+    length_weighted: bool,
+) -> PyResult<Params> {
     for (name, v) in [("k1", k1), ("k2", k2), ("gamma", gamma)] {
         if !v.is_finite() {
             return value_error(format!("{name} must be finite, got {v}"));
@@ -442,7 +449,7 @@ fn run_kernel<T: Send>(py: Python<'_>, work: usize, f: impl FnOnce() -> T + Send
 }
 
 /// An (n, 3) float64 array holding `rows`.
-fn rows_array<'py>(
+pub(crate) fn rows_array<'py>(
     py: Python<'py>,
     rows: impl ExactSizeIterator<Item = [f64; 3]>,
 ) -> Bound<'py, PyArray2<f64>> {
@@ -754,7 +761,7 @@ fn field_parts<'py>(
 }
 
 /// Obstacles from the (N, 13) rows of `dangerfield.obstacles.Obstacles.rows`.
-fn obstacle_rows(rows: ArrayView2<'_, f64>) -> PyResult<Vec<Obstacle>> {
+pub(crate) fn obstacle_rows(rows: ArrayView2<'_, f64>) -> PyResult<Vec<Obstacle>> {
     if rows.ncols() != 13 {
         return value_error(format!(
             "obstacles must have shape (N, 13), got {}",
@@ -955,5 +962,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(field_parts, m)?)?;
     m.add_function(wrap_pyfunction!(link_distances, m)?)?;
     m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
+    m.add_class::<controller::PyController>()?;
     Ok(())
 }

@@ -1,0 +1,172 @@
+//! The positions of a robot's chain points from its configuration.
+//!
+//! A chain (python/dangerfield/robots.py) is the path of joints from the base
+//! to the tool; its points are joint origins and the tool point, each fixed in
+//! one joint's body. Only joints whose origin stays fixed in the parent body
+//! lie on it (revolute, continuous, spherical, universal), so forward
+//! kinematics along the path is a product of constant placements and joint
+//! rotations: `ᵒMⱼ = ᵒM_parent · placementⱼ · (Rⱼ(q), 0)`. The joint
+//! conventions are Pinocchio's (the tests compare with its
+//! `forwardKinematics`), so that the controller can take the chain from q
+//! here instead of reading Pinocchio's joint placements one by one.
+
+use crate::geometry::{add, V3};
+
+/// A 3 × 3 rotation, row-major.
+pub type Rot = [[f64; 3]; 3];
+
+const IDENTITY: Rot = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A joint's motion, by Pinocchio's joint types.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Joint {
+    /// Rotation by q about a unit axis (JointModelRX/RY/RZ, RevoluteUnaligned).
+    Revolute { axis: V3 },
+    /// Rotation about a unit axis given as (cos θ, sin θ) = (q₀, q₁) (the
+    /// continuous joints: JointModelRUBX/RUBY/RUBZ, RevoluteUnboundedUnaligned).
+    RevoluteUnbounded { axis: V3 },
+    /// A unit quaternion (x, y, z, w) = q (JointModelSpherical).
+    Spherical,
+    /// Rz(q₀) Ry(q₁) Rx(q₂) (JointModelSphericalZYX).
+    SphericalZyx,
+    /// R(axis1, q₀) R(axis2, q₁) (JointModelUniversal).
+    Universal { axis1: V3, axis2: V3 },
+}
+
+impl Joint {
+    /// How many configuration entries the joint takes.
+    pub fn nq(&self) -> usize {
+        match self {
+            Joint::Revolute { .. } => 1,
+            Joint::RevoluteUnbounded { .. } | Joint::Universal { .. } => 2,
+            Joint::SphericalZyx => 3,
+            Joint::Spherical => 4,
+        }
+    }
+
+    fn rotation(&self, q: &[f64]) -> Rot {
+        match *self {
+            Joint::Revolute { axis } => axis_angle(&axis, q[0].cos(), q[0].sin()),
+            Joint::RevoluteUnbounded { axis } => axis_angle(&axis, q[0], q[1]),
+            Joint::Spherical => quaternion(q[0], q[1], q[2], q[3]),
+            Joint::SphericalZyx => {
+                let z = axis_angle(&[0.0, 0.0, 1.0], q[0].cos(), q[0].sin());
+                let y = axis_angle(&[0.0, 1.0, 0.0], q[1].cos(), q[1].sin());
+                let x = axis_angle(&[1.0, 0.0, 0.0], q[2].cos(), q[2].sin());
+                mul(&mul(&z, &y), &x)
+            }
+            Joint::Universal { axis1, axis2 } => mul(
+                &axis_angle(&axis1, q[0].cos(), q[0].sin()),
+                &axis_angle(&axis2, q[1].cos(), q[1].sin()),
+            ),
+        }
+    }
+}
+
+/// Rodrigues' rotation about a unit axis by the angle with this cosine and sine.
+fn axis_angle(a: &V3, c: f64, s: f64) -> Rot {
+    let t = 1.0 - c;
+    let [x, y, z] = *a;
+    [
+        [c + t * x * x, t * x * y - s * z, t * x * z + s * y],
+        [t * x * y + s * z, c + t * y * y, t * y * z - s * x],
+        [t * x * z - s * y, t * y * z + s * x, c + t * z * z],
+    ]
+}
+
+/// The rotation of the unit quaternion w + xi + yj + zk.
+fn quaternion(x: f64, y: f64, z: f64, w: f64) -> Rot {
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
+fn mul(a: &Rot, b: &Rot) -> Rot {
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    out
+}
+
+fn apply(r: &Rot, v: &V3) -> V3 {
+    [
+        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
+        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
+        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+    ]
+}
+
+/// One joint of the path: its constant placement in its parent's frame, its
+/// motion and where its configuration starts in q.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathJoint {
+    pub rotation: Rot,
+    pub translation: V3,
+    pub joint: Joint,
+    pub idx_q: usize,
+}
+
+/// The path of joints from the base and the chain points fixed along it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Chain {
+    /// The joints from the base, each the child of the one before.
+    pub path: Vec<PathJoint>,
+    /// Each point: the number of path joints its body sits after (0: the
+    /// base) and its offset in that body's frame.
+    pub points: Vec<(usize, V3)>,
+}
+
+impl Chain {
+    /// Checks the description against a configuration of nq entries.
+    pub fn check(&self, nq: usize) -> Result<(), String> {
+        for (i, j) in self.path.iter().enumerate() {
+            if j.idx_q + j.joint.nq() > nq {
+                return Err(format!(
+                    "path joint {i} reads q[{}..{}] beyond nq = {nq}",
+                    j.idx_q,
+                    j.idx_q + j.joint.nq()
+                ));
+            }
+        }
+        if let Some((depth, _)) = self.points.iter().find(|(d, _)| *d > self.path.len()) {
+            return Err(format!(
+                "a chain point sits after path joint {depth}, beyond the path's {}",
+                self.path.len()
+            ));
+        }
+        Ok(())
+    }
+
+    /// The world positions of the chain points at q, into `out` (one per point).
+    pub fn positions(&self, q: &[f64], out: &mut [V3]) {
+        let mut r = IDENTITY;
+        let mut t = [0.0; 3];
+        let mut depth = 0;
+        for (point, (d, local)) in out.iter_mut().zip(&self.points) {
+            while depth < *d {
+                let j = &self.path[depth];
+                t = add(&t, &apply(&r, &j.translation));
+                r = mul(&mul(&r, &j.rotation), &j.joint.rotation(&q[j.idx_q..]));
+                depth += 1;
+            }
+            *point = add(&t, &apply(&r, local));
+        }
+    }
+}

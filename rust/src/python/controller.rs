@@ -1,0 +1,351 @@
+//! The controller's binding (rust/src/control.rs), for
+//! python/dangerfield/control.py, which builds it from a Robot and calls
+//! [`PyController::step`] once per control period with what Pinocchio has
+//! just computed.
+
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::{check_params, obstacle_rows, shape_repr, value_error};
+use crate::control::{self, Controller, Dynamics, Settings, SpeedScaling, Switch, Target};
+use crate::kinematics::{self, Joint, PathJoint};
+
+fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
+    let v = a.as_array();
+    if v.len() != 3 {
+        return value_error(format!("{name} must have shape (3,), got ({},)", v.len()));
+    }
+    let out = [v[0], v[1], v[2]];
+    if !out.iter().all(|x| x.is_finite()) {
+        return value_error(format!("{name} must be finite, got {out:?}"));
+    }
+    Ok(out)
+}
+
+fn vector(a: &PyReadonlyArray1<'_, f64>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+    let v = a.as_array();
+    if v.len() != n {
+        return value_error(format!("{name} must have shape ({n},), got ({},)", v.len()));
+    }
+    Ok(v.iter().copied().collect())
+}
+
+fn matrix(
+    a: &PyReadonlyArray2<'_, f64>,
+    rows: usize,
+    cols: usize,
+    name: &str,
+) -> PyResult<Vec<f64>> {
+    let v = a.as_array();
+    if v.nrows() != rows || v.ncols() != cols {
+        return value_error(format!(
+            "{name} must have shape ({rows}, {cols}), got {}",
+            shape_repr(v.shape())
+        ));
+    }
+    Ok(v.iter().copied().collect()) // row-major
+}
+
+/// (τ (nv,), T_subtask (nv,), T_task (nv,), state (11,) = [m, m_raw, s, s*,
+/// clock, x (3), x_desired (3)], obstacles (N, 16) = [worst point (3),
+/// velocity subtracted (3), danger vector (3), static, kinetic, danger,
+/// distance, nearest link, K_o, K₁], closest points (N, L, 3)).
+type StepArrays<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+);
+
+/// The controller's state and arithmetic (see rust/src/control.rs); one per thread.
+#[pyclass(name = "Controller", module = "dangerfield._core", unsendable)]
+pub struct PyController {
+    inner: Controller,
+}
+
+#[pymethods]
+impl PyController {
+    /// ``path_kinds`` per path joint: 0 revolute, 1 continuous (cos, sin),
+    /// 2 spherical (quaternion x, y, z, w), 3 spherical ZYX, 4 universal;
+    /// ``path_axes`` (J, 6): the axis (axis1, axis2 for a universal joint);
+    /// ``path_placements`` (J, 12): rotation (row-major) then translation;
+    /// ``point_depths`` (P,) and ``point_offsets`` (P, 3): each chain point's
+    /// body (the number of path joints before it) and offset in it.
+    #[new]
+    #[pyo3(signature = (path_kinds, path_axes, path_placements, path_idx_q, point_depths, point_offsets, point_support, segment_support, link_radii, nq, k1, k2, gamma, weighting, k_f, thresholds, ramp, m_filter, kp, kd, damping, posture_gain, speed_threshold, speed_rate, speed_lag, x_desired))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        path_kinds: Vec<u8>,
+        path_axes: PyReadonlyArray2<'_, f64>,
+        path_placements: PyReadonlyArray2<'_, f64>,
+        path_idx_q: Vec<usize>,
+        point_depths: Vec<usize>,
+        point_offsets: PyReadonlyArray2<'_, f64>,
+        point_support: PyReadonlyArray2<'_, f64>,
+        segment_support: PyReadonlyArray2<'_, f64>,
+        link_radii: PyReadonlyArray1<'_, f64>,
+        nq: usize,
+        k1: f64,
+        k2: f64,
+        gamma: f64,
+        weighting: u8,
+        k_f: f64,
+        thresholds: Vec<f64>,
+        ramp: Option<f64>,
+        m_filter: Option<f64>,
+        kp: [f64; 3],
+        kd: [f64; 3],
+        damping: f64,
+        posture_gain: f64,
+        speed_threshold: Option<Vec<f64>>,
+        speed_rate: f64,
+        speed_lag: f64,
+        x_desired: Option<[f64; 3]>,
+    ) -> PyResult<Self> {
+        let nj = path_kinds.len();
+        let axes = matrix(&path_axes, nj, 6, "path_axes")?;
+        let placements = matrix(&path_placements, nj, 12, "path_placements")?;
+        if path_idx_q.len() != nj {
+            return value_error(format!("path_idx_q must have {nj} entries"));
+        }
+        let mut path = Vec::with_capacity(nj);
+        for (i, kind) in path_kinds.iter().enumerate() {
+            let a = &axes[6 * i..6 * i + 6];
+            let joint = match kind {
+                0 => Joint::Revolute {
+                    axis: [a[0], a[1], a[2]],
+                },
+                1 => Joint::RevoluteUnbounded {
+                    axis: [a[0], a[1], a[2]],
+                },
+                2 => Joint::Spherical,
+                3 => Joint::SphericalZyx,
+                4 => Joint::Universal {
+                    axis1: [a[0], a[1], a[2]],
+                    axis2: [a[3], a[4], a[5]],
+                },
+                k => return value_error(format!("unknown path joint kind {k}")),
+            };
+            let p = &placements[12 * i..12 * i + 12];
+            path.push(PathJoint {
+                rotation: [[p[0], p[1], p[2]], [p[3], p[4], p[5]], [p[6], p[7], p[8]]],
+                translation: [p[9], p[10], p[11]],
+                joint,
+                idx_q: path_idx_q[i],
+            });
+        }
+        let np = point_depths.len();
+        let offsets = matrix(&point_offsets, np, 3, "point_offsets")?;
+        let points = point_depths
+            .iter()
+            .enumerate()
+            .map(|(i, d)| (*d, [offsets[3 * i], offsets[3 * i + 1], offsets[3 * i + 2]]))
+            .collect();
+        let nv = point_support.as_array().ncols();
+        let robot = control::Robot {
+            chain: kinematics::Chain { path, points },
+            point_support: matrix(&point_support, np, nv, "point_support")?,
+            segment_support: matrix(
+                &segment_support,
+                np.saturating_sub(1),
+                nv,
+                "segment_support",
+            )?,
+            link_radii: vector(&link_radii, np.saturating_sub(1), "link_radii")?,
+            nq,
+            nv,
+        };
+        if weighting > 1 {
+            return value_error(format!("weighting must be 0 or 1, got {weighting}"));
+        }
+        let settings = Settings {
+            field: check_params(k1, k2, gamma, weighting == 1)?,
+            k_f,
+            thresholds,
+            switch: ramp.map_or(Switch::Step, |width| Switch::Ramp { width }),
+            m_filter,
+            kp,
+            kd,
+            damping,
+            posture_gain,
+            speed: speed_threshold.map(|threshold| SpeedScaling {
+                threshold,
+                rate: speed_rate,
+                lag: speed_lag,
+            }),
+        };
+        let inner =
+            Controller::new(settings, robot, x_desired).map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyController { inner })
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// The fixed target the controller holds (None until the first call sets it).
+    #[getter]
+    fn x_desired(&self) -> Option<[f64; 3]> {
+        self.inner.state.x_desired
+    }
+
+    fn set_thresholds(&mut self, thresholds: Vec<f64>) -> PyResult<()> {
+        if thresholds.is_empty() || thresholds.iter().any(|t| t.is_nan() || *t <= 0.0) {
+            return value_error(format!(
+                "thresholds must be > 0 (inf allowed), got {thresholds:?}"
+            ));
+        }
+        self.inner.settings.thresholds = thresholds;
+        Ok(())
+    }
+
+    fn set_gains(&mut self, kp: [f64; 3], kd: [f64; 3]) {
+        self.inner.settings.kp = kp;
+        self.inner.settings.kd = kd;
+    }
+
+    /// The chain points at q, (P, 3).
+    fn chain_points<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = vector(&q, self.inner.robot.nq, "q")?;
+        let pts = self.inner.chain_points(&q).to_vec();
+        Ok(super::rows_array(py, pts.into_iter()))
+    }
+
+    /// One control period (see rust/src/control.rs, `Controller::step`).
+    /// ``target``: None (hold the controller's point), a (3,) point for this
+    /// call, or (x, dx, ddx) of a trajectory at the controller's clock.
+    #[pyo3(signature = (q, dq, mass, nle, joint_jacobian, tool_bias, posture_error, obstacles, point=None, path=None, dt=None, speed_scale=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        dq: PyReadonlyArray1<'py, f64>,
+        mass: PyReadonlyArray2<'py, f64>,
+        nle: PyReadonlyArray1<'py, f64>,
+        joint_jacobian: PyReadonlyArray2<'py, f64>,
+        tool_bias: PyReadonlyArray1<'py, f64>,
+        posture_error: Option<PyReadonlyArray1<'py, f64>>,
+        obstacles: PyReadonlyArray2<'py, f64>,
+        point: Option<PyReadonlyArray1<'py, f64>>,
+        path: Option<(
+            PyReadonlyArray1<'py, f64>,
+            PyReadonlyArray1<'py, f64>,
+            PyReadonlyArray1<'py, f64>,
+        )>,
+        dt: Option<f64>,
+        speed_scale: Option<f64>,
+    ) -> PyResult<StepArrays<'py>> {
+        let (nq, nv) = (self.inner.robot.nq, self.inner.robot.nv);
+        let qv = vector(&q, nq, "q")?;
+        let dqv = vector(&dq, nv, "dq")?;
+        let mass = matrix(&mass, nv, nv, "mass")?;
+        let nle = vector(&nle, nv, "nle")?;
+        let jac = joint_jacobian.as_array();
+        if jac.nrows() != 6 || jac.ncols() != nv {
+            return value_error(format!(
+                "joint_jacobian must have shape (6, {nv}), got {}",
+                shape_repr(jac.shape())
+            ));
+        }
+        let mut jcols = Vec::with_capacity(6 * nv);
+        for c in 0..nv {
+            for r in 0..6 {
+                jcols.push(jac[[r, c]]);
+            }
+        }
+        let posture = posture_error
+            .as_ref()
+            .map(|p| vector(p, nv, "posture_error"))
+            .transpose()?;
+        let obs = obstacle_rows(obstacles.as_array())?;
+        let target = match (&point, &path) {
+            (_, Some((x, dx, ddx))) => Target::Path {
+                x: vec3(x, "trajectory x")?,
+                dx: vec3(dx, "trajectory dx")?,
+                ddx: vec3(ddx, "trajectory ddx")?,
+            },
+            (Some(p), None) => Target::Fixed(Some(vec3(p, "x_desired")?)),
+            (None, None) => Target::Fixed(None),
+        };
+        for (name, v) in [
+            ("q", &qv),
+            ("dq", &dqv),
+            ("mass", &mass),
+            ("nle", &nle),
+            ("joint_jacobian", &jcols),
+        ] {
+            if let Some(bad) = v.iter().position(|x| !x.is_finite()) {
+                return value_error(format!(
+                    "{name} must be finite, got {:?} at flat index {bad}",
+                    v[bad]
+                ));
+            }
+        }
+        let dyn_ = Dynamics {
+            q: &qv,
+            dq: &dqv,
+            mass: &mass,
+            nle: &nle,
+            joint_jacobian: &jcols,
+            tool_bias: vec3(&tool_bias, "tool_bias")?,
+            posture_error: posture.as_deref(),
+        };
+        let step = self
+            .inner
+            .step(&dyn_, &obs, target, dt, speed_scale)
+            .map_err(|e| PyValueError::new_err(e.0))?;
+        let n = obs.len();
+        let l = self.inner.robot.link_radii.len();
+        let state = vec![
+            step.m,
+            step.m_raw,
+            step.s,
+            step.s_target,
+            step.clock,
+            step.x[0],
+            step.x[1],
+            step.x[2],
+            step.x_desired[0],
+            step.x_desired[1],
+            step.x_desired[2],
+        ];
+        let mut table = Vec::with_capacity(n * 16);
+        for d in &step.subtask.dangers {
+            table.extend_from_slice(&d.point);
+            table.extend_from_slice(&d.velocity);
+            table.extend_from_slice(&d.danger_vector);
+            table.extend_from_slice(&[
+                d.static_part,
+                d.kinetic_part,
+                d.value,
+                d.distance,
+                d.nearest_link as f64,
+                d.kinetic_obstacle,
+                d.kinetic_nominal,
+            ]);
+        }
+        let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        let table = numpy::ndarray::Array2::from_shape_vec((n, 16), table).map_err(shape)?;
+        let closest = numpy::ndarray::Array3::from_shape_vec(
+            (n, l, 3),
+            step.subtask.closest.iter().flatten().copied().collect(),
+        )
+        .map_err(shape)?;
+        Ok((
+            step.tau.into_pyarray(py),
+            step.tau_subtask.into_pyarray(py),
+            step.tau_task.into_pyarray(py),
+            state.into_pyarray(py),
+            table.into_pyarray(py),
+            closest.into_pyarray(py),
+        ))
+    }
+}
