@@ -45,15 +45,27 @@ __all__ = [
 
 
 def _as_float_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    """float64 view or copy of an array-like that is not a float64 ndarray.
+    """float64 view or copy of an array-like that is not a plain float64 ndarray.
 
     Called by the extension (rust/src/python.rs) for such arguments; it checks
-    shapes, finiteness and the parameters itself, naming the argument."""
+    shapes, finiteness and the parameters itself, naming the argument. A
+    masked array is refused (the field would read the values under its mask),
+    and so are datetime64 and timedelta64 (numpy counts timedelta64 among the
+    integers)."""
+    if isinstance(value, np.ma.MaskedArray):
+        raise ValueError(
+            f"{name} must be a plain array, got a masked array (numpy.ma), "
+            "whose mask the field would ignore"
+        )
     try:
         arr = np.asarray(value)
     except Exception as exc:  # ragged lists and the like
         raise ValueError(f"{name} must be an array of real numbers: {exc}") from None
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_):
+    if (
+        arr.dtype == object
+        or arr.dtype.kind in "mM"
+        or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_)
+    ):
         raise ValueError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     if np.iscomplexobj(arr):
         raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
@@ -65,7 +77,8 @@ def _finite(arr: NDArray[np.float64], name: str) -> NDArray[np.float64]:
     if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(
-            f"{name} must be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}"
+            f"{name} must be finite, got {float(arr[tuple(bad)])!r} "
+            f"at index {tuple(int(i) for i in bad)}"
         )
     return arr
 

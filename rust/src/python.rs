@@ -3,18 +3,36 @@
 //! themselves (python/dangerfield/field.py re-exports them; their doc
 //! comments are the Python docstrings), so every check a user can trip is
 //! here, with a message that names the argument. A float64 ndarray is read
-//! in place; anything else (lists, other dtypes) is converted by
-//! `dangerfield.field._as_float_array` first.
+//! in place; anything else (lists, other dtypes, ndarray subclasses such as
+//! masked arrays) goes through `dangerfield.field._as_float_array` first.
+//!
+//! Two rules hold for every entry point:
+//!
+//! * What is validated is what is computed on. Another Python thread may
+//!   write to an argument while a call reads it (numpy's own loops run
+//!   without the GIL), so every number is copied once, the copy is checked
+//!   and the kernel runs on that copy. The field points are copied a block
+//!   at a time ([`BLOCK`]) into one reused buffer, which also bounds the
+//!   memory a call needs beyond its output.
+//! * No panic crosses into Python: each body runs under [`guarded`], which
+//!   turns a panic (a bug, should one ever happen) into a RuntimeError that
+//!   says so, instead of pyo3's PanicException, a BaseException that
+//!   `except Exception` does not catch.
 
-use numpy::ndarray::ArrayView2;
+use std::any::Any;
+use std::panic::{self, AssertUnwindSafe};
+
+use numpy::ndarray::{s, ArrayView2};
+use numpy::npyffi::{self, NPY_TYPES, PY_ARRAY_API};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArray, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyFloat, PyString};
+use rayon::prelude::*;
 
 use crate::batch;
 use crate::chain;
@@ -22,6 +40,66 @@ use crate::kernel::{self, Link, Params};
 
 fn value_error<T>(msg: String) -> PyResult<T> {
     Err(PyValueError::new_err(msg))
+}
+
+/// Runs an entry point's body; a panic in it (on this thread or in the
+/// thread pool) becomes a RuntimeError naming the function.
+fn guarded<T>(func: &str, body: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match panic::catch_unwind(AssertUnwindSafe(body)) {
+        Ok(result) => result,
+        Err(payload) => Err(internal_error(func, payload.as_ref())),
+    }
+}
+
+#[cold]
+fn internal_error(func: &str, payload: &(dyn Any + Send)) -> PyErr {
+    let what = if let Some(s) = payload.downcast_ref::<&str>() {
+        s
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.as_str()
+    } else {
+        "a panic without a message"
+    };
+    PyRuntimeError::new_err(format!(
+        "internal error in dangerfield.{func}, a bug in dangerfield (please report it with \
+         the arguments of the call): {what}"
+    ))
+}
+
+/// Python's repr of a float: the shortest digits that round-trip, in fixed
+/// notation for decimal exponents -4 to 15 and with an exponent of at least
+/// two digits otherwise (`0.1`, `1e-05`, `1e+16`, `-1e-300`, `nan`, `inf`).
+fn py_repr(x: f64) -> String {
+    if x.is_nan() {
+        return "nan".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf" } else { "-inf" }.into();
+    }
+    if x == 0.0 {
+        return if x.is_sign_negative() { "-0.0" } else { "0.0" }.into();
+    }
+    // Rust's `{:e}` gives the shortest round-trip digits: "-1.2345e3".
+    let sci = format!("{:e}", x.abs());
+    let (mantissa, exp) = sci.split_once('e').unwrap_or((sci.as_str(), "0"));
+    let exp: i32 = exp.parse().unwrap_or(0);
+    let digits: String = mantissa.chars().filter(|c| *c != '.').collect();
+    let sign = if x < 0.0 { "-" } else { "" };
+    if !(-4..16).contains(&exp) {
+        let e_sign = if exp < 0 { '-' } else { '+' };
+        return format!("{sign}{mantissa}e{e_sign}{:02}", exp.abs());
+    }
+    if exp < 0 {
+        let zeros = "0".repeat((-exp - 1) as usize);
+        return format!("{sign}0.{zeros}{digits}");
+    }
+    let int_len = exp as usize + 1;
+    if digits.len() <= int_len {
+        let zeros = "0".repeat(int_len - digits.len());
+        format!("{sign}{digits}{zeros}.0")
+    } else {
+        format!("{sign}{}.{}", &digits[..int_len], &digits[int_len..])
+    }
 }
 
 /// Python's repr of a shape tuple: (), (4,), (3, 2).
@@ -65,12 +143,18 @@ fn typed<'py>(obj: &Bound<'py, PyAny>) -> Option<Arg<'py>> {
     None
 }
 
-/// The argument as a float64 array: in place if it is one already, else
-/// through `dangerfield.field._as_float_array` (which raises the ValueError
-/// naming the argument for anything that is not an array of real numbers).
+/// The argument as a float64 array: in place if it is a plain float64
+/// ndarray already, else through `dangerfield.field._as_float_array` (which
+/// raises the ValueError naming the argument for anything that is not an
+/// array of real numbers, and for a masked array, whose mask the field would
+/// ignore).
 fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
-    if let Some(a) = typed(obj) {
-        return Ok(a);
+    // Exactly an ndarray: a subclass (numpy.ma above all) is numpy's to
+    // convert, or to refuse.
+    if obj.is_exact_instance_of::<PyUntypedArray>() {
+        if let Some(a) = typed(obj) {
+            return Ok(a);
+        }
     }
     let py = obj.py();
     let convert = AS_FLOAT_ARRAY.import(py, "dangerfield.field", "_as_float_array")?;
@@ -84,45 +168,95 @@ fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
 
 /// A read-only view of a float64 array without numpy's borrow tracking.
 ///
-/// Safe here because every array is copied into Rust-owned memory
-/// (`rows3`, `vec3`) before the GIL can be released, and every argument is
-/// converted (the only Python code a call runs) before any view is taken, so
-/// nothing can write to the array while the view lives. This saves the
-/// borrow-table bookkeeping that dominates a small call.
+/// The array stays alive for the call (its caller holds it), but other
+/// Python threads may write to it while the view is read, with or without
+/// the GIL, as they may while any of numpy's own GIL-free loops reads it.
+/// So each number is read once, into a copy, and only the copy is checked
+/// and used (`Points::copy_checked`, `LinkRows`, `rows3`). Every argument is
+/// converted (the only Python code a call runs) before the first view is
+/// taken. Skipping the borrow table saves the bookkeeping that dominates a
+/// small call.
 fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
-    // SAFETY: see above; the view does not outlive this call's GIL hold.
+    // SAFETY: the array outlives the view (see above); its elements are
+    // plain f64s, which a concurrent write cannot make invalid.
     unsafe { a.as_array() }
 }
 
-/// The error for a non-finite row (found by the caller's cheap check).
-#[cold]
-fn not_finite(v: [f64; 3], name: &str, row: Option<usize>) -> PyErr {
-    let bad = v.iter().position(|x| !x.is_finite()).unwrap_or(0);
-    let at = match row {
-        Some(i) => format!("({i}, {bad})"),
-        None => format!("({bad},)"),
-    };
-    PyValueError::new_err(format!(
-        "{name} must be finite, got {} at index {at}",
-        v[bad]
-    ))
+/// Where a non-finite number was found: (i,) of a vector, (i, j) of rows.
+#[derive(Clone, Copy)]
+enum At {
+    Vector(usize),
+    Row(usize, usize),
 }
 
-#[inline(always)]
-fn finite_row(v: [f64; 3], name: &str, row: Option<usize>) -> PyResult<[f64; 3]> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(v)
-    } else {
-        Err(not_finite(v, name, row))
+/// A non-finite number in the copy of an argument.
+struct NonFinite {
+    name: &'static str,
+    at: At,
+    value: f64,
+}
+
+impl From<NonFinite> for PyErr {
+    #[cold]
+    fn from(e: NonFinite) -> PyErr {
+        let at = match e.at {
+            At::Vector(j) => format!("({j},)"),
+            At::Row(i, j) => format!("({i}, {j})"),
+        };
+        PyValueError::new_err(format!(
+            "{} must be finite, got {} at index {at}",
+            e.name,
+            py_repr(e.value)
+        ))
     }
 }
 
-/// Rows of an (n, 3) array argument, checked finite.
-fn rows3(a: &Bound<'_, PyArray2<f64>>, name: &str, what: &str) -> PyResult<Vec<[f64; 3]>> {
-    rows3_view(view2(a), name, what)
+/// Whether every number is finite: one branch-free pass.
+#[inline]
+fn all_finite(xs: &[f64]) -> bool {
+    xs.iter().fold(true, |ok, x| ok & x.is_finite())
 }
 
-fn rows3_view(a: ArrayView2<'_, f64>, name: &str, what: &str) -> PyResult<Vec<[f64; 3]>> {
+/// The first non-finite number of `rows` (a copy), rows numbered from
+/// `first`; `vector` for a single (3,) argument.
+fn check_rows(
+    rows: &[[f64; 3]],
+    name: &'static str,
+    first: usize,
+    vector: bool,
+) -> Result<(), NonFinite> {
+    if all_finite(rows.as_flattened()) {
+        return Ok(());
+    }
+    first_non_finite(rows, name, first, vector)
+}
+
+#[cold]
+fn first_non_finite(
+    rows: &[[f64; 3]],
+    name: &'static str,
+    first: usize,
+    vector: bool,
+) -> Result<(), NonFinite> {
+    for (i, row) in rows.iter().enumerate() {
+        if let Some(j) = row.iter().position(|x| !x.is_finite()) {
+            let at = if vector {
+                At::Vector(j)
+            } else {
+                At::Row(first + i, j)
+            };
+            return Err(NonFinite {
+                name,
+                at,
+                value: row[j],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Rows of an (n, 3) array argument, copied and checked finite.
+fn rows3(a: ArrayView2<'_, f64>, name: &'static str, what: &str) -> PyResult<Vec<[f64; 3]>> {
     if a.ncols() != 3 {
         return value_error(format!(
             "{name} must have shape {what}, got ({}, {})",
@@ -130,31 +264,21 @@ fn rows3_view(a: ArrayView2<'_, f64>, name: &str, what: &str) -> PyResult<Vec<[f
             a.ncols()
         ));
     }
-    // One pass over all the numbers, then a copy with no per-row result: a
-    // row at a time (check, then push a `PyResult`) cost 2.7 ns a point,
-    // serial work beside a multi-threaded kernel.
-    if !a.iter().all(|x| x.is_finite()) {
-        return Err(non_finite_row(a, name));
+    let mut rows = Vec::with_capacity(a.nrows());
+    copy_rows(a, &mut rows);
+    check_rows(&rows, name, 0, false)?;
+    Ok(rows)
+}
+
+/// Appends the rows of an (n, 3) view to `out`.
+fn copy_rows(a: ArrayView2<'_, f64>, out: &mut Vec<[f64; 3]>) {
+    match a.as_slice() {
+        Some(flat) => out.extend(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]])),
+        None => out.extend(a.rows().into_iter().map(|r| [r[0], r[1], r[2]])),
     }
-    Ok(match a.as_slice() {
-        Some(flat) => flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
-        None => a.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
-    })
 }
 
-/// The error for the first non-finite row of an (n, 3) array that has one.
-#[cold]
-fn non_finite_row(a: ArrayView2<'_, f64>, name: &str) -> PyErr {
-    let (i, row) = a
-        .rows()
-        .into_iter()
-        .enumerate()
-        .find(|(_, r)| !r.iter().all(|x| x.is_finite()))
-        .expect("a non-finite row");
-    not_finite([row[0], row[1], row[2]], name, Some(i))
-}
-
-/// A (3,) array, checked finite.
+/// A (3,) array, copied (unchecked).
 fn vec3_of(a: &Bound<'_, PyArray1<f64>>) -> Option<[f64; 3]> {
     // SAFETY: as for `view2`.
     let a = unsafe { a.as_array() };
@@ -162,33 +286,96 @@ fn vec3_of(a: &Bound<'_, PyArray1<f64>>) -> Option<[f64; 3]> {
 }
 
 /// A finite 3-vector argument.
-fn vec3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
+fn vec3(obj: &Bound<'_, PyAny>, name: &'static str) -> PyResult<[f64; 3]> {
     let a = arg(obj, name)?;
     match &a {
         Arg::One(v) => match vec3_of(v) {
-            Some(v) => finite_row(v, name, None),
+            Some(v) => {
+                check_rows(&[v], name, 0, true)?;
+                Ok(v)
+            }
             None => value_error(format!("{name} must have shape (3,), got {}", a.shape())),
         },
         _ => value_error(format!("{name} must have shape (3,), got {}", a.shape())),
     }
 }
 
-/// Field points: (N, 3), or one (3,) point (`true`).
-fn points(obj: &Bound<'_, PyAny>) -> PyResult<(Vec<[f64; 3]>, bool)> {
-    const WHAT: &str = "(N, 3) or (3,)";
-    let a = arg(obj, "points")?;
-    match &a {
-        Arg::Two(m) => Ok((rows3(m, "points", WHAT)?, false)),
-        Arg::One(v) => match vec3_of(v) {
-            Some(v) => Ok((vec![finite_row(v, "points", None)?], true)),
-            None => value_error(format!("points must have shape {WHAT}, got {}", a.shape())),
-        },
-        Arg::Other(_) => value_error(format!("points must have shape {WHAT}, got {}", a.shape())),
+/// Field points per block. A block is copied (and checked) into one
+/// buffer and evaluated there, so a call holds its output, one block
+/// (1.5 MiB) and, for the gradient, its results (2 MiB), whatever the batch
+/// size. A block is large enough for the batch functions to spread it over
+/// the threads with any number of links (it exceeds their threading
+/// threshold even for one link), and each block costs one fork-join.
+const BLOCK: usize = 1 << 16;
+
+/// The field points of a call, read where numpy holds them: (N, 3) rows,
+/// or one (3,) point (the result is then a float or a (3,) array).
+enum Points<'a> {
+    Rows(ArrayView2<'a, f64>),
+    One([f64; 3]),
+}
+
+impl Points<'_> {
+    fn new<'a>(a: &'a Arg<'_>) -> PyResult<Points<'a>> {
+        let bad = || {
+            value_error(format!(
+                "points must have shape (N, 3) or (3,), got {}",
+                a.shape()
+            ))
+        };
+        match a {
+            Arg::Two(m) => {
+                let v = view2(m);
+                if v.ncols() != 3 {
+                    return bad();
+                }
+                Ok(Points::Rows(v))
+            }
+            Arg::One(v) => match vec3_of(v) {
+                Some(p) => Ok(Points::One(p)),
+                None => bad(),
+            },
+            Arg::Other(_) => bad(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Points::Rows(v) => v.nrows(),
+            Points::One(_) => 1,
+        }
+    }
+
+    fn single(&self) -> bool {
+        matches!(self, Points::One(_))
+    }
+
+    /// Points lo..hi copied into `buf`, and the copy checked finite.
+    fn copy_checked(&self, lo: usize, hi: usize, buf: &mut Vec<[f64; 3]>) -> Result<(), NonFinite> {
+        buf.clear();
+        match self {
+            Points::One(p) => buf.push(*p),
+            Points::Rows(v) => copy_rows(v.slice(s![lo..hi, ..]), buf),
+        }
+        check_rows(buf, "points", lo, self.single())
+    }
+
+    /// Calls `f(lo, block)` on each block of points, in order, each copied
+    /// and checked first; stops at the first block with a non-finite number.
+    fn by_blocks(&self, mut f: impl FnMut(usize, &[[f64; 3]])) -> Result<(), NonFinite> {
+        let n = self.len();
+        let mut buf = Vec::with_capacity(n.min(BLOCK));
+        for lo in (0..n).step_by(BLOCK) {
+            self.copy_checked(lo, (lo + BLOCK).min(n), &mut buf)?;
+            f(lo, &buf);
+        }
+        Ok(())
     }
 }
 
-/// One of r_a, v_a, r_b, v_b, read in place and checked finite: (L, 3)
-/// rows, a (3,) vector (one link) or a (0,) array (no link).
+/// One of r_a, v_a, r_b, v_b, read in place: (L, 3) rows, a (3,) vector
+/// (one link) or a (0,) array (no link). Its numbers are checked once
+/// copied (`link_rows`).
 enum LinkRows<'a> {
     /// C-contiguous rows, three numbers each (the common case).
     Flat(&'a [f64]),
@@ -206,12 +393,6 @@ impl LinkRows<'_> {
                 if v.ncols() != 3 {
                     return bad();
                 }
-                // One pass over all the numbers, and no per-row result after
-                // it: a row at a time cost a single call more than its links'
-                // set-up (7 links, 28 rows).
-                if !v.iter().all(|x| x.is_finite()) {
-                    return Err(non_finite_row(v, name));
-                }
                 Ok(match v.to_slice() {
                     Some(flat) => LinkRows::Flat(flat),
                     None => LinkRows::Rows(v),
@@ -219,7 +400,7 @@ impl LinkRows<'_> {
             }
             Arg::One(v) if v.len() == 0 => Ok(LinkRows::Empty),
             Arg::One(v) => match vec3_of(v) {
-                Some(v) => Ok(LinkRows::One(finite_row(v, name, None)?)),
+                Some(v) => Ok(LinkRows::One(v)),
                 None => bad(),
             },
             Arg::Other(_) => bad(),
@@ -242,35 +423,24 @@ impl LinkRows<'_> {
             LinkRows::Flat(f) => [f[3 * i], f[3 * i + 1], f[3 * i + 2]],
             LinkRows::Rows(v) => [v[[i, 0]], v[[i, 1]], v[[i, 2]]],
             LinkRows::One(r) => *r,
-            LinkRows::Empty => unreachable!("row of an empty link array"),
+            LinkRows::Empty => [0.0; 3], // no row: len() is 0
         }
     }
 }
 
-/// The rows (r_a, v_a, r_b, v_b) of a chain's links from its four (L, 3)
-/// arguments.
-fn link_rows(
-    r_a: &Bound<'_, PyAny>,
-    v_a: &Bound<'_, PyAny>,
-    r_b: &Bound<'_, PyAny>,
-    v_b: &Bound<'_, PyAny>,
-) -> PyResult<Vec<[[f64; 3]; 4]>> {
-    const NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
-    // Convert all four before reading any (see `view2`).
-    let args = [
-        arg(r_a, NAMES[0])?,
-        arg(v_a, NAMES[1])?,
-        arg(r_b, NAMES[2])?,
-        arg(v_b, NAMES[3])?,
-    ];
+const LINK_NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
+
+/// The rows (r_a, v_a, r_b, v_b) of a chain's links from its four converted
+/// (L, 3) arguments, copied, then checked finite.
+fn link_rows(args: &[Arg<'_>; 4]) -> PyResult<Vec<[[f64; 3]; 4]>> {
     let rows = [
-        LinkRows::new(&args[0], NAMES[0])?,
-        LinkRows::new(&args[1], NAMES[1])?,
-        LinkRows::new(&args[2], NAMES[2])?,
-        LinkRows::new(&args[3], NAMES[3])?,
+        LinkRows::new(&args[0], LINK_NAMES[0])?,
+        LinkRows::new(&args[1], LINK_NAMES[1])?,
+        LinkRows::new(&args[2], LINK_NAMES[2])?,
+        LinkRows::new(&args[3], LINK_NAMES[3])?,
     ];
     let n = rows[0].len();
-    for (name, r) in NAMES.iter().zip(&rows).skip(1) {
+    for (name, r) in LINK_NAMES.iter().zip(&rows).skip(1) {
         if r.len() != n {
             return value_error(format!(
                 "{name} must have the same number of links as r_a ({n}), got {}",
@@ -278,7 +448,7 @@ fn link_rows(
             ));
         }
     }
-    Ok((0..n)
+    let copy: Vec<[[f64; 3]; 4]> = (0..n)
         .map(|i| {
             [
                 rows[0].row(i),
@@ -287,7 +457,25 @@ fn link_rows(
                 rows[3].row(i),
             ]
         })
-        .collect())
+        .collect();
+    // One pass over all the numbers: a row at a time (check, then a result
+    // per row) cost a single call more than its links' set-up.
+    if !all_finite(copy.as_flattened().as_flattened()) {
+        let vector = rows.map(|r| matches!(r, LinkRows::One(_)));
+        first_non_finite_link(&copy, vector)?;
+    }
+    Ok(copy)
+}
+
+/// The first non-finite number of the links' copy, argument by argument
+/// (all of r_a before v_a, ...), as each argument was given.
+#[cold]
+fn first_non_finite_link(rows: &[[[f64; 3]; 4]], vector: [bool; 4]) -> Result<(), NonFinite> {
+    for (k, name) in LINK_NAMES.iter().enumerate() {
+        let column: Vec<[f64; 3]> = rows.iter().map(|r| r[k]).collect();
+        first_non_finite(&column, name, 0, vector[k])?;
+    }
+    Ok(())
 }
 
 /// A real-number parameter as Python gave it: anything Python's float() of
@@ -348,19 +536,20 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Weighting {
 fn check_params(k1: f64, k2: f64, gamma: f64, length_weighted: bool) -> PyResult<Params> {
     for (name, v) in [("k1", k1), ("k2", k2), ("gamma", gamma)] {
         if !v.is_finite() {
-            return value_error(format!("{name} must be finite, got {v}"));
+            return value_error(format!("{name} must be finite, got {}", py_repr(v)));
         }
     }
     if k1 < 0.0 {
-        return value_error(format!("k1 must be >= 0, got {k1}"));
+        return value_error(format!("k1 must be >= 0, got {}", py_repr(k1)));
     }
     if k2 < 0.0 {
-        return value_error(format!("k2 must be >= 0, got {k2}"));
+        return value_error(format!("k2 must be >= 0, got {}", py_repr(k2)));
     }
     if gamma < 1.0 {
         return value_error(format!(
             "gamma must be >= 1 (eq. 11; below 1 the field goes negative behind the motion), \
-             got {gamma}"
+             got {}",
+            py_repr(gamma)
         ));
     }
     Ok(Params {
@@ -390,43 +579,58 @@ fn params(k1: &Number, k2: &Number, gamma: &Number, weighting: &Weighting) -> Py
     )
 }
 
-/// The arguments every chain function takes, converted and validated.
-struct Call {
-    points: Vec<[f64; 3]>,
-    /// A single (3,) point was given (the result is then a float or a (3,) array).
-    single: bool,
+/// The five arguments of a chain function, converted: all of them before
+/// any is read (see `view2`).
+fn chain_args<'py>(
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+) -> PyResult<(Arg<'py>, [Arg<'py>; 4])> {
+    Ok((
+        arg(points, "points")?,
+        [
+            arg(r_a, LINK_NAMES[0])?,
+            arg(v_a, LINK_NAMES[1])?,
+            arg(r_b, LINK_NAMES[2])?,
+            arg(v_b, LINK_NAMES[3])?,
+        ],
+    ))
+}
+
+/// The arguments every chain function takes, validated: the points (read
+/// in blocks later), the links' rows (copied), the parameters.
+struct Call<'a> {
+    points: Points<'a>,
     /// Each link's (r_a, v_a, r_b, v_b).
     rows: Vec<[[f64; 3]; 4]>,
     params: Params,
 }
 
-impl Call {
+impl<'a> Call<'a> {
+    fn new(
+        args: &'a (Arg<'_>, [Arg<'_>; 4]),
+        k1: &Number,
+        k2: &Number,
+        gamma: &Number,
+        weighting: &Weighting,
+    ) -> PyResult<Call<'a>> {
+        Ok(Call {
+            points: Points::new(&args.0)?,
+            rows: link_rows(&args.1)?,
+            params: params(k1, k2, gamma, weighting)?,
+        })
+    }
+
     fn links(&self) -> Vec<Link> {
         batch::links(&self.rows)
     }
-}
 
-#[allow(clippy::too_many_arguments)]
-fn chain_call(
-    points: &Bound<'_, PyAny>,
-    r_a: &Bound<'_, PyAny>,
-    v_a: &Bound<'_, PyAny>,
-    r_b: &Bound<'_, PyAny>,
-    v_b: &Bound<'_, PyAny>,
-    k1: &Number,
-    k2: &Number,
-    gamma: &Number,
-    weighting: &Weighting,
-) -> PyResult<Call> {
-    let (points, single) = self::points(points)?;
-    let rows = link_rows(r_a, v_a, r_b, v_b)?;
-    let params = params(k1, k2, gamma, weighting)?;
-    Ok(Call {
-        points,
-        single,
-        rows,
-        params,
-    })
+    /// Point-link pairs.
+    fn work(&self) -> usize {
+        self.points.len().saturating_mul(self.rows.len())
+    }
 }
 
 /// Runs the kernel without the GIL when the batch is large enough for other
@@ -440,20 +644,39 @@ fn run_kernel<T: Send>(py: Python<'_>, work: usize, f: impl FnOnce() -> T + Send
     }
 }
 
-/// An (n, 3) float64 array holding `rows`.
-fn rows_array<'py>(
-    py: Python<'py>,
-    rows: impl ExactSizeIterator<Item = [f64; 3]>,
-) -> Bound<'py, PyArray2<f64>> {
-    let n = rows.len();
-    // SAFETY: a fresh C-contiguous array, every element written below
-    // before it is handed to Python.
-    let arr = unsafe { PyArray2::<f64>::new(py, [n, 3], false) };
-    let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
-    for (o, r) in out.chunks_exact_mut(3).zip(rows) {
-        o.copy_from_slice(&r);
+/// A fresh C-contiguous float64 array of shape `dims`, its elements not yet
+/// written, or numpy's MemoryError (`PyArray::new` panics instead).
+fn empty_f64<'py>(py: Python<'py>, dims: &mut [npyffi::npy_intp]) -> PyResult<Bound<'py, PyAny>> {
+    // SAFETY: PyArray_New with no data pointer allocates a new array of
+    // these dimensions (numpy's shapes fit npy_intp) or returns null with
+    // the Python error set.
+    unsafe {
+        let ptr = PY_ARRAY_API.PyArray_New(
+            py,
+            PY_ARRAY_API.get_type_object(py, npyffi::NpyTypes::PyArray_Type),
+            dims.len() as std::os::raw::c_int,
+            dims.as_mut_ptr(),
+            NPY_TYPES::NPY_DOUBLE as std::os::raw::c_int,
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            0,
+            0,
+            std::ptr::null_mut(),
+        );
+        Bound::from_owned_ptr_or_err(py, ptr)
     }
-    arr
+}
+
+/// An (n,) output array (see `empty_f64`).
+fn empty1(py: Python<'_>, n: usize) -> PyResult<Bound<'_, PyArray1<f64>>> {
+    // SAFETY: a float64 array of one dimension.
+    Ok(unsafe { empty_f64(py, &mut [n as npyffi::npy_intp])?.cast_into_unchecked() })
+}
+
+/// An (n, 3) output array (see `empty_f64`).
+fn empty3(py: Python<'_>, n: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
+    // SAFETY: a float64 array of two dimensions.
+    Ok(unsafe { empty_f64(py, &mut [n as npyffi::npy_intp, 3])?.cast_into_unchecked() })
 }
 
 /// The parameters as the controller and the plots take them:
@@ -465,8 +688,10 @@ fn field_params(
     gamma: Number,
     weighting: Weighting,
 ) -> PyResult<(f64, f64, f64, u8)> {
-    let p = params(&k1, &k2, &gamma, &weighting)?;
-    Ok((p.k1, p.k2, p.gamma, p.length_weighted as u8))
+    guarded("field_params", || {
+        let p = params(&k1, &k2, &gamma, &weighting)?;
+        Ok((p.k1, p.k2, p.gamma, p.length_weighted as u8))
+    })
 }
 
 // The public field functions. They are exported as they are (see
@@ -494,15 +719,17 @@ fn link_integrals(
     r_b: &Bound<'_, PyAny>,
     v_b: &Bound<'_, PyAny>,
 ) -> PyResult<(f64, f64, f64)> {
-    let r = vec3(point, "point")?;
-    let link = Link::new(
-        vec3(r_a, "r_a")?,
-        vec3(v_a, "v_a")?,
-        vec3(r_b, "r_b")?,
-        vec3(v_b, "v_b")?,
-    );
-    let [i1, i2, i3] = kernel::link_integrals::<f64>(&link, &r);
-    Ok((i1, i2, i3))
+    guarded("link_integrals", || {
+        let r = vec3(point, "point")?;
+        let link = Link::new(
+            vec3(r_a, "r_a")?,
+            vec3(v_a, "v_a")?,
+            vec3(r_b, "r_b")?,
+            vec3(v_b, "v_b")?,
+        );
+        let [i1, i2, i3] = kernel::link_integrals::<f64>(&link, &r);
+        Ok((i1, i2, i3))
+    })
 }
 
 /// Cumulative kinetostatic danger field CDF(r) of a chain of links (eqs. 9, 12).
@@ -546,20 +773,25 @@ fn cumulative_field<'py>(
     gamma: Number,
     weighting: Weighting,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
-    if c.single {
-        let mut out = [0.0];
-        batch::field_from_rows(&c.points, &c.rows, &c.params, &mut out);
-        return Ok(PyFloat::new(py, out[0]).into_any());
-    }
-    // SAFETY: a fresh contiguous array, entirely written by the kernel
-    // before it is handed to Python.
-    let arr = unsafe { PyArray1::<f64>::new(py, c.points.len(), false) };
-    let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
-    run_kernel(py, c.points.len() * c.rows.len(), || {
-        batch::field_from_rows(&c.points, &c.rows, &c.params, out)
-    });
-    Ok(arr.into_any())
+    guarded("cumulative_field", || {
+        let args = chain_args(points, r_a, v_a, r_b, v_b)?;
+        let c = Call::new(&args, &k1, &k2, &gamma, &weighting)?;
+        let run = |out: &mut [f64]| {
+            c.points.by_blocks(|lo, b| {
+                batch::field_from_rows(b, &c.rows, &c.params, &mut out[lo..lo + b.len()])
+            })
+        };
+        if c.points.single() {
+            let mut out = [0.0];
+            run(&mut out)?;
+            return Ok(PyFloat::new(py, out[0]).into_any());
+        }
+        let arr = empty1(py, c.points.len())?;
+        // SAFETY: a fresh array: nothing else refers to it until it is returned.
+        let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
+        run_kernel(py, c.work(), || run(out))?;
+        Ok(arr.into_any())
+    })
 }
 
 /// The field and its exact gradient ∇CDF(r) with respect to the field point.
@@ -587,25 +819,39 @@ fn cumulative_field_gradient<'py>(
     gamma: Number,
     weighting: Weighting,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
-    let links = c.links();
-    let out = run_kernel(py, c.points.len() * links.len(), || {
-        let mut out = vec![(0.0, [0.0; 3]); c.points.len()];
-        batch::field_gradient(&c.points, &links, &c.params, &mut out);
-        out
-    });
-    if c.single {
-        let (v, g) = out[0];
-        return Ok((
-            PyFloat::new(py, v).into_any(),
-            PyArray1::from_slice(py, &g).into_any(),
-        ));
-    }
-    let vals: Vec<f64> = out.iter().map(|o| o.0).collect();
-    Ok((
-        PyArray1::from_vec(py, vals).into_any(),
-        rows_array(py, out.iter().map(|o| o.1)).into_any(),
-    ))
+    guarded("cumulative_field_gradient", || {
+        let args = chain_args(points, r_a, v_a, r_b, v_b)?;
+        let c = Call::new(&args, &k1, &k2, &gamma, &weighting)?;
+        let links = c.links();
+        let run = |vals: &mut [f64], grads: &mut [[f64; 3]]| {
+            let mut block = Vec::with_capacity(c.points.len().min(BLOCK));
+            c.points.by_blocks(|lo, b| {
+                block.resize(b.len(), (0.0, [0.0; 3]));
+                batch::field_gradient(b, &links, &c.params, &mut block);
+                let dst = vals[lo..].iter_mut().zip(&mut grads[lo..]);
+                for ((v, g), &(bv, bg)) in dst.zip(&block) {
+                    *v = bv;
+                    *g = bg;
+                }
+            })
+        };
+        if c.points.single() {
+            let (mut v, mut g) = ([0.0], [[0.0; 3]]);
+            run(&mut v, &mut g)?;
+            return Ok((
+                PyFloat::new(py, v[0]).into_any(),
+                PyArray1::from_slice(py, &g[0]).into_any(),
+            ));
+        }
+        let n = c.points.len();
+        let (vals, grads) = (empty1(py, n)?, empty3(py, n)?);
+        // SAFETY: fresh arrays, as in `cumulative_field`.
+        let v = unsafe { vals.as_slice_mut() }.expect("a fresh array is contiguous");
+        let g = unsafe { grads.as_slice_mut() }.expect("a fresh array is contiguous");
+        let g = g.as_chunks_mut::<3>().0;
+        run_kernel(py, c.work(), || run(v, g))?;
+        Ok((vals.into_any(), grads.into_any()))
+    })
 }
 
 /// The danger vector of eq. (10): CDF(r) · ∇CDF(r)/|∇CDF(r)|, shape (N, 3).
@@ -632,17 +878,27 @@ fn danger_vector<'py>(
     gamma: Number,
     weighting: Weighting,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let c = chain_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
-    let links = c.links();
-    let out = run_kernel(py, c.points.len() * links.len(), || {
-        let mut out = vec![[0.0; 3]; c.points.len()];
-        batch::danger_vector(&c.points, &links, &c.params, &mut out);
-        out
-    });
-    if c.single {
-        return Ok(PyArray1::from_slice(py, &out[0]).into_any());
-    }
-    Ok(rows_array(py, out.into_iter()).into_any())
+    guarded("danger_vector", || {
+        let args = chain_args(points, r_a, v_a, r_b, v_b)?;
+        let c = Call::new(&args, &k1, &k2, &gamma, &weighting)?;
+        let links = c.links();
+        let run = |out: &mut [[f64; 3]]| {
+            c.points.by_blocks(|lo, b| {
+                batch::danger_vector(b, &links, &c.params, &mut out[lo..lo + b.len()])
+            })
+        };
+        if c.points.single() {
+            let mut out = [[0.0; 3]];
+            run(&mut out)?;
+            return Ok(PyArray1::from_slice(py, &out[0]).into_any());
+        }
+        let arr = empty3(py, c.points.len())?;
+        // SAFETY: fresh arrays, as in `cumulative_field`.
+        let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
+        let out = out.as_chunks_mut::<3>().0;
+        run_kernel(py, c.work(), || run(out))?;
+        Ok(arr.into_any())
+    })
 }
 
 /// The elementary kinetostatic danger field of one moving point, eq. (11).
@@ -664,35 +920,71 @@ fn elementary_field<'py>(
     k2: Number,
     gamma: Number,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (pts, single) = self::points(points)?;
-    let rt = vec3(r_t, "r_t")?;
-    let vt = vec3(v_t, "v_t")?;
-    let p = check_params(
-        k1.value("k1")?,
-        k2.value("k2")?,
-        gamma.value("gamma")?,
-        false,
-    )?;
-    let out: Vec<f64> = pts
-        .iter()
-        .map(|r| kernel::elementary_field(r, &rt, &vt, &p))
-        .collect();
-    if single {
-        return Ok(PyFloat::new(py, out[0]).into_any());
-    }
-    Ok(PyArray1::from_vec(py, out).into_any())
+    guarded("elementary_field", || {
+        let pts = arg(points, "points")?;
+        let rt = vec3(r_t, "r_t")?;
+        let vt = vec3(v_t, "v_t")?;
+        let pts = Points::new(&pts)?;
+        let p = check_params(
+            k1.value("k1")?,
+            k2.value("k2")?,
+            gamma.value("gamma")?,
+            false,
+        )?;
+        let run = |out: &mut [f64]| {
+            pts.by_blocks(|lo, b| {
+                for (o, r) in out[lo..lo + b.len()].iter_mut().zip(b) {
+                    *o = kernel::elementary_field(r, &rt, &vt, &p);
+                }
+            })
+        };
+        if pts.single() {
+            let mut out = [0.0];
+            run(&mut out)?;
+            return Ok(PyFloat::new(py, out[0]).into_any());
+        }
+        let arr = empty1(py, pts.len())?;
+        // SAFETY: a fresh array: nothing else refers to it until it is returned.
+        let out = unsafe { arr.as_slice_mut() }.expect("a fresh array is contiguous");
+        run_kernel(py, pts.len(), || run(out))?;
+        Ok(arr.into_any())
+    })
 }
 
-/// Rows of a (rows, cols) array as a row-major Vec (any strides).
-fn row_major(a: ArrayView2<'_, f64>, rows: usize, cols: usize, name: &str) -> PyResult<Vec<f64>> {
+/// Rows of a (rows, cols) array as a row-major Vec (any strides), copied,
+/// then checked finite.
+fn row_major(
+    a: ArrayView2<'_, f64>,
+    rows: usize,
+    cols: usize,
+    name: &'static str,
+) -> PyResult<Vec<f64>> {
     if a.nrows() != rows || a.ncols() != cols {
-        return Err(PyValueError::new_err(format!(
+        return value_error(format!(
             "{name} must have shape ({rows}, {cols}), got ({}, {})",
             a.nrows(),
             a.ncols()
-        )));
+        ));
     }
-    Ok(a.iter().copied().collect())
+    let copy: Vec<f64> = a.iter().copied().collect();
+    check_copy(&copy, name, cols)?;
+    Ok(copy)
+}
+
+/// The first non-finite number of a copied array, `cols` numbers a row
+/// (0 for a vector).
+fn check_copy(xs: &[f64], name: &'static str, cols: usize) -> Result<(), NonFinite> {
+    match xs.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(k) => Err(NonFinite {
+            name,
+            at: match (k.checked_div(cols), k.checked_rem(cols)) {
+                (Some(i), Some(j)) => At::Row(i, j),
+                _ => At::Vector(k),
+            },
+            value: xs[k],
+        }),
+    }
 }
 
 type SubtaskArrays<'py> = (
@@ -725,84 +1017,101 @@ fn chain_subtask<'py>(
     gamma: f64,
     weighting: u8,
 ) -> PyResult<SubtaskArrays<'py>> {
-    let obs = rows3_view(obstacles.as_array(), "obstacles", "(N, 3)")?;
-    let pts = rows3_view(chain.as_array(), "chain", "(N, 3)")?;
-    if pts.len() < 2 {
-        return Err(PyValueError::new_err(format!(
-            "the chain must have at least 2 points (one segment), got {}",
-            pts.len()
-        )));
-    }
-    let jac = jacobian.as_array();
-    if jac.nrows() != 6 {
-        return Err(PyValueError::new_err(format!(
-            "jacobian must have shape (6, nv), got ({}, {})",
-            jac.nrows(),
-            jac.ncols()
-        )));
-    }
-    let nv = jac.ncols();
-    let mut cols = Vec::with_capacity(nv);
-    for c in 0..nv {
-        let col: chain::Column = std::array::from_fn(|i| jac[[i, c]]);
-        if !col.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err(format!(
-                "jacobian must be finite, got {col:?} in column {c}"
-            )));
+    guarded("chain_subtask", || {
+        let obs = rows3(obstacles.as_array(), "obstacles", "(N, 3)")?;
+        let pts = rows3(chain.as_array(), "chain", "(N, 3)")?;
+        if pts.len() < 2 {
+            return value_error(format!(
+                "the chain must have at least 2 points (one segment), got {}",
+                pts.len()
+            ));
         }
-        cols.push(col);
-    }
-    let dq: Vec<f64> = dq.as_array().iter().copied().collect();
-    if !dq.iter().all(|x| x.is_finite()) {
-        return Err(PyValueError::new_err("dq must be finite"));
-    }
-    let ps = row_major(point_support.as_array(), pts.len(), nv, "point_support")?;
-    let l = pts.len().saturating_sub(1);
-    let ss = row_major(segment_support.as_array(), l, nv, "segment_support")?;
-    let radii: Option<Vec<f64>> = radii.map(|r| r.as_array().iter().copied().collect());
-    if let Some(r) = &radii {
-        if !r.iter().all(|x| x.is_finite()) {
-            return Err(PyValueError::new_err("radii must be finite"));
+        let jac = jacobian.as_array();
+        if jac.nrows() != 6 {
+            return value_error(format!(
+                "jacobian must have shape (6, nv), got ({}, {})",
+                jac.nrows(),
+                jac.ncols()
+            ));
         }
-    }
-    if weighting > 1 {
-        return value_error(format!(
-            "weighting must be 0 (parameter) or 1 (length), got {weighting}"
-        ));
-    }
-    let p = check_params(k1, k2, gamma, weighting == 1)?;
-    let err = |e: chain::ChainError| PyValueError::new_err(e.0);
-    let s = py
-        .detach(|| {
-            let vel = chain::point_velocities(&pts, &cols, &dq, &ps)?;
-            chain::subtask(&obs, radii.as_deref(), &pts, &vel, &cols, &ss, k_f, &p)
-        })
-        .map_err(err)?;
-    let n = obs.len();
-    let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
-    let closest = numpy::ndarray::Array3::from_shape_vec(
-        (n, l, 3),
-        s.closest.into_iter().flatten().collect(),
-    )
-    .map_err(shape)?;
-    let field_points = numpy::ndarray::Array2::from_shape_vec(
-        (n, 3),
-        s.field_points.into_iter().flatten().collect(),
-    )
-    .map_err(shape)?;
-    let dvec = numpy::ndarray::Array2::from_shape_vec(
-        (n, 3),
-        s.danger_vectors.into_iter().flatten().collect(),
-    )
-    .map_err(shape)?;
-    Ok((
-        closest.into_pyarray(py),
-        field_points.into_pyarray(py),
-        s.distances.into_pyarray(py),
-        s.values.into_pyarray(py),
-        dvec.into_pyarray(py),
-        s.torque.into_pyarray(py),
-    ))
+        let nv = jac.ncols();
+        let cols: Vec<chain::Column> = (0..nv)
+            .map(|c| std::array::from_fn(|i| jac[[i, c]]))
+            .collect();
+        if let Some(c) = cols.iter().position(|col| !all_finite(col)) {
+            let col: Vec<String> = cols[c].iter().map(|&x| py_repr(x)).collect();
+            return value_error(format!(
+                "jacobian must be finite, got [{}] in column {c}",
+                col.join(", ")
+            ));
+        }
+        let dq: Vec<f64> = dq.as_array().iter().copied().collect();
+        check_copy(&dq, "dq", 0)?;
+        let ps = row_major(point_support.as_array(), pts.len(), nv, "point_support")?;
+        let l = pts.len() - 1;
+        let ss = row_major(segment_support.as_array(), l, nv, "segment_support")?;
+        let radii: Option<Vec<f64>> = radii.map(|r| r.as_array().iter().copied().collect());
+        if let Some(r) = &radii {
+            check_copy(r, "radii", 0)?;
+        }
+        if weighting > 1 {
+            return value_error(format!(
+                "weighting must be 0 (parameter) or 1 (length), got {weighting}"
+            ));
+        }
+        let p = check_params(k1, k2, gamma, weighting == 1)?;
+        let err = |e: chain::ChainError| PyValueError::new_err(e.0);
+        let s = py
+            .detach(|| {
+                let vel = chain::point_velocities(&pts, &cols, &dq, &ps)?;
+                chain::subtask(&obs, radii.as_deref(), &pts, &vel, &cols, &ss, k_f, &p)
+            })
+            .map_err(err)?;
+        let n = obs.len();
+        let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+        let closest = numpy::ndarray::Array3::from_shape_vec(
+            (n, l, 3),
+            s.closest.into_iter().flatten().collect(),
+        )
+        .map_err(shape)?;
+        let field_points = numpy::ndarray::Array2::from_shape_vec(
+            (n, 3),
+            s.field_points.into_iter().flatten().collect(),
+        )
+        .map_err(shape)?;
+        let dvec = numpy::ndarray::Array2::from_shape_vec(
+            (n, 3),
+            s.danger_vectors.into_iter().flatten().collect(),
+        )
+        .map_err(shape)?;
+        Ok((
+            closest.into_pyarray(py),
+            field_points.into_pyarray(py),
+            s.distances.into_pyarray(py),
+            s.values.into_pyarray(py),
+            dvec.into_pyarray(py),
+            s.torque.into_pyarray(py),
+        ))
+    })
+}
+
+/// For the test suite: panics inside an entry point's guard, on the calling
+/// thread (`"caller"`) or in the thread pool with the GIL released
+/// (`"pool"`), so that a test can see what reaches Python.
+#[pyfunction(name = "_panic_for_tests")]
+fn panic_for_tests(py: Python<'_>, place: String) -> PyResult<()> {
+    guarded("_panic_for_tests", || match place.as_str() {
+        "caller" => panic!("a deliberate panic on the calling thread"),
+        "pool" => py.detach(|| {
+            (0..64usize).into_par_iter().for_each(|i| {
+                if i == 63 {
+                    panic!("a deliberate panic in the thread pool");
+                }
+            });
+            Ok(())
+        }),
+        _ => value_error(format!("place must be 'caller' or 'pool', got {place:?}")),
+    })
 }
 
 #[pymodule]
@@ -814,5 +1123,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(danger_vector, m)?)?;
     m.add_function(wrap_pyfunction!(elementary_field, m)?)?;
     m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
+    m.add_function(wrap_pyfunction!(panic_for_tests, m)?)?;
     Ok(())
 }
