@@ -1,7 +1,10 @@
 """Type stub of the Rust extension. The field functions are exported as
 dangerfield.cumulative_field etc. (docstrings in rust/src/python.rs); field_params
 and chain_subtask serve the controller and the plots. Arguments are
-array-likes, validated by the extension (ValueError naming the argument)."""
+array-likes, validated by the extension (ValueError naming the argument;
+masked arrays, datetime64 and timedelta64 are refused). A panic inside the
+extension, which would be a bug, is raised as RuntimeError; _panic_for_tests
+makes one, for the test suite."""
 
 from typing import Literal, Tuple, Union
 
@@ -77,3 +80,4 @@ def chain_subtask(
     gamma: float,
     weighting: int,
 ) -> Tuple[_F, _F, _F, _F, _F, _F]: ...
+def _panic_for_tests(place: Literal["caller", "pool"]) -> None: ...
