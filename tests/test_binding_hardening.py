@@ -5,7 +5,10 @@ not depend on how the points are cut into blocks."""
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 import threading
 import time
 
@@ -155,6 +158,23 @@ def test_concurrent_writer_on_elementary_field_points(race_points):
         TOGGLED,
         expected,
         _nan_at_rows("points", N_RACE - 1000, N_RACE),
+    )
+
+
+def test_concurrent_writer_on_link_rows():
+    """The links are copied once and the copy checked: a writer toggling
+    the last rows of a long r_a gets each call a result from the finite
+    rows or the ValueError naming r_a, never a NaN."""
+    n = 50_000
+    r_a, v_a, r_b, v_b = (np.repeat(a, n // 3 + 1, axis=0)[:n].copy() for a in _links())
+    pts = _points(4, seed=3)
+    expected = _bits(df.cumulative_field(pts, r_a, v_a, r_b, v_b, **KW))
+    _race(
+        lambda: df.cumulative_field(pts, r_a, v_a, r_b, v_b, **KW),
+        r_a,
+        slice(n - 1000, n),
+        expected,
+        _nan_at_rows("r_a", n - 1000, n),
     )
 
 
@@ -494,3 +514,41 @@ def test_blocks_change_no_bit(name):
         assert _bits(one) == _bits(got)
     fortran = np.asfortranarray(pts)
     assert _bits(f(fortran, *rest, **KW)) == _bits(whole)
+
+
+_THREADS_SCRIPT = """
+import sys
+import numpy as np
+import dangerfield as df
+n = 2 * (1 << 16) + 3
+pts = np.random.default_rng(7).uniform(-2, 2, size=(n, 3))
+rng = np.random.default_rng(8)
+r_a = rng.uniform(-1, 1, size=(5, 3))
+links = (r_a, rng.normal(size=(5, 3)), r_a + rng.normal(size=(5, 3)), rng.normal(size=(5, 3)))
+pts[::999] = links[0][1]
+v, g = df.cumulative_field_gradient(pts, *links)
+out = [df.cumulative_field(pts, *links), v, g, df.danger_vector(pts, *links)]
+out.append(df.elementary_field(pts, links[0][0], links[1][0]))
+sys.stdout.buffer.write(b"".join(o.tobytes() for o in out))
+"""
+
+
+def test_blocks_bit_identical_whatever_the_thread_count():
+    """Blocks of points are evaluated in order, each spread over the
+    threads by the batch functions: 1, 2 and 3 threads give the same bits."""
+    env = dict(os.environ)
+    pkg_parent = os.path.dirname(os.path.dirname(os.path.abspath(df.__file__)))
+    env["PYTHONPATH"] = os.pathsep.join([pkg_parent, env.get("PYTHONPATH", "")])
+    outs = []
+    for threads in (1, 2, 3):
+        env["RAYON_NUM_THREADS"] = str(threads)
+        run = subprocess.run(
+            [sys.executable, "-c", _THREADS_SCRIPT],
+            env=env,
+            capture_output=True,
+            check=True,
+            timeout=300,
+        )
+        outs.append(run.stdout)
+    assert len(outs[0]) == (2 * BLOCK + 3) * 8 * (1 + 1 + 3 + 3 + 1)
+    assert outs[0] == outs[1] == outs[2]
