@@ -552,7 +552,7 @@ def test_core_chain_subtask_rejects_bad_shapes():
         (0, np.r_[obs[0, :12], -1.0][None], "obstacle 0: the obstacle's radius must be"),
         (1, np.zeros((2, 3)), "warm starts must have one row per obstacle"),
         (3, np.zeros(3), r"link_radii must have shape \(2,\)"),
-        (3, np.array([0.0, -1.0]), "link_radii must be finite and >= 0, got -1.0"),
+        (3, np.array([0.0, -1.0]), "link_radii must be >= 0, got -1.0"),
         (4, np.zeros((5, 2)), r"jacobian must have shape \(6, nv\)"),
         (5, np.zeros(3), "dq must have one entry per Jacobian column"),
         (6, np.array([0.0, math.nan]), "dq_nominal must be finite"),

@@ -376,3 +376,65 @@ def test_malformed_vectors(capsys, tmp_path, option, value, needles):
 )
 def test_other_bad_input(capsys, argv, needle):
     _fails(capsys, argv, needle)
+
+
+# --------------------------------------------------------------------------
+# nothing is written before every option is checked (issue 16)
+
+
+def test_planar_gif_options_are_checked_before_the_png_is_written(tmp_path, capsys):
+    from dangerfield import cli
+
+    png, gif = tmp_path / "arm.png", tmp_path / "arm.gif"
+    for bad, match in (
+        (["--fps", "0"], "fps must be a finite number > 0"),
+        (["--frames", "0"], "frames must be an integer >= 1"),
+        (["--t-max", "-1"], "t_max must be"),
+    ):
+        rc = cli.main(
+            [
+                "plot",
+                "planar",
+                "--out",
+                str(png),
+                "--gif",
+                str(gif),
+                "--resolution",
+                "20",
+                "--no-progress",
+                *bad,
+            ]
+        )
+        err = capsys.readouterr().err
+        assert rc == 2 and match in err, err
+        assert not png.exists() and not gif.exists()
+    rc = cli.main(
+        [
+            "plot",
+            "planar",
+            "--out",
+            str(png),
+            "--gif",
+            str(tmp_path / "no" / "a.gif"),
+            "--resolution",
+            "20",
+            "--no-progress",
+        ]
+    )
+    assert rc == 2 and not png.exists()
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_an_overflowing_point_field_is_refused_not_drawn(tmp_path, capsys):
+    from dangerfield import cli
+
+    out = tmp_path / "p.png"
+    rc = cli.main(["plot", "point", "--out", str(out), "--speeds", "1e308", "--resolution", "20"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "the field is not finite on" in err and "too large for a picture" in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    # A sane speed draws, and leaves nothing beside the file.
+    assert (
+        cli.main(["plot", "point", "--out", str(out), "--speeds", "1", "--resolution", "20"]) == 0
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]

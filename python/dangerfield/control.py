@@ -125,13 +125,17 @@ it advances).
 Cost
 ----
 One :meth:`~DangerFieldController.torque` call runs Pinocchio's ``crba``,
-``computeMinverse``, ``nonLinearEffects``, ``forwardKinematics`` with
-``q̈ = 0`` and ``computeJointJacobians`` on its result, reads the chain points
-from the joint placements (:meth:`Robot.chain_positions`), makes one call of
-the Rust core for the whole subtask (``_core.chain_subtask``), and solves the
-3 × 3 task-space system by cofactors (``benches/test_bench_control.py``). The
-controller owns a copy of the robot's model (with a frame added at the tool
-point) and its own ``pinocchio.Data``, so it does not disturb ``robot.data``;
+``nonLinearEffects``, ``forwardKinematics`` with ``q̈ = 0`` (for J̇q̇) and
+``computeJointJacobians`` on its result (and ``difference`` with a posture
+gain), evaluates the trajectory, and makes one call of the Rust core
+(``_core.Controller.step``, rust/src/control.rs), which does the rest: the
+chain points from q (its own forward kinematics along the chain's joints,
+rust/src/kinematics.rs, checked against Pinocchio's), the tool Jacobian from
+the joint Jacobian, M factored once (Cholesky) instead of M⁻¹, the danger
+subtask, the switch and its filter, speed scaling and the clock, and the law
+(18) (``benches/test_bench_control.py``). The controller owns a copy of the
+robot's model (with a frame added at the tool point), its own
+``pinocchio.Data`` and its Rust state, so it does not disturb ``robot.data``;
 use one controller per thread.
 """
 
@@ -473,7 +477,7 @@ class DangerFieldController:
         self._out = (
             np.zeros(n), np.zeros(n), np.zeros(n),
             np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0, 0, 0, 0, 0, 0]),
-            np.zeros((0, 16)), np.zeros((0, L, 3)),
+            np.zeros((0, 17)), np.zeros((0, L, 3)),
         )  # fmt: skip
 
     @property
@@ -700,6 +704,7 @@ class DangerFieldController:
         else:
             self.last_status = "ok" if out[3][0] == 1.0 else "suspended"
         return out[0]
+
 
 def _fmt(value) -> str:
     if isinstance(value, np.ndarray):

@@ -33,6 +33,7 @@ pictures from the command line.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import operator
 import os
@@ -53,9 +54,11 @@ from . import field as _field
 __all__ = [
     "FieldGrid",
     "MAX_GRID_BYTES",
+    "check_drawable",
     "check_grid_size",
     "colour_range",
     "default_dq",
+    "gif_options",
     "planar_arm_gif",
     "planar_arm_grid",
     "planar_arm_segments",
@@ -545,6 +548,7 @@ def plot_point_field(
         point_field_grid(s, direction=unit, extent=extent, resolution=n, k1=k1, k2=k2, gamma=gamma)
         for s in speeds
     ]
+    check_drawable(grids, "panel")
     levels = _levels(*colour_range(grids))
     fig = _new_figure(figsize or POINT_FIGSIZE, dpi)
     axes = fig.subplots(1, len(speeds), sharex=True, sharey=True, squeeze=False)[0]
@@ -715,6 +719,7 @@ def plot_planar_arm(
         planar_arm_grid(t, resolution=n, k1=k1, k2=k2, gamma=gamma, weighting=weighting, **kw)
         for t in times
     ]
+    check_drawable(grids, "frame")
     levels = _levels(*colour_range(grids))
     fig = _new_figure(figsize or PLANAR_FIGSIZE, dpi)
     axes = fig.subplots(1, len(times), sharex=True, sharey=True, squeeze=False)[0]
@@ -738,6 +743,37 @@ def plot_planar_arm(
         f"(α = ({al[0]:g}, {al[1]:g}) rad/s²; Fig. 3)   " + _params_text(k1, k2, gamma)
     )
     return fig
+
+
+def gif_options(frames, t_max, fps, resolution) -> Tuple[int, float, float, int]:
+    """The GIF options checked: (frames, t_max, fps, grid resolution); a
+    ValueError naming the option otherwise."""
+    try:
+        n_frames = operator.index(frames)  # type: ignore[arg-type]
+    except TypeError:
+        raise ValueError(f"frames must be an integer, got {frames!r}") from None
+    if isinstance(frames, bool) or n_frames < 1:
+        raise ValueError(f"frames must be an integer >= 1, got {frames!r}")
+    return (
+        n_frames,
+        _nonneg(t_max, "t_max"),
+        _positive(fps, "fps"),
+        check_grid_size(resolution, n_frames),
+    )
+
+
+def check_drawable(grids: Sequence["FieldGrid"], what: str) -> None:
+    """Raise ValueError when a grid's field is not finite over more than 1 %
+    of it: the parameters overflow the field there and the picture would be
+    blank (a link or a point makes the field infinite on a few grid points
+    only)."""
+    for i, g in enumerate(grids):
+        bad = float(np.mean(~np.isfinite(g.values)))
+        if bad > 0.01:
+            raise ValueError(
+                f"the field is not finite on {bad:.0%} of {what} {i + 1}: the speeds or "
+                "parameters are too large for a picture (the field overflows)"
+            )
 
 
 def planar_arm_gif(
@@ -768,16 +804,8 @@ def planar_arm_gif(
     from matplotlib.animation import PillowWriter
     from tqdm.auto import tqdm
 
-    try:
-        n_frames = operator.index(frames)  # type: ignore[arg-type]
-    except TypeError:
-        raise ValueError(f"frames must be an integer, got {frames!r}") from None
-    if isinstance(frames, bool) or n_frames < 1:
-        raise ValueError(f"frames must be an integer >= 1, got {frames!r}")
-    t_max = _nonneg(t_max, "t_max")
-    fps = _positive(fps, "fps")
+    n_frames, t_max, fps, n = gif_options(frames, t_max, fps, resolution)
     k1, k2, gamma, _ = _core.field_params(k1, k2, gamma, weighting)
-    n = check_grid_size(resolution, n_frames)
     path = os.fspath(path)
     times = np.linspace(0.0, t_max, n_frames)
     kw = dict(lengths=lengths, q0=q0, alpha=alpha)
@@ -785,6 +813,7 @@ def planar_arm_gif(
         planar_arm_grid(t, resolution=n, k1=k1, k2=k2, gamma=gamma, weighting=weighting, **kw)
         for t in times
     ]
+    check_drawable(grids, "frame")
     levels = _levels(*colour_range(grids))
     fig = _new_figure(figsize or GIF_FIGSIZE, dpi)
     ax = fig.subplots()
@@ -1051,8 +1080,30 @@ def _parse_list(text: str, option: str) -> List[float]:
     return out
 
 
+def _check_writable(path: str) -> None:
+    """The file's directory exists and takes files (an OSError naming it otherwise)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(f"cannot write {path}: the directory {folder} does not exist")
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"cannot write {path}: it is a directory")
+
+
 def _save(fig: Figure, path: str, dpi: float) -> None:
-    fig.savefig(path, dpi=dpi)
+    """Save whole or not at all: into a temporary file beside it, then renamed."""
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    root, ext = os.path.splitext(os.path.basename(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{root}.", suffix=ext or ".png", dir=folder)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, format=(ext[1:] or "png") if ext else "png")
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+        raise
 
 
 def _field_seconds(fig: Figure) -> float:
@@ -1060,6 +1111,7 @@ def _field_seconds(fig: Figure) -> float:
 
 
 def _cli_point(args: argparse.Namespace) -> int:
+    _check_writable(args.out)
     fig = plot_point_field(
         _parse_list(args.speeds, "--speeds"),
         extent=args.extent,
@@ -1080,6 +1132,11 @@ def _cli_planar(args: argparse.Namespace) -> int:
         common["alpha"] = _parse_vector(
             args.alpha, "--alpha", 2, "the two joint accelerations, rad/s²"
         )
+    if args.gif:  # every option checked before anything is written
+        gif_res = args.gif_resolution if args.gif_resolution is not None else 200
+        gif_options(args.frames, args.t_max, args.fps, gif_res)
+        _check_writable(args.gif)
+    _check_writable(args.out)
     fig = plot_planar_arm(_parse_list(args.times, "--times"), dpi=args.dpi, **common)
     _save(fig, args.out, args.dpi)
     print(f"wrote {args.out} (field: {_field_seconds(fig):.3f} s)")
@@ -1103,6 +1160,7 @@ def _cli_robot(args: argparse.Namespace) -> int:
     from . import robots as _robots
 
     check_grid_size(args.resolution, len(_planes(args.planes)))  # before loading anything
+    _check_writable(args.out)
     robot = _robots.load(args.robot)
     q = _parse_vector(args.q, "--q", robot.nq, f"{robot.name} has {robot.nq} joints")
     dq = _parse_vector(args.dq, "--dq", robot.nv, f"{robot.name} has {robot.nv} joints")

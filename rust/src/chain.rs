@@ -36,7 +36,7 @@
 
 use crate::geometry::{closest_on_segment, cross, dot, lerp, segment_segment, sub, V3};
 use crate::kernel::{link_integrals, Link, Params, Seed};
-use crate::obstacle::{worst_point, Obstacle};
+use crate::obstacle::{worst_point, Obstacle, Sym3, Warm};
 use crate::real::Dual3;
 
 /// A wrong input: a message naming it.
@@ -170,6 +170,18 @@ pub struct Danger {
     pub kinetic_nominal: f64,
     /// Field evaluations spent on the worst point.
     pub evaluations: usize,
+    /// The Hessian model at the worst point (a warm start for the next call).
+    pub hessian: Sym3,
+}
+
+impl Danger {
+    /// The warm start this result gives the next search.
+    pub fn warm(&self) -> Warm {
+        Warm {
+            point: self.point,
+            hessian: self.hessian,
+        }
+    }
 }
 
 /// The results of [`subtask`].
@@ -254,13 +266,17 @@ pub fn link_distances(obstacles: &[Obstacle], points: &[V3], radii: &[f64]) -> V
 
 /// The danger at one obstacle (see the module docs); `warm` is a start for
 /// the worst point's search (the last one found).
-pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Option<V3>) -> Danger {
+pub fn obstacle_danger(
+    obstacle: &Obstacle,
+    chain: &Chain,
+    p: &Params,
+    warm: Option<&Warm>,
+) -> Danger {
     let pts = chain.points;
     let l = pts.len() - 1;
     // Distances between the axis and each link: the nearest robot point of
     // each link (a start for the search) and the obstacle's nearest axis point.
-    let mut starts = Vec::with_capacity(l + 1);
-    starts.extend(warm);
+    let mut starts = Vec::with_capacity(l);
     let (mut distance, mut nearest, mut t_near) = (f64::INFINITY, 0, 0.0);
     for k in 0..l {
         let (s, t, gap) = link_gap(obstacle, &pts[k], &pts[k + 1], chain.radii[k]);
@@ -279,9 +295,7 @@ pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Opt
     if distance <= 0.0 {
         // Contact: the worst point is the surface point nearest that link.
         let fallback = [0.0, 0.0, 1.0];
-        out.point = obstacle
-            .project(&starts[starts.len() - l + nearest], &fallback)
-            .0;
+        out.point = obstacle.project(&starts[nearest], &fallback).0;
         out.static_part = f64::INFINITY;
         out.value = f64::INFINITY;
         return out;
@@ -289,6 +303,7 @@ pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Opt
     let links = relative_links(pts, chain.velocities, &v_o);
     let worst = worst_point(
         obstacle,
+        warm,
         &starts,
         |r| {
             let (s, k) = field_parts::<f64>(r, &links, p);
@@ -309,6 +324,7 @@ pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Opt
     out.gradient = if d.v.is_finite() { d.g } else { [0.0; 3] };
     out.danger_vector = danger_vector(d.v, &out.gradient);
     out.evaluations = worst.evaluations + 1;
+    out.hessian = worst.hessian;
     if let Some(nominal) = chain.nominal_velocities {
         if p.k2 != 0.0 {
             let zero = [0.0; 3];
@@ -324,15 +340,16 @@ pub fn obstacle_danger(obstacle: &Obstacle, chain: &Chain, p: &Params, warm: Opt
 
 /// The danger subtask of the controller (see the module docs).
 ///
-/// * `obstacles`: N obstacles; `warm`: none, or N starts for their worst
-///   points (the last ones found);
+/// * `obstacles`: N obstacles; `warm`: none, or N warm starts for their
+///   worst points (the last results' [`Danger::warm`]; a point with a zero
+///   Hessian is a start without a model);
 /// * `chain`: the robot's chain;
 /// * `jacobian`: nv world-frame Jacobian columns;
 /// * `segment_support`: row-major (L, nv), 1 where dof c moves segment k;
 /// * `k_f` ≥ 0: the gain of the virtual force, `p`: the field parameters.
 pub fn subtask(
     obstacles: &[Obstacle],
-    warm: Option<&[V3]>,
+    warm: Option<&[Warm]>,
     chain: &Chain,
     jacobian: &[Column],
     segment_support: &[f64],
@@ -366,8 +383,8 @@ pub fn subtask(
         .enumerate()
         .map(|(j, o)| {
             let start = warm
-                .map(|w| w[j])
-                .filter(|w| w.iter().all(|x| x.is_finite()));
+                .map(|w| &w[j])
+                .filter(|w| w.point.iter().all(|x| x.is_finite()));
             obstacle_danger(o, chain, p, start)
         })
         .collect();

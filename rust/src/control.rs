@@ -21,7 +21,7 @@ use crate::chain::{self, Column, Subtask};
 use crate::geometry::{cross, V3};
 use crate::kernel::Params;
 use crate::kinematics;
-use crate::obstacle::Obstacle;
+use crate::obstacle::{Obstacle, Warm};
 
 /// A wrong input or a state the law cannot handle: a message naming it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -124,7 +124,7 @@ pub struct State {
     pub s: f64,
     pub clock: f64,
     pub x_desired: Option<V3>,
-    pub warm: Vec<V3>,
+    pub warm: Vec<Warm>,
 }
 
 /// What a step computes.
@@ -384,7 +384,7 @@ impl Controller {
             &set.field,
         )
         .map_err(|e| ControlError(e.0))?;
-        self.state.warm = sub.dangers.iter().map(|d| d.point).collect();
+        self.state.warm = sub.dangers.iter().map(|d| d.warm()).collect();
 
         // The switch (17) and its filter.
         let m_raw = match set.switch {

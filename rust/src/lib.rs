@@ -4,6 +4,7 @@
 //! The numerical kernel (`kernel`, `batch`) is plain Rust over plain data;
 //! `python` is the one binding layer, compiled only with the `python` feature.
 
+pub mod api;
 pub mod batch;
 pub mod chain;
 pub mod control;
@@ -18,3 +19,4 @@ pub mod real;
 mod python;
 
 pub use kernel::{elementary_field, link_integrals, Link, Params};
+pub use nalgebra::{Point3, Vector3};

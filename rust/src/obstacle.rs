@@ -152,9 +152,15 @@ pub const TANGENT_TOL: f64 = 1e-9;
 const HESSIAN_STEP: f64 = 1e-6;
 /// And after at most this many accepted steps.
 pub const MAX_STEPS: usize = 200;
-/// Step halvings per step before the point counts as converged (a step
-/// 2⁻⁶⁰ of the first is below the rounding of the coordinates).
-const MAX_HALVINGS: usize = 60;
+/// Step halvings per step before the point counts as converged: a Newton
+/// step that 2⁻³⁰ of itself does not improve was below rounding already.
+const MAX_HALVINGS: usize = 30;
+/// A Newton step whose predicted gain is below this share of the field is
+/// below what comparing two values can resolve: it is taken unchecked, at
+/// most [`MAX_BLIND_STEPS`] times (a value that drops by more than rounding
+/// stops it).
+const GAIN_TOL: f64 = 1e-13;
+const MAX_BLIND_STEPS: usize = 3;
 
 /// The result of [`worst_point`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -162,21 +168,44 @@ pub struct Worst {
     pub point: V3,
     pub value: f64,
     pub gradient: V3,
+    /// The field's Hessian as the ascent last modelled it (ambient, 3 × 3;
+    /// exact along the surface's tangents at the point): a warm start for
+    /// the next search.
+    pub hessian: Sym3,
     /// Field evaluations spent.
     pub evaluations: usize,
 }
 
+/// A symmetric 3 × 3 matrix.
+pub type Sym3 = [[f64; 3]; 3];
+
+/// A warm start for [`worst_point`]: the last worst point and the Hessian
+/// model there (all zeros: none).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Warm {
+    pub point: V3,
+    pub hessian: Sym3,
+}
+
+fn mat_vec(m: &Sym3, v: &V3) -> V3 {
+    [dot(&m[0], v), dot(&m[1], v), dot(&m[2], v)]
+}
+
 /// The point of the obstacle's surface where the field is largest:
-/// Newton ascents on the surface ([`ascend`]) from the best of `starts`
+/// Newton ascents on the surface ([`ascend`]) from the best of the starts
 /// (each first projected onto the surface). `value` gives the field,
 /// `field` its value and gradient. A point obstacle is its own worst point.
 ///
-/// The starts are ranked by their field; the best is climbed from, and the
-/// next ones only while their field is at least [`CLIMB_RATIO`] of the best
-/// top found, at most [`ASCENTS`] in all. `starts` must not be empty. A start
-/// where the field is +inf (on a link) is returned at once.
+/// The starts are the warm start, if any, then `starts`. A start on the slope
+/// of the warm start (closer to it than the field's length scale there) is
+/// not evaluated: it leads back to it. The others are ranked by their field;
+/// the best is climbed from, and the next ones only while their field is at
+/// least [`CLIMB_RATIO`] of the best top found and they are not on the slope
+/// of a top already found, at most [`ASCENTS`] in all. A start where the
+/// field is +inf (on a link) is returned at once.
 pub fn worst_point(
     obstacle: &Obstacle,
+    warm: Option<&Warm>,
     starts: &[V3],
     mut value: impl FnMut(&V3) -> f64,
     mut field: impl FnMut(&V3) -> (f64, V3),
@@ -188,25 +217,54 @@ pub fn worst_point(
             point: obstacle.a,
             value,
             gradient,
+            hessian: [[0.0; 3]; 3],
             evaluations: 1,
         };
     }
-    let mut evaluated: Vec<(V3, Option<V3>, f64)> = starts
-        .iter()
-        .map(|s| {
-            let (p, n) = obstacle.project(s, &fallback);
-            (p, n, value(&p))
-        })
-        .collect();
-    let mut evaluations = evaluated.len();
-    // Highest first; ties keep the earlier start (the warm start).
-    let mut order: Vec<usize> = (0..evaluated.len()).collect();
-    order.sort_by(|&i, &j| evaluated[j].2.total_cmp(&evaluated[i].2).then(i.cmp(&j)));
+    let mut evaluations = 0;
     let mut best: Option<Worst> = None;
     // The tops found, each with the length over which the field there
     // changes by its own size (v/|∇v|): a start closer to a top than that
     // lies on its slope and leads back to it.
     let mut tops: Vec<(V3, f64)> = Vec::with_capacity(ASCENTS);
+    let mut climb = |p: V3, n: Option<V3>, h: Option<&Sym3>, evaluations: &mut usize| {
+        let (v, g) = field(&p);
+        *evaluations += 1;
+        if v == f64::INFINITY {
+            return Worst {
+                point: p,
+                value: v,
+                gradient: [0.0; 3],
+                hessian: [[0.0; 3]; 3],
+                evaluations: 0,
+            };
+        }
+        let (top, used) = ascend(obstacle, &fallback, p, n, v, g, h, &mut field);
+        *evaluations += used;
+        top
+    };
+    if let Some(w) = warm {
+        let (p, n) = obstacle.project(&w.point, &fallback);
+        let known = w.hessian != [[0.0; 3]; 3];
+        let top = climb(p, n, known.then_some(&w.hessian), &mut evaluations);
+        if top.value == f64::INFINITY {
+            return Worst { evaluations, ..top };
+        }
+        tops.push((top.point, top.value / norm(&top.gradient)));
+        best = Some(top);
+    }
+    let mut evaluated: Vec<(V3, Option<V3>, f64)> = Vec::with_capacity(starts.len());
+    for s in starts {
+        let (p, n) = obstacle.project(s, &fallback);
+        if tops.iter().any(|(t, len)| norm(&sub(t, &p)) < *len) {
+            continue;
+        }
+        evaluations += 1;
+        evaluated.push((p, n, value(&p)));
+    }
+    // Highest first; ties keep the earlier start.
+    let mut order: Vec<usize> = (0..evaluated.len()).collect();
+    order.sort_by(|&i, &j| evaluated[j].2.total_cmp(&evaluated[i].2).then(i.cmp(&j)));
     for &i in order.iter() {
         let (p, n, v) = evaluated[i];
         // (a NaN start climbs nowhere: below any top)
@@ -217,25 +275,16 @@ pub fn worst_point(
         if tops.iter().any(|(t, len)| norm(&sub(t, &p)) < *len) {
             continue;
         }
-        let (v, g) = field(&p);
-        evaluations += 1;
-        if v == f64::INFINITY {
-            return Worst {
-                point: p,
-                value: v,
-                gradient: [0.0; 3],
-                evaluations,
-            };
+        let top = climb(p, n, None, &mut evaluations);
+        if top.value == f64::INFINITY {
+            return Worst { evaluations, ..top };
         }
-        let (top, used) = ascend(obstacle, &fallback, p, n, v, g, &mut field);
-        evaluations += used;
         tops.push((top.point, top.value / norm(&top.gradient)));
         if best.is_none_or(|b| top.value > b.value) {
             best = Some(top);
         }
     }
-    evaluated.clear();
-    let mut best = best.expect("starts must not be empty");
+    let mut best = best.expect("a warm start or starts are needed");
     best.evaluations = evaluations;
     best
 }
@@ -302,11 +351,18 @@ impl Obstacle {
     }
 }
 
-/// One ascent from a surface point p (normal n, field v, gradient g): Newton
-/// steps on the surface, the field's Hessian along the tangent directions
-/// from differences of its exact gradient and the surface's curvature added
-/// (the Riemannian Hessian); a gradient step where that is not negative
-/// definite; every step kept monotone by halving.
+/// One ascent from a surface point p (normal n, field v, gradient g):
+/// Newton steps on the surface with the Riemannian Hessian
+/// `tᵢ·∇²f tⱼ − (∇f·n) κᵢⱼ`. The field's Hessian ∇²f comes from the warm
+/// start's model `hessian` if given, else from differences of the exact
+/// gradient along the tangents, and is corrected after every step by the
+/// symmetric rank-one update from the change of the gradient; where the
+/// model is not negative definite on the surface the differences are taken
+/// afresh, and where even they are not, a gradient step. Every step is kept
+/// monotone by halving; the ascent stops when the tangential gradient is
+/// below [`TANGENT_TOL`] of the gradient, or when the step's predicted gain
+/// is below rounding.
+#[allow(clippy::too_many_arguments)]
 fn ascend(
     obstacle: &Obstacle,
     fallback: &V3,
@@ -314,9 +370,12 @@ fn ascend(
     mut n: Option<V3>,
     mut v: f64,
     mut g: V3,
+    hessian: Option<&Sym3>,
     field: &mut impl FnMut(&V3) -> (f64, V3),
 ) -> (Worst, usize) {
     let mut used = 0;
+    let mut blind = 0;
+    let mut h: Option<Sym3> = hessian.copied();
     for _ in 0..MAX_STEPS {
         if !v.is_finite() {
             break;
@@ -331,25 +390,47 @@ fn ascend(
         // The length over which the field changes by its own size, within
         // the obstacle: the scale of the steps and of the differences.
         let len = obstacle.extent().min(v / gn);
-        let eps = HESSIAN_STEP * len;
-        let mut hd = [[0.0; 3]; 2];
-        for (h, t) in hd.iter_mut().zip(&fr.t).take(fr.dims) {
-            let (_, gi) = field(&axpy(&p, eps, t));
-            used += 1;
-            *h = scale(&sub(&gi, &g), 1.0 / eps);
-        }
         let gnrm = dot(&g, &fr.n);
-        let h11 = dot(&fr.t[0], &hd[0]) - gnrm * fr.curv[0];
-        let (h12, h22) = if fr.dims == 2 {
-            (
-                0.5 * (dot(&fr.t[0], &hd[1]) + dot(&fr.t[1], &hd[0])) - gnrm * fr.curv[1],
-                dot(&fr.t[1], &hd[1]) - gnrm * fr.curv[2],
-            )
-        } else {
-            (0.0, -1.0)
+        let riemann = |hm: &Sym3| {
+            let h11 = dot(&fr.t[0], &mat_vec(hm, &fr.t[0])) - gnrm * fr.curv[0];
+            if fr.dims == 2 {
+                let h12 = dot(&fr.t[0], &mat_vec(hm, &fr.t[1])) - gnrm * fr.curv[1];
+                let h22 = dot(&fr.t[1], &mat_vec(hm, &fr.t[1])) - gnrm * fr.curv[2];
+                (h11, h12, h22)
+            } else {
+                (h11, 0.0, -1.0)
+            }
         };
+        let definite = |(a, b, c): (f64, f64, f64)| a < 0.0 && a * c - b * b > 0.0;
+        let mut hr = h.as_ref().map(riemann);
+        if !hr.is_some_and(definite) {
+            // Differences of the exact gradient along the tangents.
+            let eps = HESSIAN_STEP * len;
+            let mut hd = [[0.0; 3]; 2];
+            for (hdi, t) in hd.iter_mut().zip(&fr.t).take(fr.dims) {
+                let (_, gi) = field(&axpy(&p, eps, t));
+                used += 1;
+                *hdi = scale(&sub(&gi, &g), 1.0 / eps);
+            }
+            // The model: exact on the tangent plane, H tᵢ = hdᵢ, symmetrised.
+            let mut m = [[0.0; 3]; 3];
+            for i in 0..fr.dims {
+                for j in 0..fr.dims {
+                    let hij = 0.5 * (dot(&fr.t[i], &hd[j]) + dot(&fr.t[j], &hd[i]));
+                    for (r, mr) in m.iter_mut().enumerate() {
+                        for (c, x) in mr.iter_mut().enumerate() {
+                            *x += hij * fr.t[i][r] * fr.t[j][c];
+                        }
+                    }
+                }
+            }
+            h = Some(m);
+            hr = h.as_ref().map(riemann);
+        }
+        let (h11, h12, h22) = hr.expect("set above");
         let det = h11 * h22 - h12 * h12;
-        let mut d = if h11 < 0.0 && det > 0.0 {
+        let newton = definite((h11, h12, h22));
+        let mut d = if newton {
             // δ = −H⁻¹ g_t
             [
                 -(h22 * gt[0] - h12 * gt[1]) / det,
@@ -361,6 +442,27 @@ fn ascend(
         let dn = (d[0] * d[0] + d[1] * d[1]).sqrt();
         if dn > 0.5 * len {
             d = [d[0] * (0.5 * len / dn), d[1] * (0.5 * len / dn)];
+        }
+        // The gain the quadratic model predicts. Where it is below what a
+        // comparison of values can resolve, Newton's step is taken as it is
+        // (its quadratic convergence no longer needs the check), a few times.
+        let gain = gt[0] * d[0]
+            + gt[1] * d[1]
+            + 0.5 * (h11 * d[0] * d[0] + 2.0 * h12 * d[0] * d[1] + h22 * d[1] * d[1]);
+        if newton && gain <= GAIN_TOL * v.abs() {
+            if blind == MAX_BLIND_STEPS {
+                break;
+            }
+            blind += 1;
+            let step = axpy(&scale(&fr.t[0], d[0]), d[1], &fr.t[1]);
+            let (q, nq) = obstacle.project(&axpy(&p, 1.0, &step), fallback);
+            let (vq, gq) = field(&q);
+            used += 1;
+            if !(vq.is_finite() && vq >= v * (1.0 - 4.0 * f64::EPSILON)) {
+                break;
+            }
+            (p, n, v, g) = (q, nq, vq, gq);
+            continue;
         }
         let mut accepted = None;
         for _ in 0..MAX_HALVINGS {
@@ -380,6 +482,21 @@ fn ascend(
         let Some((q, nq, vq, gq)) = accepted else {
             break; // no step within rounding raises the field: a maximum
         };
+        // Symmetric rank-one correction of the model from the step s and the
+        // change y of the gradient: H s = y afterwards.
+        if let Some(m) = h.as_mut() {
+            let s_vec = sub(&q, &p);
+            let y = sub(&gq, &g);
+            let r = sub(&y, &mat_vec(m, &s_vec));
+            let rs = dot(&r, &s_vec);
+            if rs.abs() > 1e-8 * norm(&r) * norm(&s_vec) {
+                for (i, mi) in m.iter_mut().enumerate() {
+                    for (j, x) in mi.iter_mut().enumerate() {
+                        *x += r[i] * r[j] / rs;
+                    }
+                }
+            }
+        }
         (p, n, v, g) = (q, nq, vq, gq);
     }
     (
@@ -387,6 +504,7 @@ fn ascend(
             point: p,
             value: v,
             gradient: g,
+            hessian: h.unwrap_or([[0.0; 3]; 3]),
             evaluations: used,
         },
         used,
@@ -472,13 +590,19 @@ mod tests {
             (1.0 / rho, scale(&d, -1.0 / (rho * rho * rho)))
         };
         let o = Obstacle::sphere([0.0; 3], [0.0; 3], 0.5).unwrap();
-        let w = worst_point(&o, &[[0.0, -1.0, 0.0], [0.0, 0.0, 1.0]], |r| f(r).0, f);
+        let w = worst_point(
+            &o,
+            None,
+            &[[0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
+            |r| f(r).0,
+            f,
+        );
         let expect = scale(&src, 0.5 / norm(&src));
         assert!(norm(&sub(&w.point, &expect)) < 1e-8, "{w:?}");
         assert!((w.value - 1.0 / (norm(&src) - 0.5)).abs() < 1e-14 * w.value);
         // A capsule: the nearest point of its surface to the source.
         let o = Obstacle::new([-1.0, 0.0, 0.0], [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], 0.3).unwrap();
-        let w = worst_point(&o, &[[0.0, 0.0, 1.0]], |r| f(r).0, f);
+        let w = worst_point(&o, None, &[[0.0, 0.0, 1.0]], |r| f(r).0, f);
         let axis = [1.0, 0.0, 0.0];
         let dir = sub(&src, &axis);
         let expect = axpy(&axis, 0.3 / norm(&dir), &dir);
