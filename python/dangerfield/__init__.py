@@ -11,6 +11,7 @@ form by a Rust kernel. The layers on them are imported on first use, so that
 """
 
 from importlib import import_module
+from importlib.metadata import version as _version
 from typing import Any
 
 from .field import (
@@ -21,7 +22,7 @@ from .field import (
     link_integrals,
 )
 
-__version__ = "0.1.0"
+__version__ = _version("dangerfield")
 
 _LAZY = {
     "robots": ("dangerfield.robots", None),

@@ -11,7 +11,7 @@ import argparse
 import sys
 from typing import List, Optional
 
-from . import plots, simulation
+from . import __version__, plots, simulation
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Kinetostatic danger field (Lacevic & Rocco, IROS 2010): demo, simulations, plots."
         ),
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the paper's first simulation (Puma 560, 'line')")
     demo.set_defaults(func=simulation.run_demo)
