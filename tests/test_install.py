@@ -30,11 +30,6 @@ def _run(*args, **kwargs):
     return subprocess.run(args, capture_output=True, text=True, timeout=600, **kwargs)
 
 
-def _cargo_version():
-    tomllib = pytest.importorskip("tomllib")
-    return tomllib.loads((SOURCE / "Cargo.toml").read_text(encoding="utf-8"))["package"]["version"]
-
-
 def test_version_is_the_installed_metadata():
     assert dangerfield.__version__ == importlib.metadata.version("dangerfield")
     assert re.fullmatch(r"\d+\.\d+\.\d+\S*", dangerfield.__version__)
@@ -42,11 +37,15 @@ def test_version_is_the_installed_metadata():
 
 @needs_source
 def test_version_comes_from_cargo_toml():
-    tomllib = pytest.importorskip("tomllib")
-    project = tomllib.loads((SOURCE / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+
+    def read(name):
+        return tomllib.loads((SOURCE / name).read_text(encoding="utf-8"))
+
     # One place: pyproject leaves the version to maturin, which takes Cargo.toml's.
+    project = read("pyproject.toml")["project"]
     assert "version" not in project and "version" in project["dynamic"]
-    assert dangerfield.__version__ == _cargo_version()
+    assert dangerfield.__version__ == read("Cargo.toml")["package"]["version"]
 
 
 def test_python_m_dangerfield_version():
