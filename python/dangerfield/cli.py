@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from . import plots, report, scenarios, simulation
+from . import __version__, plots, report, scenarios, simulation
 
 
 def _print_summary(summary: Dict[str, Any]) -> None:
@@ -86,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Kinetostatic danger field (Lacevic & Rocco, IROS 2010): demo, simulations, plots."
         ),
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the paper's first simulation (Puma 560, 'line')")
     demo.add_argument("--no-progress", action="store_true", help="no progress bar")
