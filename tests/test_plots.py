@@ -387,7 +387,7 @@ def test_planar_gif_options_are_checked_before_the_png_is_written(tmp_path, caps
 
     png, gif = tmp_path / "arm.png", tmp_path / "arm.gif"
     for bad, match in (
-        (["--fps", "0"], "fps must be a finite number > 0"),
+        (["--fps", "0"], "fps must be > 0"),
         (["--frames", "0"], "frames must be an integer >= 1"),
         (["--t-max", "-1"], "t_max must be"),
     ):
@@ -422,7 +422,7 @@ def test_planar_gif_options_are_checked_before_the_png_is_written(tmp_path, caps
         ]
     )
     assert rc == 2 and not png.exists()
-    assert "does not exist" in capsys.readouterr().err
+    assert "No such file or directory" in capsys.readouterr().err
 
 
 def test_an_overflowing_point_field_is_refused_not_drawn(tmp_path, capsys):

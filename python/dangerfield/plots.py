@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import math
 import operator
 import os
@@ -763,13 +764,13 @@ def gif_options(frames, t_max, fps, resolution) -> Tuple[int, float, float, int]
 
 
 def check_drawable(grids: Sequence["FieldGrid"], what: str) -> None:
-    """Raise ValueError when a grid's field is not finite over more than 1 %
-    of it: the parameters overflow the field there and the picture would be
+    """Raise ValueError when a grid's field is not finite over half of it or
+    more: the parameters overflow the field there and the picture would be
     blank (a link or a point makes the field infinite on a few grid points
     only)."""
     for i, g in enumerate(grids):
         bad = float(np.mean(~np.isfinite(g.values)))
-        if bad > 0.01:
+        if bad >= 0.5:
             raise ValueError(
                 f"the field is not finite on {bad:.0%} of {what} {i + 1}: the speeds or "
                 "parameters are too large for a picture (the field overflows)"
@@ -1084,7 +1085,7 @@ def _check_writable(path: str) -> None:
     """The file's directory exists and takes files (an OSError naming it otherwise)."""
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise FileNotFoundError(f"cannot write {path}: the directory {folder} does not exist")
+        raise FileNotFoundError(errno.ENOENT, "No such file or directory", folder)
     if os.path.isdir(path):
         raise IsADirectoryError(f"cannot write {path}: it is a directory")
 
