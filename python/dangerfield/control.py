@@ -442,7 +442,6 @@ class DangerFieldController:
         self._kinematics = robot.chain_description()
         self._core = self._build_core()
         self._empty_outputs()
-        self.last_status = "ok"
 
         # The tool point frame must be the chain's last point.
         q0 = np.array(robot.q_home, dtype=float)
@@ -529,7 +528,6 @@ class DangerFieldController:
         the speed scale and the last worst points (re-taken at the next call)."""
         self._core.reset()
         self._empty_outputs()
-        self.last_status = "ok"
 
     @property
     def x_desired(self) -> Optional[NDArray[np.float64]]:
@@ -694,16 +692,20 @@ class DangerFieldController:
             q, dq, M, nle, data.J, bias, posture, rows, point, path, dt, speed_scale
         )
         self._out = out
-        table = out[4]
+        return out[0]
+
+    @property
+    def last_status(self) -> str:
+        """``"ok"``, ``"suspended"`` (m < 1) or ``"contact: obstacle j touches
+        link k (distance d m)"`` (the first obstacle in contact)."""
+        table = self._out[4]
         if table.shape[0] and table[:, 12].min() <= 0.0:
             j = int(np.argmin(table[:, 12] > 0.0))
-            self.last_status = (
+            return (
                 f"contact: obstacle {j} touches link {int(table[j, 13])} "
                 f"(distance {float(table[j, 12]):.3g} m)"
             )
-        else:
-            self.last_status = "ok" if out[3][0] == 1.0 else "suspended"
-        return out[0]
+        return "ok" if self._out[3][0] == 1.0 else "suspended"
 
 
 def _fmt(value) -> str:

@@ -72,19 +72,22 @@ class Trajectory:
             raise ValueError(
                 f"trajectory({tau!r}) must return (x, dx, ddx), three (3,) vectors: {exc}"
             ) from None
-        res = []
-        for name, v in (("x", x), ("dx", dx), ("ddx", ddx)):
-            arr = np.asarray(v, dtype=float)
+        x, dx, ddx = (np.asarray(v, dtype=float) for v in (x, dx, ddx))
+        # One cheap test per call (a 1 kHz loop calls this); the message after.
+        if x.shape == dx.shape == ddx.shape == (3,):
+            if math.isfinite(x.sum() + dx.sum() + ddx.sum()):
+                return x, dx, ddx
+        for name, arr in (("x", x), ("dx", dx), ("ddx", ddx)):
             if arr.shape != (3,):
                 raise ValueError(
                     f"trajectory({tau!r}) returned {name} of shape {arr.shape}, expected (3,)"
                 )
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(
-                    f"trajectory({tau!r}) returned a non-finite {name}: {arr.tolist()}"
-                )
-            res.append(arr)
-        return res[0], res[1], res[2]
+        named = {"x": x, "dx": dx, "ddx": ddx}
+        bad = next((n for n, a in named.items() if not np.isfinite(a).all()), None)
+        if bad is None:  # finite, only their sum overflowed
+            return x, dx, ddx
+        arr = named[bad]
+        raise ValueError(f"trajectory({tau!r}) returned a non-finite {bad}: {arr.tolist()}")
 
     @classmethod
     def from_samples(
