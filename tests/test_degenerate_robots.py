@@ -201,3 +201,27 @@ def test_collision_geometry_gives_link_radii(write):
         robots.Robot(bare.model, link_radii={"elbow": 0.1})
     r = robots.Robot(bare.model, link_radii={"j2": 0.07})
     assert sorted(set(r.link_radii.tolist())) == [0.0, 0.07]
+
+
+def test_a_task_the_arm_cannot_move_in_raises_instead_of_nan(write):
+    """A planar arm (every joint about z) cannot move its tool point along z:
+    J M⁻¹ Jᵀ is singular, and torque() raises rather than return NaN."""
+    parts = [link("base")]
+    for i in range(3):
+        parts.append(link(f"l{i + 1}"))
+        parts.append(
+            joint(
+                f"j{i + 1}",
+                "base" if i == 0 else f"l{i}",
+                f"l{i + 1}",
+                "0.3 0 0" if i else "0 0 0.1",
+                "revolute",
+                "0 0 1",
+            )
+        )
+    parts.append(link("tip"))
+    parts.append(joint("fix", "l3", "tip", "0.3 0 0", "fixed"))
+    robot = robots.load(write('<robot name="planar">' + "".join(parts) + "</robot>"))
+    ctrl = DangerFieldController(robot)
+    with pytest.raises(ValueError, match="task-space inertia is singular"):
+        ctrl.torque(np.array([0.3, 0.5, -0.4]), np.zeros(3))

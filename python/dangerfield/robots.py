@@ -51,6 +51,21 @@ rigidly attached to the body of joint ``segment_joints[k]`` (0, the
 universe, for a segment fixed to the base). Only joints whose origin is fixed
 in their parent body (revolute, spherical, universal) may lie on the path.
 Units: metres, metres per second, radians.
+
+Link radii
+----------
+Each segment is also a capsule, the segment with a radius
+(:attr:`Robot.link_radii`), for contact and distances between the robot and
+obstacles (:meth:`Robot.distances`); never for the field, which is the
+paper's, of the segments themselves. The Puma 560's are documented defaults
+from its housings (pedestal 0.10 m, upper arm 0.09, shoulder offset 0.08,
+forearm 0.06, wrist 0.05, tool 0.04). A URDF's, the Panda's and the UR5's
+included, come from its collision geometry (:func:`collision_radii`): the
+smallest capsule around each segment that contains the geometry of the
+bodies carrying it (Panda 0.10–0.16 m, UR5 0.04–0.18 m, conservative
+because the housings sit off the joint-to-joint line); 0 without collision
+geometry. ``Robot(model, link_radii=...)`` sets them by hand (an (L,)
+array, a scalar, or a dict of joint names).
 """
 
 from __future__ import annotations
@@ -68,7 +83,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _core
 from . import field as _field
 
-__all__ = ["KNOWN_ROBOTS", "Robot", "load"]
+__all__ = ["KNOWN_ROBOTS", "Robot", "collision_radii", "load"]
 
 #: Names accepted by :func:`load` besides URDF paths.
 KNOWN_ROBOTS = ("puma560", "panda", "ur5")

@@ -192,7 +192,7 @@ fn mat_vec(m: &Sym3, v: &V3) -> V3 {
 }
 
 /// The point of the obstacle's surface where the field is largest:
-/// Newton ascents on the surface ([`ascend`]) from the best of the starts
+/// Newton ascents on the surface (see `ascend`) from the best of the starts
 /// (each first projected onto the surface). `value` gives the field,
 /// `field` its value and gradient. A point obstacle is its own worst point.
 ///
