@@ -154,7 +154,7 @@ from . import robots as _robots
 from .obstacles import Obstacles, as_obstacles
 from .trajectory import Trajectory
 
-__all__ = ["DangerFieldController", "TaskModel", "SWITCHES"]
+__all__ = ["DangerFieldController", "STATE", "SWITCHES", "TABLE", "TaskModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -168,6 +168,23 @@ DEFAULT_SPEED_RATE = 2.0
 DEFAULT_SPEED_LAG = 0.05
 #: The forms of the switch m of eq. (17).
 SWITCHES = ("ramp", "step")
+#: Columns of :attr:`DangerFieldController.last_state`: m, m before the
+#: filter, the speed scale s and its target s*, the trajectory's clock τ
+#: after the call, the tool point and its target.
+STATE = {
+    "m": 0, "m_raw": 1, "s": 2, "s_target": 3, "clock": 4,
+    "x": slice(5, 8), "x_desired": slice(8, 11),
+}  # fmt: skip
+#: Columns of :attr:`DangerFieldController.last_table`, one row per obstacle:
+#: the worst point, the obstacle velocity subtracted, the danger vector, the
+#: static and kinetic parts, the danger, the distance to the link capsules,
+#: the nearest link, K_o and K₁ of speed scaling, and the field evaluations the
+#: worst point's search took.
+TABLE = {
+    "points": slice(0, 3), "velocity": slice(3, 6), "danger_vector": slice(6, 9),
+    "static": 9, "kinetic": 10, "danger": 11, "distance": 12, "nearest": 13,
+    "kinetic_obstacle": 14, "kinetic_nominal": 15, "evaluations": 16,
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -537,28 +554,48 @@ class DangerFieldController:
 
     # ---- the last call's results (views of the arrays it returned)
 
+    @property
+    def last_state(self) -> NDArray[np.float64]:
+        """The last call's scalars as one (11,) array, columns :data:`STATE`
+        (for a loop that logs every step: one reference instead of many)."""
+        return self._out[3]
+
+    @property
+    def last_table(self) -> NDArray[np.float64]:
+        """The last call's per-obstacle results as one (N, 17) array, columns
+        :data:`TABLE`."""
+        return self._out[4]
+
     last_tau_subtask = property(lambda self: self._out[1], doc="T_subtask of eq. (18), (n,).")
     last_tau_task = property(
         lambda self: self._out[2], doc="T_task: Jᵀ(A ẍ* + h + p) + Nᵀ(b + g − D q̇), (n,)."
     )
-    last_m = property(lambda self: float(self._out[3][0]), doc="The m applied.")
-    last_m_raw = property(lambda self: float(self._out[3][1]), doc="m before the filter.")
-    last_s = property(lambda self: float(self._out[3][2]), doc="The speed scale applied.")
-    last_s_target = property(lambda self: float(self._out[3][3]), doc="s* of speed scaling.")
-    last_tau = property(lambda self: float(self._out[3][4]), doc="The trajectory's clock τ.")
-    last_x = property(lambda self: self._out[3][5:8], doc="The tool point, (3,).")
-    last_x_desired = property(lambda self: self._out[3][8:11], doc="Its target, (3,).")
-    last_x_error = property(lambda self: self._out[3][8:11] - self._out[3][5:8])
-    last_points = property(lambda self: self._out[4][:, 0:3], doc="Worst points r_j, (N, 3).")
-    last_obstacle_velocity = property(
-        lambda self: self._out[4][:, 3:6], doc="The obstacle velocity subtracted, (N, 3)."
+    last_m = property(lambda self: float(self._out[3][STATE["m"]]), doc="The m applied.")
+    last_m_raw = property(lambda self: float(self._out[3][STATE["m_raw"]]), doc="m unfiltered.")
+    last_s = property(lambda self: float(self._out[3][STATE["s"]]), doc="The speed scale.")
+    last_s_target = property(lambda self: float(self._out[3][STATE["s_target"]]), doc="s*.")
+    last_tau = property(
+        lambda self: float(self._out[3][STATE["clock"]]), doc="The trajectory's clock τ."
     )
-    last_danger_vector = property(lambda self: self._out[4][:, 6:9], doc="CDF⃗(r_j), (N, 3).")
-    last_static = property(lambda self: self._out[4][:, 9], doc="Static part at r_j, (N,).")
-    last_kinetic = property(lambda self: self._out[4][:, 10], doc="Kinetic part at r_j, (N,).")
-    last_danger = property(lambda self: self._out[4][:, 11], doc="CDF(r_j), (N,).")
+    last_x = property(lambda self: self._out[3][STATE["x"]], doc="The tool point, (3,).")
+    last_x_desired = property(lambda self: self._out[3][STATE["x_desired"]], doc="Its target.")
+    last_x_error = property(
+        lambda self: self._out[3][STATE["x_desired"]] - self._out[3][STATE["x"]],
+        doc="x_desired − x, (3,).",
+    )
+    last_points = property(lambda self: self._out[4][:, TABLE["points"]], doc="Worst points.")
+    last_obstacle_velocity = property(
+        lambda self: self._out[4][:, TABLE["velocity"]], doc="Obstacle velocity subtracted."
+    )
+    last_danger_vector = property(
+        lambda self: self._out[4][:, TABLE["danger_vector"]], doc="CDF⃗(r_j), (N, 3)."
+    )
+    last_static = property(lambda self: self._out[4][:, TABLE["static"]], doc="Static part.")
+    last_kinetic = property(lambda self: self._out[4][:, TABLE["kinetic"]], doc="Kinetic part.")
+    last_danger = property(lambda self: self._out[4][:, TABLE["danger"]], doc="CDF(r_j), (N,).")
     last_distance = property(
-        lambda self: self._out[4][:, 12], doc="Obstacle to link capsules, (N,); ≤ 0: contact."
+        lambda self: self._out[4][:, TABLE["distance"]],
+        doc="Obstacle to the link capsules, (N,); ≤ 0: contact.",
     )
     last_closest = property(lambda self: self._out[5], doc="Closest link points, (N, L, 3).")
 
@@ -699,11 +736,12 @@ class DangerFieldController:
         """``"ok"``, ``"suspended"`` (m < 1) or ``"contact: obstacle j touches
         link k (distance d m)"`` (the first obstacle in contact)."""
         table = self._out[4]
-        if table.shape[0] and table[:, 12].min() <= 0.0:
-            j = int(np.argmin(table[:, 12] > 0.0))
+        d, near = TABLE["distance"], TABLE["nearest"]
+        if table.shape[0] and table[:, d].min() <= 0.0:
+            j = int(np.argmin(table[:, d] > 0.0))
             return (
-                f"contact: obstacle {j} touches link {int(table[j, 13])} "
-                f"(distance {float(table[j, 12]):.3g} m)"
+                f"contact: obstacle {j} touches link {int(table[j, near])} "
+                f"(distance {float(table[j, d]):.3g} m)"
             )
         return "ok" if self._out[3][0] == 1.0 else "suspended"
 

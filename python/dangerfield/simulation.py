@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from . import control as _control
 from . import robots as _robots
 from . import scenarios as _scenarios
 from .control import DangerFieldController
@@ -243,29 +244,10 @@ def _run(
     q, dq = q0.copy(), np.zeros(robot.nv)
     torque = controller.torque
     aba, integrate = pin.aba, pin.integrate
-    log: Dict[str, list] = {
-        k: []
-        for k in (
-            "q",
-            "dq",
-            "tau",
-            "ee",
-            "xd",
-            "m",
-            "s",
-            "clock",
-            "points",
-            "velocity",
-            "static",
-            "kinetic",
-            "danger",
-            "distance",
-        )
-    }
+    qs, dqs, taus, states, tables = [], [], [], [], []
     step_every = 100
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
         for k in range(K + 1):
-            clock = controller.last_tau
             try:
                 tau = torque(q, dq, steps[k])
             except ValueError as exc:
@@ -276,20 +258,12 @@ def _run(
                     k,
                     float(t[k]),
                 ) from None
-            log["q"].append(q)
-            log["dq"].append(dq)
-            log["tau"].append(tau)
-            log["ee"].append(controller.last_x)
-            log["xd"].append(controller.last_x_desired)
-            log["m"].append(controller.last_m)
-            log["s"].append(controller.last_s)
-            log["clock"].append(clock)
-            log["points"].append(controller.last_points)
-            log["velocity"].append(controller.last_obstacle_velocity)
-            log["static"].append(controller.last_static)
-            log["kinetic"].append(controller.last_kinetic)
-            log["danger"].append(controller.last_danger)
-            log["distance"].append(controller.last_distance)
+            # References to the fresh arrays each call returns, stacked at the end.
+            qs.append(q)
+            dqs.append(dq)
+            taus.append(tau)
+            states.append(controller.last_state)
+            tables.append(controller.last_table)
             if k == K:
                 break
             dq = dq + dt * aba(model, data, q, dq, tau)
@@ -305,27 +279,29 @@ def _run(
                 bar.update(step_every)
     if bar is not None:
         bar.update(K - (K // step_every) * step_every)
-
-    def stack(key, shape):
-        return np.array(log[key], dtype=float).reshape(shape)
+    state = np.array(states)  # (K+1, 11)
+    table = np.array(tables).reshape(K + 1, N, -1)  # (K+1, N, 17)
+    S, T = _control.STATE, _control.TABLE
+    # The clock at which each step sampled the trajectory: the one before it.
+    clock = np.concatenate([[0.0], state[:-1, S["clock"]]])
 
     return Run(
         name=name,
         controller=dict(controller_kw),
-        q=stack("q", (K + 1, robot.nq)),
-        dq=stack("dq", (K + 1, robot.nv)),
-        tau=stack("tau", (K + 1, robot.nv)),
-        ee=stack("ee", (K + 1, 3)),
-        x_desired=stack("xd", (K + 1, 3)),
-        m=stack("m", (K + 1,)),
-        s=stack("s", (K + 1,)),
-        clock=stack("clock", (K + 1,)),
-        points=stack("points", (K + 1, N, 3)),
-        velocity=stack("velocity", (K + 1, N, 3)),
-        static=stack("static", (K + 1, N)),
-        kinetic=stack("kinetic", (K + 1, N)),
-        danger=stack("danger", (K + 1, N)),
-        distance=stack("distance", (K + 1, N)),
+        q=np.array(qs),
+        dq=np.array(dqs),
+        tau=np.array(taus),
+        ee=state[:, S["x"]].copy(),
+        x_desired=state[:, S["x_desired"]].copy(),
+        m=state[:, S["m"]].copy(),
+        s=state[:, S["s"]].copy(),
+        clock=clock,
+        points=table[:, :, T["points"]].copy(),
+        velocity=table[:, :, T["velocity"]].copy(),
+        static=table[:, :, T["static"]].copy(),
+        kinetic=table[:, :, T["kinetic"]].copy(),
+        danger=table[:, :, T["danger"]].copy(),
+        distance=table[:, :, T["distance"]].copy(),
     )
 
 

@@ -46,6 +46,7 @@ class Trajectory:
     """
 
     def __init__(self, function: Callable, duration: float = math.inf) -> None:
+        self._check = True
         if not callable(function):
             raise ValueError(f"trajectory must be callable, got {type(function).__name__}")
         d = float(duration)
@@ -62,7 +63,16 @@ class Trajectory:
                 x, _, _ = self._evaluate(self.duration)
                 self._end = (x, np.zeros(3), np.zeros(3))
             return self._end
+        if not self._check:  # this module's own, which return (3,) float arrays
+            return self._f(max(tau, 0.0))
         return self._evaluate(max(tau, 0.0))
+
+    @classmethod
+    def _own(cls, function: Callable, duration: float) -> "Trajectory":
+        """A trajectory of this module (stroke, samples): its outputs need no checks."""
+        tr = cls(function, duration)
+        tr._check = False
+        return tr
 
     def _evaluate(self, tau: float) -> Tuple[_F, _F, _F]:
         try:
@@ -137,7 +147,7 @@ class Trajectory:
             acc = (e00 * p0 + e10 * m0 + e01 * p1 + e11 * m1) / (h * h)
             return pos, vel, acc
 
-        return cls(hermite, duration=float(t[-1]))
+        return cls._own(hermite, float(t[-1]))
 
 
 def stroke(
@@ -166,14 +176,13 @@ def stroke(
 
     def f(tau):
         k, r = divmod(tau, leg)
-        forward = int(k) % 2 == 0
         u = min(r / half, 1.0)
         # minimum jerk: 10u³ − 15u⁴ + 6u⁵ and its derivatives
-        p = u**3 * (10 - 15 * u + 6 * u * u)
-        dp = 30 * u * u * (1 - u) ** 2 / half if u < 1 else 0.0
-        ddp = 60 * u * (1 - u) * (1 - 2 * u) / (half * half) if u < 1 else 0.0
-        if not forward:
-            p, dp, ddp = 1 - p, -dp, -ddp
+        p = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+        dp = 30.0 * u * u * (1.0 - u) ** 2 / half
+        ddp = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (half * half)
+        if int(k) % 2:  # the way back
+            p, dp, ddp = 1.0 - p, -dp, -ddp
         return a + p * d, dp * d, ddp * d
 
-    return Trajectory(f, duration=2 * cycles * leg)
+    return Trajectory._own(f, 2 * cycles * leg)

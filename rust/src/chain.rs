@@ -272,6 +272,17 @@ pub fn obstacle_danger(
     p: &Params,
     warm: Option<&Warm>,
 ) -> Danger {
+    danger_at(obstacle, chain, p, warm, nominal_links(chain).as_deref())
+}
+
+/// [`obstacle_danger`] with the nominal motion's links already set up.
+fn danger_at(
+    obstacle: &Obstacle,
+    chain: &Chain,
+    p: &Params,
+    warm: Option<&Warm>,
+    nominal_links: Option<&[Link]>,
+) -> Danger {
     let pts = chain.points;
     let l = pts.len() - 1;
     // Distances between the axis and each link: the nearest robot point of
@@ -301,6 +312,7 @@ pub fn obstacle_danger(
         return out;
     }
     let links = relative_links(pts, chain.velocities, &v_o);
+    let mut seen: Vec<(V3, f64, f64)> = Vec::with_capacity(8);
     let worst = worst_point(
         obstacle,
         warm,
@@ -312,30 +324,47 @@ pub fn obstacle_danger(
         |r| {
             let (s, k) = field_parts::<Dual3>(r, &links, p);
             let d = s + k;
+            // The parts of every evaluation are kept: the worst point's are
+            // among them, and need no evaluation of their own.
+            seen.push((*r, s.v, k.v));
             (d.v, d.g)
         },
     );
-    let (s, k) = field_parts::<Dual3>(&worst.point, &links, p);
-    let d = s + k;
+    let (s, k) = match seen.iter().rev().find(|(r, _, _)| *r == worst.point) {
+        Some(&(_, s, k)) => (s, k),
+        None => {
+            let (s, k) = field_parts::<f64>(&worst.point, &links, p);
+            (s, k)
+        }
+    };
     out.point = worst.point;
-    out.static_part = s.v;
-    out.kinetic_part = k.v;
-    out.value = d.v;
-    out.gradient = if d.v.is_finite() { d.g } else { [0.0; 3] };
-    out.danger_vector = danger_vector(d.v, &out.gradient);
-    out.evaluations = worst.evaluations + 1;
+    out.static_part = s;
+    out.kinetic_part = k;
+    out.value = worst.value;
+    out.gradient = if worst.value.is_finite() {
+        worst.gradient
+    } else {
+        [0.0; 3]
+    };
+    out.danger_vector = danger_vector(worst.value, &out.gradient);
+    out.evaluations = worst.evaluations;
     out.hessian = worst.hessian;
-    if let Some(nominal) = chain.nominal_velocities {
+    if let Some(robot) = nominal_links {
         if p.k2 != 0.0 {
-            let zero = [0.0; 3];
-            let robot = relative_links(pts, nominal, &zero);
-            out.kinetic_nominal = field_parts::<f64>(&out.point, &robot, p).1;
-            let still = vec![zero; pts.len()];
+            out.kinetic_nominal = field_parts::<f64>(&out.point, robot, p).1;
+            let still = vec![[0.0; 3]; pts.len()];
             let obstacle_only = relative_links(pts, &still, &v_o);
             out.kinetic_obstacle = field_parts::<f64>(&out.point, &obstacle_only, p).1;
         }
     }
     out
+}
+
+/// The links of the chain's nominal motion (for K₁), if it has one.
+fn nominal_links(chain: &Chain) -> Option<Vec<Link>> {
+    chain
+        .nominal_velocities
+        .map(|v| relative_links(chain.points, v, &[0.0; 3]))
 }
 
 /// The danger subtask of the controller (see the module docs).
@@ -378,6 +407,7 @@ pub fn subtask(
             "k_F must be finite and >= 0, got {k_f:?}"
         )));
     }
+    let nominal = nominal_links(chain);
     let dangers: Vec<Danger> = obstacles
         .iter()
         .enumerate()
@@ -385,7 +415,7 @@ pub fn subtask(
             let start = warm
                 .map(|w| &w[j])
                 .filter(|w| w.point.iter().all(|x| x.is_finite()));
-            obstacle_danger(o, chain, p, start)
+            danger_at(o, chain, p, start, nominal.as_deref())
         })
         .collect();
     let pts = chain.points;

@@ -3,7 +3,7 @@
 //! [`PyController::step`] once per control period with what Pinocchio has
 //! just computed.
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -11,8 +11,21 @@ use super::{check_params, guarded, obstacle_rows, shape_repr, value_error};
 use crate::control::{self, Controller, Dynamics, Settings, SpeedScaling, Switch, Target};
 use crate::kinematics::{self, Joint, PathJoint};
 
-fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
-    let v = a.as_array();
+/// A read-only view without numpy's borrow tracking, which costs more than
+/// a step's small arrays: every view is copied at once (see
+/// rust/src/python.rs, `view2`, for why that is safe).
+fn view1<'a>(a: &'a Bound<'_, PyArray1<f64>>) -> numpy::ndarray::ArrayView1<'a, f64> {
+    // SAFETY: the array outlives the view; it is read once, into a copy.
+    unsafe { a.as_array() }
+}
+
+fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> numpy::ndarray::ArrayView2<'a, f64> {
+    // SAFETY: as for `view1`.
+    unsafe { a.as_array() }
+}
+
+fn vec3(a: &Bound<'_, PyArray1<f64>>, name: &str) -> PyResult<[f64; 3]> {
+    let v = view1(a);
     if v.len() != 3 {
         return value_error(format!("{name} must have shape (3,), got ({},)", v.len()));
     }
@@ -23,8 +36,8 @@ fn vec3(a: &PyReadonlyArray1<'_, f64>, name: &str) -> PyResult<[f64; 3]> {
     Ok(out)
 }
 
-fn vector(a: &PyReadonlyArray1<'_, f64>, n: usize, name: &str) -> PyResult<Vec<f64>> {
-    let v = a.as_array();
+fn vector(a: &Bound<'_, PyArray1<f64>>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+    let v = view1(a);
     if v.len() != n {
         return value_error(format!("{name} must have shape ({n},), got ({},)", v.len()));
     }
@@ -32,12 +45,12 @@ fn vector(a: &PyReadonlyArray1<'_, f64>, n: usize, name: &str) -> PyResult<Vec<f
 }
 
 fn matrix(
-    a: &PyReadonlyArray2<'_, f64>,
+    a: &Bound<'_, PyArray2<f64>>,
     rows: usize,
     cols: usize,
     name: &str,
 ) -> PyResult<Vec<f64>> {
-    let v = a.as_array();
+    let v = view2(a);
     if v.nrows() != rows || v.ncols() != cols {
         return value_error(format!(
             "{name} must have shape ({rows}, {cols}), got {}",
@@ -61,6 +74,13 @@ type StepArrays<'py> = (
     Bound<'py, PyArray3<f64>>,
 );
 
+/// A trajectory sample: x(τ), x'(τ), x''(τ).
+type Sample<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
 /// The controller's state and arithmetic (see rust/src/control.rs); one per thread.
 #[pyclass(name = "Controller", module = "dangerfield._core", unsendable)]
 pub struct PyController {
@@ -80,14 +100,14 @@ impl PyController {
     #[allow(clippy::too_many_arguments)]
     fn new(
         path_kinds: Vec<u8>,
-        path_axes: PyReadonlyArray2<'_, f64>,
-        path_placements: PyReadonlyArray2<'_, f64>,
+        path_axes: Bound<'_, PyArray2<f64>>,
+        path_placements: Bound<'_, PyArray2<f64>>,
         path_idx_q: Vec<usize>,
         point_depths: Vec<usize>,
-        point_offsets: PyReadonlyArray2<'_, f64>,
-        point_support: PyReadonlyArray2<'_, f64>,
-        segment_support: PyReadonlyArray2<'_, f64>,
-        link_radii: PyReadonlyArray1<'_, f64>,
+        point_offsets: Bound<'_, PyArray2<f64>>,
+        point_support: Bound<'_, PyArray2<f64>>,
+        segment_support: Bound<'_, PyArray2<f64>>,
+        link_radii: Bound<'_, PyArray1<f64>>,
         nq: usize,
         k1: f64,
         k2: f64,
@@ -146,7 +166,7 @@ impl PyController {
                 .enumerate()
                 .map(|(i, d)| (*d, [offsets[3 * i], offsets[3 * i + 1], offsets[3 * i + 2]]))
                 .collect();
-            let nv = point_support.as_array().ncols();
+            let nv = view2(&point_support).ncols();
             let robot = control::Robot {
                 chain: kinematics::Chain { path, points },
                 point_support: matrix(&point_support, np, nv, "point_support")?,
@@ -214,7 +234,7 @@ impl PyController {
     fn chain_points<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyReadonlyArray1<'py, f64>,
+        q: Bound<'py, PyArray1<f64>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = vector(&q, self.inner.robot.nq, "q")?;
         let pts = self.inner.chain_points(&q).to_vec();
@@ -229,20 +249,16 @@ impl PyController {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        q: PyReadonlyArray1<'py, f64>,
-        dq: PyReadonlyArray1<'py, f64>,
-        mass: PyReadonlyArray2<'py, f64>,
-        nle: PyReadonlyArray1<'py, f64>,
-        joint_jacobian: PyReadonlyArray2<'py, f64>,
-        tool_bias: PyReadonlyArray1<'py, f64>,
-        posture_error: Option<PyReadonlyArray1<'py, f64>>,
-        obstacles: PyReadonlyArray2<'py, f64>,
-        point: Option<PyReadonlyArray1<'py, f64>>,
-        path: Option<(
-            PyReadonlyArray1<'py, f64>,
-            PyReadonlyArray1<'py, f64>,
-            PyReadonlyArray1<'py, f64>,
-        )>,
+        q: Bound<'py, PyArray1<f64>>,
+        dq: Bound<'py, PyArray1<f64>>,
+        mass: Bound<'py, PyArray2<f64>>,
+        nle: Bound<'py, PyArray1<f64>>,
+        joint_jacobian: Bound<'py, PyArray2<f64>>,
+        tool_bias: Bound<'py, PyArray1<f64>>,
+        posture_error: Option<Bound<'py, PyArray1<f64>>>,
+        obstacles: Bound<'py, PyArray2<f64>>,
+        point: Option<Bound<'py, PyArray1<f64>>>,
+        path: Option<Sample<'py>>,
         dt: Option<f64>,
         speed_scale: Option<f64>,
     ) -> PyResult<StepArrays<'py>> {
@@ -252,7 +268,7 @@ impl PyController {
             let dqv = vector(&dq, nv, "dq")?;
             let mass = matrix(&mass, nv, nv, "mass")?;
             let nle = vector(&nle, nv, "nle")?;
-            let jac = joint_jacobian.as_array();
+            let jac = view2(&joint_jacobian);
             if jac.nrows() != 6 || jac.ncols() != nv {
                 return value_error(format!(
                     "joint_jacobian must have shape (6, {nv}), got {}",
@@ -269,7 +285,7 @@ impl PyController {
                 .as_ref()
                 .map(|p| vector(p, nv, "posture_error"))
                 .transpose()?;
-            let obs = obstacle_rows(obstacles.as_array())?;
+            let obs = obstacle_rows(view2(&obstacles))?;
             let target = match (&point, &path) {
                 (_, Some((x, dx, ddx))) => Target::Path {
                     x: vec3(x, "trajectory x")?,
