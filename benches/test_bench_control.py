@@ -76,7 +76,7 @@ def test_step_bare_pinocchio(benchmark, panda, scene):
     benchmark.extra_info.update(case=STEP, implementation="bare Pinocchio pass")
     q, dq, _, _ = scene
     ctrl = DangerFieldController(panda)  # its model has the tool point frame
-    model, data, frame = ctrl.model, ctrl.model.createData(), ctrl._tool_frame
+    model, data, frame = ctrl.model, ctrl.model.createData(), ctrl.tool_frame
 
     def bare():
         pin.forwardKinematics(model, data, q, dq)

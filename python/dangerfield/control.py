@@ -323,6 +323,12 @@ class DangerFieldController:
     speed_lag : float, default 0.05
         Time constant (s) with which s follows s*: ṡ = (s* − s)/lag, clipped.
 
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+        The controller's copy of the robot's model, with a frame at the tool
+        point (id ``tool_frame``), and its workspace.
+
     Attributes (after each :meth:`torque` call)
     -------------------------------------------
     last_m, last_m_raw : float
@@ -442,7 +448,7 @@ class DangerFieldController:
         model = pin.Model(robot.model)
         tip = model.frames[robot.tip_frame]
         tool_placement = tip.placement * pin.SE3(np.eye(3), np.array(robot.tool_offset))
-        self._tool_frame = model.addFrame(
+        self.tool_frame = model.addFrame(
             pin.Frame(
                 "dangerfield_tool_point", tip.parentJoint, tool_placement, pin.FrameType.OP_FRAME
             )
@@ -463,9 +469,9 @@ class DangerFieldController:
         # The tool point frame must be the chain's last point.
         q0 = np.array(robot.q_home, dtype=float)
         pin.forwardKinematics(self.model, self.data, q0)
-        pin.updateFramePlacement(self.model, self.data, self._tool_frame)
+        pin.updateFramePlacement(self.model, self.data, self.tool_frame)
         pos = self._core.chain_points(q0)
-        if not np.allclose(self.data.oMf[self._tool_frame].translation, pos[-1], atol=1e-12):
+        if not np.allclose(self.data.oMf[self.tool_frame].translation, pos[-1], atol=1e-12):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
         if not np.allclose(pos, robot.chain_positions(self.data), atol=1e-12):
             raise TypeError("unsupported Robot object: its chain points could not be reproduced")
@@ -625,7 +631,7 @@ class DangerFieldController:
         """
         q = _robots._vector(q, "q", self.nq)
         dq = _robots._vector(dq, "dq", self.nv)
-        model, data, f = self.model, self.data, self._tool_frame
+        model, data, f = self.model, self.data, self.tool_frame
         M = pin.crba(model, data, q).copy()
         M = np.triu(M) + np.triu(M, 1).T
         nle = pin.nonLinearEffects(model, data, q, dq).copy()
@@ -721,7 +727,7 @@ class DangerFieldController:
         M = pin.crba(model, data, q)
         nle = pin.nonLinearEffects(model, data, q, dq)
         pin.forwardKinematics(model, data, q, dq, self._zeros)
-        bias = pin.getFrameClassicalAcceleration(model, data, self._tool_frame, _LWA).linear
+        bias = pin.getFrameClassicalAcceleration(model, data, self.tool_frame, _LWA).linear
         pin.computeJointJacobians(model, data)
         posture = pin.difference(model, self.q_rest, q) if self.posture_gain else None
         path = None if self.trajectory is None else self.trajectory(self.last_tau)
