@@ -77,3 +77,57 @@ def chain_subtask(
     gamma: float,
     weighting: int,
 ) -> Tuple[_F, _F, _F, _F, _F, _F]: ...
+
+# State batches (rust/src/states.rs): K states of an L-link chain at once.
+# r_a, v_a, r_b, v_b are (K, L, 3); points (N, 3), shared by every state, or
+# (K, N, 3). Row k of a result is bit for bit the single-state function's on
+# state k's links and points.
+def cumulative_field_states(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    k1: _Real = 1.0,
+    k2: _Real = 1.0,
+    gamma: _Real = 1.0,
+    weighting: Weighting = "parameter",
+) -> _F: ...
+def cumulative_field_gradient_states(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    k1: _Real = 1.0,
+    k2: _Real = 1.0,
+    gamma: _Real = 1.0,
+    weighting: Weighting = "parameter",
+) -> Tuple[_F, _F]: ...
+def danger_vector_states(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    k1: _Real = 1.0,
+    k2: _Real = 1.0,
+    gamma: _Real = 1.0,
+    weighting: Weighting = "parameter",
+) -> _F: ...
+def field_parts_states(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    k1: _Real = 1.0,
+    k2: _Real = 1.0,
+    gamma: _Real = 1.0,
+    weighting: Weighting = "parameter",
+) -> Tuple[_F, _F]: ...
+def link_distances(obstacles: _F, chain: _F, link_radii: _F) -> _F: ...

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod kernel;
 pub mod obstacle;
 pub mod real;
+pub mod states;
 
 #[cfg(feature = "python")]
 mod python;

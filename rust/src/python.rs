@@ -20,6 +20,7 @@ use crate::batch;
 use crate::chain;
 use crate::kernel::{self, Link, Params};
 use crate::obstacle::Obstacle;
+use crate::states;
 
 fn value_error<T>(msg: String) -> PyResult<T> {
     Err(PyValueError::new_err(msg))
@@ -955,5 +956,349 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(field_parts, m)?)?;
     m.add_function(wrap_pyfunction!(link_distances, m)?)?;
     m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
+    add_state_functions(m)?;
     Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// State batches (rust/src/states.rs): the field of K states of one robot at a
+// few points each, in one call.
+
+/// The state-batched field functions, registered by `_core`.
+fn add_state_functions(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(cumulative_field_states, m)?)?;
+    m.add_function(wrap_pyfunction!(cumulative_field_gradient_states, m)?)?;
+    m.add_function(wrap_pyfunction!(danger_vector_states, m)?)?;
+    m.add_function(wrap_pyfunction!(field_parts_states, m)?)?;
+    Ok(())
+}
+
+/// A float64 array argument of any number of dimensions: in place if it is
+/// one, else converted as [`arg`] converts.
+fn arg_dyn<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<f64>>> {
+    if let Ok(a) = obj.cast::<numpy::PyArrayDyn<f64>>() {
+        return Ok(a.clone());
+    }
+    let convert = AS_FLOAT_ARRAY.import(obj.py(), "dangerfield.field", "_as_float_array")?;
+    Ok(convert
+        .call1((obj, name))?
+        .cast_into::<numpy::PyArrayDyn<f64>>()?)
+}
+
+/// The rows of a float64 array whose last axis has length 3, in C order,
+/// checked finite (the error names the index of the first non-finite number).
+fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &str) -> PyResult<Vec<[f64; 3]>> {
+    let ro = a.readonly();
+    let v = ro.as_array();
+    if !v.iter().all(|x| x.is_finite()) {
+        let (at, x) = v
+            .indexed_iter()
+            .find(|(_, x)| !x.is_finite())
+            .expect("a non-finite number");
+        let at: Vec<String> = numpy::ndarray::Dimension::slice(&at)
+            .iter()
+            .map(|i| i.to_string())
+            .collect();
+        // Python's repr of the number (Rust writes NaN where Python writes nan).
+        let x = if x.is_nan() {
+            "nan".to_string()
+        } else {
+            x.to_string()
+        };
+        return value_error(format!(
+            "{name} must be finite, got {x} at index ({})",
+            at.join(", ")
+        ));
+    }
+    let flat: Vec<f64> = match v.as_slice() {
+        Some(f) => f.to_vec(),
+        None => v.iter().copied().collect(),
+    };
+    Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// The arguments of a state-batched function, converted and validated.
+struct StatesCall {
+    states: usize,
+    links: usize,
+    rows: Vec<states::LinkRow>,
+    points: Vec<[f64; 3]>,
+    /// (N, 3) points shared by every state, rather than (K, N, 3).
+    shared: bool,
+    n: usize,
+    params: Params,
+}
+
+impl StatesCall {
+    fn batch(&self) -> states::States<'_> {
+        states::States {
+            states: self.states,
+            links: self.links,
+            rows: &self.rows,
+            points: if self.shared {
+                states::StatePoints::Shared(&self.points)
+            } else {
+                states::StatePoints::PerState {
+                    points: &self.points,
+                    n: self.n,
+                }
+            },
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn states_call(
+    points: &Bound<'_, PyAny>,
+    r_a: &Bound<'_, PyAny>,
+    v_a: &Bound<'_, PyAny>,
+    r_b: &Bound<'_, PyAny>,
+    v_b: &Bound<'_, PyAny>,
+    k1: &Number,
+    k2: &Number,
+    gamma: &Number,
+    weighting: &Weighting,
+) -> PyResult<StatesCall> {
+    const NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
+    let links = [
+        arg_dyn(r_a, NAMES[0])?,
+        arg_dyn(v_a, NAMES[1])?,
+        arg_dyn(r_b, NAMES[2])?,
+        arg_dyn(v_b, NAMES[3])?,
+    ];
+    let pts = arg_dyn(points, "points")?;
+    let shape = links[0].shape().to_vec();
+    if shape.len() != 3 || shape[2] != 3 {
+        return value_error(format!(
+            "r_a must have shape (K, L, 3) (K states of an L-link chain), got {}",
+            shape_repr(&shape)
+        ));
+    }
+    let (k, l) = (shape[0], shape[1]);
+    if k == 0 {
+        return value_error(format!(
+            "r_a must hold at least one state (K >= 1), got shape {}",
+            shape_repr(&shape)
+        ));
+    }
+    for (name, a) in NAMES.iter().zip(&links).skip(1) {
+        if a.shape() != shape.as_slice() {
+            return value_error(format!(
+                "{name} must have the shape of r_a, {} (K = {k} states of L = {l} links), got {}",
+                shape_repr(&shape),
+                shape_repr(a.shape())
+            ));
+        }
+    }
+    let ps = pts.shape().to_vec();
+    let (shared, n) = match ps.as_slice() {
+        [n, 3] => (true, *n),
+        [kp, n, 3] if *kp == k => (false, *n),
+        _ => {
+            return value_error(format!(
+                "points must have shape (N, 3) or (K, N, 3) with K = {k} (the states of r_a), \
+                 got {}",
+                shape_repr(&ps)
+            ))
+        }
+    };
+    let params = params(k1, k2, gamma, weighting)?;
+    let cols: Vec<Vec<[f64; 3]>> = NAMES
+        .iter()
+        .zip(&links)
+        .map(|(name, a)| rows_dyn(a, name))
+        .collect::<PyResult<_>>()?;
+    let points = rows_dyn(&pts, "points")?;
+    let rows = (0..k * l)
+        .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
+        .collect();
+    Ok(StatesCall {
+        states: k,
+        links: l,
+        rows,
+        points,
+        shared,
+        n,
+        params,
+    })
+}
+
+fn states_error(e: states::StatesError) -> PyErr {
+    PyValueError::new_err(e.0)
+}
+
+/// A (K, N) array from K·N values.
+fn states_values<'py>(py: Python<'py>, c: &StatesCall, v: Vec<f64>) -> Bound<'py, PyArray2<f64>> {
+    numpy::ndarray::Array2::from_shape_vec((c.states, c.n), v)
+        .expect("K·N values")
+        .into_pyarray(py)
+}
+
+/// A (K, N, 3) array from K·N rows.
+fn states_rows<'py>(
+    py: Python<'py>,
+    c: &StatesCall,
+    rows: impl Iterator<Item = [f64; 3]>,
+) -> Bound<'py, PyArray3<f64>> {
+    numpy::ndarray::Array3::from_shape_vec((c.states, c.n, 3), rows.flatten().collect())
+        .expect("K·N rows")
+        .into_pyarray(py)
+}
+
+/// Values (K, N) and gradients (K, N, 3).
+type StatesGradient<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
+/// Static and kinetic parts, (K, N) each.
+type StatesParts<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
+/// The cumulative field of K states of a chain at once, (K, N).
+///
+/// Parameters
+/// ----------
+/// points : (N, 3) or (K, N, 3) array_like
+///     Field points: the same N for every state, or N per state; metres.
+/// r_a, v_a, r_b, v_b : (K, L, 3) array_like
+///     State k's link i runs from ``r_a[k, i]`` (velocity ``v_a[k, i]``) to
+///     ``r_b[k, i]`` (velocity ``v_b[k, i]``); metres and metres per second.
+/// k1, k2, gamma, weighting
+///     As for :func:`cumulative_field`.
+///
+/// Returns
+/// -------
+/// (K, N) ndarray: row k is ``cumulative_field(points[k], r_a[k], v_a[k],
+/// r_b[k], v_b[k], ...)``, bit for bit. ``+inf`` where a point lies on a link.
+/// The states are spread over threads without the GIL; the result does not
+/// depend on the thread count.
+#[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
+#[allow(clippy::too_many_arguments)]
+fn cumulative_field_states<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let c = states_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let out = py
+        .detach(|| {
+            let mut out = vec![0.0; c.batch().len()];
+            states::field(&c.batch(), &c.params, &mut out).map(|_| out)
+        })
+        .map_err(states_error)?;
+    Ok(states_values(py, &c, out))
+}
+
+/// The field and its gradient for K states of a chain at once.
+///
+/// Same arguments as :func:`cumulative_field_states`. Returns ``(values
+/// (K, N), gradients (K, N, 3))``, state k's being those of
+/// :func:`cumulative_field_gradient` on its own links and points, bit for
+/// bit (zeros for the gradient at a point on a link).
+#[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
+#[allow(clippy::too_many_arguments)]
+fn cumulative_field_gradient_states<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
+) -> PyResult<StatesGradient<'py>> {
+    let c = states_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let out = py
+        .detach(|| {
+            let mut out = vec![(0.0, [0.0; 3]); c.batch().len()];
+            states::field_gradient(&c.batch(), &c.params, &mut out).map(|_| out)
+        })
+        .map_err(states_error)?;
+    let values = out.iter().map(|o| o.0).collect();
+    Ok((
+        states_values(py, &c, values),
+        states_rows(py, &c, out.into_iter().map(|o| o.1)),
+    ))
+}
+
+/// The danger vector of eq. (10) for K states of a chain at once, (K, N, 3).
+///
+/// Same arguments as :func:`cumulative_field_states`; state k's vectors are
+/// those of :func:`danger_vector` on its own links and points, bit for bit.
+#[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
+#[allow(clippy::too_many_arguments)]
+fn danger_vector_states<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let c = states_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let out = py
+        .detach(|| {
+            let mut out = vec![[0.0; 3]; c.batch().len()];
+            states::danger_vector(&c.batch(), &c.params, &mut out).map(|_| out)
+        })
+        .map_err(states_error)?;
+    Ok(states_rows(py, &c, out.into_iter()))
+}
+
+/// The field of K states of a chain split into its static and kinetic parts.
+///
+/// Same arguments as :func:`cumulative_field_states`. Returns ``(static
+/// (K, N), kinetic (K, N))``, state k's being those of :func:`field_parts`
+/// on its own links and points, bit for bit.
+#[pyfunction]
+#[pyo3(
+    signature = (points, r_a, v_a, r_b, v_b, *, k1=Number::Value(1.0), k2=Number::Value(1.0), gamma=Number::Value(1.0), weighting=Weighting::Parameter),
+    text_signature = "(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, weighting='parameter')"
+)]
+#[allow(clippy::too_many_arguments)]
+fn field_parts_states<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    r_a: &Bound<'py, PyAny>,
+    v_a: &Bound<'py, PyAny>,
+    r_b: &Bound<'py, PyAny>,
+    v_b: &Bound<'py, PyAny>,
+    k1: Number,
+    k2: Number,
+    gamma: Number,
+    weighting: Weighting,
+) -> PyResult<StatesParts<'py>> {
+    let c = states_call(points, r_a, v_a, r_b, v_b, &k1, &k2, &gamma, &weighting)?;
+    let (s, k) = py
+        .detach(|| {
+            let len = c.batch().len();
+            let (mut s, mut k) = (vec![0.0; len], vec![0.0; len]);
+            states::field_parts(&c.batch(), &c.params, &mut s, &mut k).map(|_| (s, k))
+        })
+        .map_err(states_error)?;
+    Ok((states_values(py, &c, s), states_values(py, &c, k)))
 }
