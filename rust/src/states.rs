@@ -157,10 +157,30 @@ impl<'a> States<'a> {
     }
 }
 
+/// Points per call of [`batch::field_from_rows`] for a state with fewer than
+/// [`ONE_CALL_POINTS`]: so few points go through its link lanes, which set
+/// up a state's links for less than its point lanes do, and a handful of
+/// points is cheaper in a few such calls than in one call of the point
+/// lanes (README, "Planning"). Any split gives the same bits.
+const POINTS_PER_CALL: usize = 3;
+/// From this many points per state on, one call takes them all: the point
+/// lanes' set-up is then shared by enough points to be the cheaper.
+const ONE_CALL_POINTS: usize = 8;
+
 /// The field of every state at its points, (K·N) state after state.
 pub fn field(s: &States, p: &Params, out: &mut [f64]) -> Result<(), StatesError> {
+    let split = s.points_per_state() < ONE_CALL_POINTS;
     s.each(out, |rows, points, o| {
-        batch::field_from_rows(points, rows, p, o)
+        if split {
+            for (pc, oc) in points
+                .chunks(POINTS_PER_CALL)
+                .zip(o.chunks_mut(POINTS_PER_CALL))
+            {
+                batch::field_from_rows(pc, rows, p, oc);
+            }
+        } else {
+            batch::field_from_rows(points, rows, p, o);
+        }
     })
 }
 
@@ -327,13 +347,8 @@ mod tests {
     fn the_parts_add_up_and_a_point_on_a_link_is_infinite() {
         let p = params();
         let (rows, mut points) = batch(4, 3, 2, 11);
-        // State 2's second point on its first link's midpoint.
-        let [ra, _, rb, _] = rows[2 * 3];
-        points[2 * 2 + 1] = [
-            0.5 * (ra[0] + rb[0]),
-            0.5 * (ra[1] + rb[1]),
-            0.5 * (ra[2] + rb[2]),
-        ];
+        // State 2's second point at its first link's first end.
+        points[2 * 2 + 1] = rows[2 * 3][0];
         let s = States {
             states: 4,
             links: 3,
