@@ -12,7 +12,13 @@ form by a Rust kernel. The layers on them are imported on first use, so that
 - ``dangerfield.scenarios``, ``dangerfield.simulation``, ``dangerfield.report``,
   ``dangerfield.figures``: the simulations of Section VI and beyond, their
   files and figures;
-- ``dangerfield.plots``: the pictures (Figs. 1 and 3, robot fields).
+- ``dangerfield.plots``: the pictures (Figs. 1 and 3, robot fields);
+- ``dangerfield.planning``: danger-aware motion planning on OMPL
+  (``DangerObjective``, ``plan``).
+
+The state-batched field functions (``cumulative_field_states`` and its
+gradient, danger-vector and parts siblings) take K robot states of an L-link
+chain, (K, L, 3) link arrays, in one call.
 """
 
 from importlib import import_module
@@ -49,6 +55,14 @@ _LAZY = {
     "write_outputs": ("dangerfield.report", "write_outputs"),
     "SimulationResult": ("dangerfield.simulation", "SimulationResult"),
     "SimulationDivergedError": ("dangerfield.simulation", "SimulationDivergedError"),
+    "planning": ("dangerfield.planning", None),
+    "planning_figures": ("dangerfield.planning_figures", None),
+    "DangerObjective": ("dangerfield.planning", "DangerObjective"),
+    "plan": ("dangerfield.planning", "plan"),
+    "cumulative_field_states": ("dangerfield._core", "cumulative_field_states"),
+    "cumulative_field_gradient_states": ("dangerfield._core", "cumulative_field_gradient_states"),
+    "danger_vector_states": ("dangerfield._core", "danger_vector_states"),
+    "field_parts_states": ("dangerfield._core", "field_parts_states"),
 }
 
 
@@ -62,6 +76,7 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "DangerFieldController",
+    "DangerObjective",
     "Obstacles",
     "Trajectory",
     "SimulationDivergedError",
@@ -69,13 +84,20 @@ __all__ = [
     "TaskModel",
     "cumulative_field",
     "cumulative_field_gradient",
+    "cumulative_field_gradient_states",
+    "cumulative_field_states",
     "danger_vector",
+    "danger_vector_states",
     "elementary_field",
     "field_parts",
+    "field_parts_states",
     "figures",
     "human",
     "link_integrals",
     "obstacles",
+    "plan",
+    "planning",
+    "planning_figures",
     "plots",
     "report",
     "scenarios",

@@ -1,4 +1,4 @@
-"""The ``dangerfield`` command line: ``demo``, ``simulate`` and ``plot``.
+"""The ``dangerfield`` command line: ``demo``, ``simulate``, ``plan`` and ``plot``.
 
 This file assembles the subcommands and turns the errors a user can cause
 into one-line messages instead of tracebacks: a bad argument or value
@@ -69,6 +69,32 @@ def _cli_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cli_plan(args: argparse.Namespace) -> int:
+    from . import planning
+
+    robot_name = Path(args.robot).stem if args.robot.lower().endswith(".urdf") else args.robot
+    out = args.out or f"dangerfield-plan-{robot_name}-{args.scene}"
+    report.check_output_dir(out)
+    try:
+        *_, summary, paths = planning.run(
+            args.robot,
+            out,
+            scene_name=args.scene,
+            planner=args.planner,
+            time_limit=args.time_limit,
+            iterations=args.iterations,
+            seed=args.seed,
+            speed=args.speed,
+            progress=not args.no_progress,
+        )
+    except planning.NoSolutionError as exc:
+        print(f"dangerfield plan: no solution: {exc}; nothing written", file=sys.stderr)
+        return 1
+    print(f"wrote {', '.join(p.name for p in paths.values())} to {Path(out).resolve()}")
+    _print_summary(summary)
+    return 0
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -122,8 +148,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gif", action="store_true", help="also write animation.gif")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cli_simulate)
+    _add_plan_parser(sub)
     plots.register_cli(sub)
     return parser
+
+
+def _add_plan_parser(sub) -> None:
+    from .planning import PLANNERS, SCENES
+
+    p = sub.add_parser(
+        "plan",
+        help="danger-aware motion planning on OMPL, beside the length-optimal path",
+        description="Plan a scene's path with the danger objective and with path length "
+        "(same planner, seed and budget) and write summary.json, path.csv, path_baseline.csv "
+        "and PNG figures (dangerfield.planning).",
+    )
+    p.add_argument(
+        "--robot",
+        default="puma560",
+        help="puma560, panda, ur5 or the path of a URDF file (default %(default)s)",
+    )
+    p.add_argument("--scene", choices=SCENES, default="arm", help="default %(default)s")
+    p.add_argument("--planner", choices=PLANNERS, default="RRTstar", help="default %(default)s")
+    p.add_argument(
+        "--time-limit", type=_positive_float, default=10.0, help="s per path (default %(default)s)"
+    )
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=None,
+        help="stop each path after this many iterations (reproducible with --seed)",
+    )
+    p.add_argument("--seed", type=int, default=1, help="OMPL's seed, >= 1 (default %(default)s)")
+    p.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=1.0,
+        help="joint speed, rad/s (default %(default)s)",
+    )
+    p.add_argument(
+        "--out", default=None, help="output directory (default ./dangerfield-plan-ROBOT-SCENE)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cli_plan)
 
 
 def main(argv: Optional[List[str]] = None) -> int:

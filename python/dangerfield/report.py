@@ -44,13 +44,13 @@ import signal
 import tempfile
 import threading
 from pathlib import Path
-from typing import Dict, List, Union
+from typing import Callable, Dict, List, Union
 
 import numpy as np
 
 from . import robots as _robots
 
-__all__ = ["FIGURES", "check_output_dir", "write_outputs"]
+__all__ = ["FIGURES", "check_output_dir", "write_outputs", "write_set"]
 
 #: The figures :func:`write_outputs` writes.
 FIGURES = ("snapshots.png", "danger.png", "switch.png", "distance.png", "tool_point.png")
@@ -228,6 +228,27 @@ def write_outputs(
         if gif:
             names["animation"] = "animation.gif"
             figures.animation(result, robot, tmp / "animation.gif")
+        _swap_in(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {key: out / fname for key, fname in names.items()}
+
+
+def write_set(
+    out_dir: Union[str, "os.PathLike[str]"], fill: Callable[[Path], Dict[str, str]]
+) -> Dict[str, Path]:
+    """Write a set of files into ``out_dir`` atomically, as :func:`write_outputs` does.
+
+    ``fill(tmp)`` writes the files into the fresh directory ``tmp`` and
+    returns their names by key; the set then takes the place of the previous
+    one (see the module docstring). Returns the written paths by key.
+    """
+    out = check_output_dir(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        names = fill(tmp)
         _swap_in(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

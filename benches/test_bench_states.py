@@ -1,0 +1,122 @@
+"""pytest-benchmark: the state batch, K = 10,000 states x 7 links x 3 points.
+
+    pytest benches/test_bench_states.py --benchmark-enable
+
+One group, ``states 10000x7x3``, in one run: ``cumulative_field_states``
+(one call), a Python loop of single calls (``cumulative_field`` per state)
+and a numba Gauss–Legendre peer over the same states (16 nodes,
+``@njit(parallel=True, fastmath=True)``, loops over states, points, links and
+nodes; the numba dependency is in the ``bench`` extra). The states are the
+7-link chain of ``conftest.py`` turned about the base and bent, each with its
+own 3 points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import GL_T, GL_W, PARAMS, robot_links, workspace_points
+
+import dangerfield as df
+
+numba = pytest.importorskip("numba")
+
+GROUP = "states 10000x7x3"
+K, N = 10_000, 3
+
+
+def _states(k: int, seed: int = 0):
+    """k states of the chain: turned about z by up to ±1 rad, velocities scaled."""
+    r_a, v_a, r_b, v_b = robot_links()
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(-1.0, 1.0, k)
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros((k, 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    scale = rng.uniform(0.2, 1.5, k)[:, None, None]
+    turn = lambda x: np.einsum("kij,lj->kli", R, x)  # noqa: E731
+    links = (turn(r_a), scale * turn(v_a), turn(r_b), scale * turn(v_b))
+    points = workspace_points(k * N, seed=seed + 1).reshape(k, N, 3)
+    return points, tuple(np.ascontiguousarray(x) for x in links)
+
+
+@numba.njit(parallel=True, fastmath=True)
+def _gl_states(points, r_a, v_a, r_b, v_b, k1, k2, gamma, t, w):
+    n_states, n_points, n_links, n_nodes = points.shape[0], points.shape[1], r_a.shape[1], t.size
+    out = np.empty((n_states, n_points))
+    for k in numba.prange(n_states):
+        for i in range(n_points):
+            acc = 0.0
+            for link in range(n_links):
+                for j in range(n_nodes):
+                    tj = t[j]
+                    x0 = points[k, i, 0] - (
+                        r_a[k, link, 0] + tj * (r_b[k, link, 0] - r_a[k, link, 0])
+                    )
+                    x1 = points[k, i, 1] - (
+                        r_a[k, link, 1] + tj * (r_b[k, link, 1] - r_a[k, link, 1])
+                    )
+                    x2 = points[k, i, 2] - (
+                        r_a[k, link, 2] + tj * (r_b[k, link, 2] - r_a[k, link, 2])
+                    )
+                    u0 = v_a[k, link, 0] + tj * (v_b[k, link, 0] - v_a[k, link, 0])
+                    u1 = v_a[k, link, 1] + tj * (v_b[k, link, 1] - v_a[k, link, 1])
+                    u2 = v_a[k, link, 2] + tj * (v_b[k, link, 2] - v_a[k, link, 2])
+                    rho2 = x0 * x0 + x1 * x1 + x2 * x2
+                    rho = np.sqrt(rho2)
+                    speed = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+                    xv = x0 * u0 + x1 * u1 + x2 * u2
+                    acc += w[j] * (k1 / rho + k2 * (gamma * speed / rho2 + xv / (rho2 * rho)))
+            out[k, i] = acc
+    return out
+
+
+def gl_states(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0):
+    return _gl_states(points, r_a, v_a, r_b, v_b, k1, k2, gamma, GL_T, GL_W)
+
+
+def python_loop(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0):
+    f = df.cumulative_field
+    return np.array(
+        [
+            f(points[k], r_a[k], v_a[k], r_b[k], v_b[k], k1=k1, k2=k2, gamma=gamma)
+            for k in range(len(points))
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def states():
+    return _states(K)
+
+
+def _tag(benchmark, impl):
+    benchmark.extra_info.update(case=GROUP, implementation=impl, link_points=K * N * 7)
+
+
+@pytest.mark.benchmark(group=GROUP)
+def test_states_dangerfield(benchmark, states):
+    _tag(benchmark, "dangerfield.cumulative_field_states")
+    points, links = states
+    out = benchmark(df.cumulative_field_states, points, *links, **PARAMS)
+    assert out.shape == (K, N) and np.all(np.isfinite(out))
+
+
+@pytest.mark.benchmark(group=GROUP)
+def test_states_python_loop(benchmark, states):
+    _tag(benchmark, "Python loop of cumulative_field")
+    points, links = states
+    out = benchmark.pedantic(
+        python_loop, args=(points, *links), kwargs=PARAMS, rounds=5, iterations=1, warmup_rounds=1
+    )
+    np.testing.assert_array_equal(out, df.cumulative_field_states(points, *links, **PARAMS))
+
+
+@pytest.mark.benchmark(group=GROUP)
+def test_states_numba_gl16(benchmark, states):
+    _tag(benchmark, "numba Gauss-Legendre 16")
+    points, links = states
+    gl_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile
+    out = benchmark(gl_states, points, *links, **PARAMS)
+    ref = df.cumulative_field_states(points, *links, **PARAMS)
+    assert np.median(np.abs(out - ref) / ref) < 1e-6
