@@ -991,32 +991,49 @@ fn arg_dyn<'py>(
 /// The rows of a float64 array whose last axis has length 3, in C order,
 /// checked finite (the error names the index of the first non-finite number).
 fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &str) -> PyResult<Vec<[f64; 3]>> {
+    use numpy::ndarray::{Ix2, Ix3};
     let ro = a.readonly();
     let v = ro.as_array();
-    if !v.iter().all(|x| x.is_finite()) {
-        let (at, x) = v
-            .indexed_iter()
-            .find(|(_, x)| !x.is_finite())
-            .expect("a non-finite number");
-        let at: Vec<String> = numpy::ndarray::Dimension::slice(&at)
-            .iter()
-            .map(|i| i.to_string())
-            .collect();
+    let shape = v.shape().to_vec();
+    // In C order, through a view of fixed dimension when the array is not
+    // contiguous: a dynamic-dimension iterator costs ~100 ns a number.
+    let flat: Vec<f64> = match v.as_slice() {
+        Some(f) => f.to_vec(),
+        None => match shape.len() {
+            2 => v
+                .into_dimensionality::<Ix2>()
+                .expect("2-D")
+                .iter()
+                .copied()
+                .collect(),
+            3 => v
+                .into_dimensionality::<Ix3>()
+                .expect("3-D")
+                .iter()
+                .copied()
+                .collect(),
+            _ => v.iter().copied().collect(),
+        },
+    };
+    if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
+        let mut at = vec![0; shape.len()];
+        let mut rest = i;
+        for (a, d) in at.iter_mut().zip(&shape).rev() {
+            *a = rest % d;
+            rest /= d;
+        }
+        let at: Vec<String> = at.iter().map(|i| i.to_string()).collect();
         // Python's repr of the number (Rust writes NaN where Python writes nan).
-        let x = if x.is_nan() {
+        let x = if flat[i].is_nan() {
             "nan".to_string()
         } else {
-            x.to_string()
+            flat[i].to_string()
         };
         return value_error(format!(
             "{name} must be finite, got {x} at index ({})",
             at.join(", ")
         ));
     }
-    let flat: Vec<f64> = match v.as_slice() {
-        Some(f) => f.to_vec(),
-        None => v.iter().copied().collect(),
-    };
     Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
