@@ -17,7 +17,14 @@ form would:
   the integrand of eq. (12), broadcasting over points × links × nodes;
 * :func:`quad_field` — ``scipy.integrate.quad`` of eq. (8) (the elementary
   field of eq. (11) along the link), one scalar integral per point per link,
-  with quad's default tolerances.
+  with quad's default tolerances;
+* :func:`numba_field`, :func:`numba_single` and :func:`numba_states` — the
+  same 16-node Gauss–Legendre compiled by numba (``@njit(fastmath=True)``,
+  loops over points, links and nodes; ``parallel=True`` with ``prange`` over
+  points or states for the batches, serial for the single point): the peer a
+  user who cares about speed writes. numba is in the ``bench`` extra
+  (``pip install '.[bench]'``); without it these are None and their
+  benchmarks skip.
 """
 
 from __future__ import annotations
@@ -129,6 +136,76 @@ def quad_field(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0, **quad_
             for j in range(len(r_a))
         )
     return out
+
+
+# --------------------------------------------------------------------------
+# peer 3: Gauss–Legendre compiled by numba
+# --------------------------------------------------------------------------
+
+try:
+    import numba
+except ImportError:  # the bench extra is not installed
+    numba = None
+
+numba_field = numba_single = numba_states = None
+
+if numba is not None:
+
+    @numba.njit(fastmath=True, inline="always")
+    def _gl_point_links(p, r_a, v_a, r_b, v_b, k1, k2, gamma, t, w):
+        # One point against every link: the integrand of eq. (12) at the nodes.
+        acc = 0.0
+        for link in range(r_a.shape[0]):
+            for j in range(t.size):
+                tj = t[j]
+                x0 = p[0] - (r_a[link, 0] + tj * (r_b[link, 0] - r_a[link, 0]))
+                x1 = p[1] - (r_a[link, 1] + tj * (r_b[link, 1] - r_a[link, 1]))
+                x2 = p[2] - (r_a[link, 2] + tj * (r_b[link, 2] - r_a[link, 2]))
+                u0 = v_a[link, 0] + tj * (v_b[link, 0] - v_a[link, 0])
+                u1 = v_a[link, 1] + tj * (v_b[link, 1] - v_a[link, 1])
+                u2 = v_a[link, 2] + tj * (v_b[link, 2] - v_a[link, 2])
+                rho2 = x0 * x0 + x1 * x1 + x2 * x2
+                rho = np.sqrt(rho2)
+                speed = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+                xv = x0 * u0 + x1 * u1 + x2 * u2
+                acc += w[j] * (k1 / rho + k2 * (gamma * speed / rho2 + xv / (rho2 * rho)))
+        return acc
+
+    @numba.njit(parallel=True, fastmath=True)
+    def _gl_points(points, r_a, v_a, r_b, v_b, k1, k2, gamma, t, w):
+        out = np.empty(points.shape[0])
+        for i in numba.prange(points.shape[0]):
+            out[i] = _gl_point_links(points[i], r_a, v_a, r_b, v_b, k1, k2, gamma, t, w)
+        return out
+
+    @numba.njit(fastmath=True)
+    def _gl_single(point, r_a, v_a, r_b, v_b, k1, k2, gamma, t, w):
+        out = np.empty(1)
+        out[0] = _gl_point_links(point.ravel(), r_a, v_a, r_b, v_b, k1, k2, gamma, t, w)
+        return out
+
+    @numba.njit(parallel=True, fastmath=True)
+    def _gl_states(points, r_a, v_a, r_b, v_b, k1, k2, gamma, t, w):
+        n_states, n_points = points.shape[0], points.shape[1]
+        out = np.empty((n_states, n_points))
+        for k in numba.prange(n_states):
+            for i in range(n_points):
+                out[k, i] = _gl_point_links(
+                    points[k, i], r_a[k], v_a[k], r_b[k], v_b[k], k1, k2, gamma, t, w
+                )
+        return out
+
+    def numba_field(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0):
+        """CDF(points), (N,), by numba-compiled GL-16, parallel over points."""
+        return _gl_points(points, r_a, v_a, r_b, v_b, k1, k2, gamma, GL_T, GL_W)
+
+    def numba_single(point, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0):
+        """CDF at one point, (1,), by numba-compiled GL-16, serial."""
+        return _gl_single(point, r_a, v_a, r_b, v_b, k1, k2, gamma, GL_T, GL_W)
+
+    def numba_states(points, r_a, v_a, r_b, v_b, *, k1=1.0, k2=1.0, gamma=1.0):
+        """CDF of K states, (K, N), by numba-compiled GL-16, parallel over states."""
+        return _gl_states(points, r_a, v_a, r_b, v_b, k1, k2, gamma, GL_T, GL_W)
 
 
 # --------------------------------------------------------------------------

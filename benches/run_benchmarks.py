@@ -131,14 +131,19 @@ def targets(rows, ratios):
 
     nan = (float("nan"), float("nan"))
     gl = "numpy Gauss-Legendre 16"
+    nb = "numba Gauss-Legendre 16"
     thr = ratios.get((CASES[0], gl), nan)
     single = ratios.get((CASES[1], gl), nan)
+    thr_nb = ratios.get((CASES[0], nb), nan)
+    single_nb = ratios.get((CASES[1], nb), nan)
     single_mean, single_min = times(CASES[1], DF)
     grad = ratios.get((CASES[2], "dangerfield.cumulative_field_gradient"), nan)
     ratio1 = lambda x: f"{x:.1f}×"  # noqa: E731
     ratio2 = lambda x: f"{x:.2f}×"  # noqa: E731
     # (target, (by min, by mean), format, met)
     table = [
+        ("throughput ≥ 3× numba GL-16 (20000×7)", thr_nb, ratio2, lambda x: x >= 3),
+        ("single call ≥ 1.5× faster than numba GL-16 (1×7)", single_nb, ratio2, lambda x: x >= 1.5),
         ("throughput ≥ 50× GL-16 (20000×7)", thr, ratio1, lambda x: x >= 50),
         ("single call ≥ 15× faster than GL-16 (1×7)", single, ratio1, lambda x: x >= 15),
         ("single call ≈ 2 µs (1×7)", (single_min, single_mean), fmt_time, lambda x: x <= 2.5e-6),
@@ -217,8 +222,11 @@ def accuracy_table():
         f"(L = {length:.3f} m), relative error against mpmath (30 digits)."
     )
     print()
-    print("| d (link lengths) | CDF (mpmath) | dangerfield | GL-16 | scipy quad (defaults) |")
-    print("|---:|---:|---:|---:|---:|")
+    print(
+        "| d (link lengths) | CDF (mpmath) | dangerfield | numba GL-16 (fastmath) | GL-16 "
+        "| scipy quad (defaults) |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|")
     for d in (1e-1, 1e-3, 1e-6):
         p = r_a[k] + 0.4 * e + d * length * n
         ref = mp_reference(p, r_a, v_a, r_b, v_b, **scene.PARAMS)
@@ -228,6 +236,9 @@ def accuracy_table():
 
         vals = [
             df.cumulative_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS),
+            scene.numba_single(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0]
+            if scene.numba_single is not None
+            else float("nan"),
             scene.gl_field(p, r_a, v_a, r_b, v_b, **scene.PARAMS)[0],
         ]
         import warnings

@@ -6,11 +6,12 @@
 Groups (each compares implementations on the same inputs):
 
 * ``throughput 20000x7`` — 20,000 workspace points x 7 links: dangerfield vs
-  the vectorised 16-node Gauss-Legendre peer; scipy quad on 20 points only
-  (its per-link-point cost is extrapolated by run_benchmarks.py).
-* ``single call 1x7`` — one point, 7 links: dangerfield vs GL-16 vs quad,
-  each called as a control loop writes it (keywords spelled out, no
-  ``**kwargs`` unpacking; see ``_spelled_out``).
+  the 16-node Gauss-Legendre peers (numba-compiled, parallel over points;
+  vectorised numpy); scipy quad on 20 points only (its per-link-point cost
+  is extrapolated by run_benchmarks.py).
+* ``single call 1x7`` — one point, 7 links: dangerfield vs numba GL-16
+  (serial) vs numpy GL-16 vs quad, each called as a control loop writes it
+  (keywords spelled out, no ``**kwargs`` unpacking; see ``_spelled_out``).
 * ``gradient vs value 20000x7`` — dangerfield's field vs field + gradient.
 
 Every benchmark records ``extra_info``: case, implementation, link_points.
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PARAMS, gl_field, quad_field
+from conftest import PARAMS, gl_field, numba_field, numba_single, quad_field
 
 import dangerfield as df
 
@@ -43,6 +44,24 @@ def test_throughput_dangerfield(benchmark, links, points_20000):
     _tag(benchmark, THROUGHPUT, "dangerfield.cumulative_field", len(points_20000), len(links[0]))
     out = benchmark(df.cumulative_field, points_20000, *links, **PARAMS)
     assert out.shape == (20_000,) and np.all(np.isfinite(out))
+
+
+def _numba(peer):
+    if peer is None:
+        pytest.skip("numba is not installed (pip install '.[bench]')")
+    return peer
+
+
+@pytest.mark.benchmark(group=THROUGHPUT)
+def test_throughput_numba_gl16(benchmark, links, points_20000):
+    _tag(benchmark, THROUGHPUT, "numba Gauss-Legendre 16", len(points_20000), len(links[0]))
+    peer = _numba(numba_field)
+    peer(points_20000[:2], *links, **PARAMS)  # compile
+    out = benchmark(peer, points_20000, *links, **PARAMS)
+    ref = df.cumulative_field(points_20000, *links, **PARAMS)
+    rel = np.abs(out - ref) / ref
+    # Exact to rounding away from the links, poor next to them.
+    assert np.median(rel) < 1e-6 and rel.max() > 1e-3
 
 
 @pytest.mark.benchmark(group=THROUGHPUT)
@@ -94,6 +113,15 @@ def test_single_dangerfield(benchmark, links, point_1):
     out = benchmark(_spelled_out(df.cumulative_field, point_1, links))
     assert out.shape == (1,)
     np.testing.assert_array_equal(out, df.cumulative_field(point_1, *links, **PARAMS))
+
+
+@pytest.mark.benchmark(group=SINGLE)
+def test_single_numba_gl16(benchmark, links, point_1):
+    _tag(benchmark, SINGLE, "numba Gauss-Legendre 16", 1, len(links[0]))
+    peer = _numba(numba_single)
+    peer(point_1, *links, **PARAMS)  # compile
+    out = benchmark(_spelled_out(peer, point_1, links))
+    np.testing.assert_allclose(out, df.cumulative_field(point_1, *links, **PARAMS), rtol=1e-10)
 
 
 @pytest.mark.benchmark(group=SINGLE)

@@ -14,6 +14,7 @@ pub mod kernel;
 pub mod kinematics;
 pub mod obstacle;
 pub mod real;
+pub mod states;
 
 #[cfg(feature = "python")]
 mod python;
