@@ -455,6 +455,9 @@ def test_ctrl_c_during_simulate_leaves_nothing_and_exits_130(tmp_path):
     script = textwrap.dedent(
         f"""
         import os, signal, threading, sys
+        # As in a terminal: a job started in the background by a
+        # non-interactive shell inherits SIGINT ignored.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from dangerfield import cli, simulation
         real = simulation._run
         def run(*a, **k):
