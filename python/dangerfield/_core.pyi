@@ -80,6 +80,27 @@ def chain_subtask(
     gamma: float,
     weighting: int,
 ) -> Tuple[_F, _F, _F, _F, _F, _F]: ...
+def field_parts(
+    points: ArrayLike,
+    r_a: ArrayLike,
+    v_a: ArrayLike,
+    r_b: ArrayLike,
+    v_b: ArrayLike,
+    *,
+    k1: _Real = 1.0,
+    k2: _Real = 1.0,
+    gamma: _Real = 1.0,
+    weighting: Weighting = "parameter",
+) -> Tuple[_F, _F]: ...
+
+class Controller:
+    """The controller's arithmetic after Pinocchio (rust/src/control.rs); built
+    and driven by dangerfield.control.DangerFieldController, not meant to be
+    called directly."""
+
+    def __init__(self, *args: object) -> None: ...
+    def step(self, *args: object, **kwargs: object) -> Tuple[_F, ...]: ...
+
 def _panic_for_tests(place: Literal["caller", "pool"]) -> None: ...
 
 # State batches (rust/src/states.rs): K states of an L-link chain at once.
