@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dangerfield import robots
+from dangerfield import _core, robots
 from dangerfield.control import DangerFieldController
 
 
@@ -52,3 +52,37 @@ def test_chain_points_match_pinocchio_1e_12(name):
         ours = ctrl._core.chain_points(q)
         theirs = robot.segment_points(q)
         np.testing.assert_allclose(ours, theirs, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("name", ("puma560", "panda", "ur5", "every joint type"))
+def test_chain_motion_of_many_states_matches_pinocchio_1e_12(name):
+    """ChainKinematics.motion (the planner's kinematics): the chain points and
+    their velocities against Robot.segments (Pinocchio's kinematics)."""
+    if name == "every joint type":
+        robot = robots.Robot(every_joint_type(), "tip", tool_offset=[0.05, 0.0, 0.1])
+    else:
+        robot = robots.load(name)
+    core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
+    rng = np.random.default_rng(1)
+    steps = rng.normal(size=(50, robot.nv)) * 2.0
+    Q = np.array([pin.integrate(robot.model, robot.q_home, step) for step in steps])
+    dQ = rng.normal(size=(50, robot.nv)) * 1.5
+    pos, vel = core.motion(Q, dQ)
+    assert pos.shape == vel.shape == (50, robot.n_segments + 1, 3)
+    for k in range(50):
+        r_a, v_a, r_b, v_b = robot.segments(Q[k], dQ[k])
+        np.testing.assert_allclose(pos[k], np.vstack([r_a, r_b[-1:]]), atol=1e-12, rtol=0)
+        np.testing.assert_allclose(vel[k], np.vstack([v_a, v_b[-1:]]), atol=1e-12, rtol=0)
+
+
+def test_chain_motion_rejects_bad_states():
+    robot = robots.load("panda")
+    core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
+    q = np.tile(robot.q_home, (2, 1))
+    with pytest.raises(ValueError, match=r"q must have shape \(2, 7\)"):
+        core.motion(q[:, :6], np.zeros((2, 7)))
+    with pytest.raises(ValueError, match=r"dq must have shape \(2, 7\)"):
+        core.motion(q, np.zeros((2, 6)))
+    q[1, 3] = np.nan
+    with pytest.raises(ValueError, match="q must be finite"):
+        core.motion(q, np.zeros((2, 7)))

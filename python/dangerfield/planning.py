@@ -64,7 +64,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
 import time
 from typing import Callable, Optional, Tuple, Union
 
@@ -170,62 +169,37 @@ def _limits(robot: _robots.Robot):
 # kinematics and danger of many states
 
 
-# The Levi-Civita symbol: a × b = einsum("ijl,...j,...l->...i", _EPS, a, b).
-_EPS = np.zeros((3, 3, 3))
-_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
-_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
-
-
 class _Kinematics:
     """The chain points of a robot and their velocities for many states.
 
-    Per state one Pinocchio ``computeJointJacobians`` (which runs the forward
-    kinematics) and a read of the placements; the velocities then for all
-    states at once from the world-frame Jacobians, as the controller's core
-    has them (rust/src/chain.rs): v_p = Σ_c s_pc q̇_c (J_v[:, c] + J_ω[:, c] × r_p).
+    One call of the Rust chain kinematics (``_core.ChainKinematics``, the
+    forward kinematics the controller runs, rust/src/kinematics.rs) for all
+    the states; checked against Pinocchio's at construction (the controller
+    makes the same check).
     """
 
     def __init__(self, robot: _robots.Robot) -> None:
-        self.model = robot.model
-        # One workspace per thread: PRM* calls back from two threads.
-        self._local = threading.local()
-        self.joints = [int(j) for j, _ in robot.chain_points]
-        self.offsets = [None if not np.any(o) else np.array(o) for _, o in robot.chain_points]
-        self.support = np.asarray(robot.point_support, dtype=float)
         self.radii = np.ascontiguousarray(robot.link_radii, dtype=float)
-
-    @property
-    def data(self) -> pin.Data:
-        data = getattr(self._local, "data", None)
-        if data is None:
-            data = self._local.data = self.model.createData()
-        return data
-
-    def _positions(self, data: pin.Data) -> list:
-        oMi = data.oMi.tolist()
-        return [
-            oMi[j].translation if o is None else oMi[j].act(o)
-            for j, o in zip(self.joints, self.offsets)
-        ]
+        self._still = np.zeros((1, robot.nv))
+        self.core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
+        q0 = np.array(robot.q_home, dtype=float)
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, q0)
+        if not np.allclose(self.positions(q0), robot.chain_positions(data), atol=1e-12):
+            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
 
     def chains(self, Q: _F, dQ: _F):
         """Chain points (K, P, 3) and their velocities (K, P, 3) at (Q, dQ) (K, n)."""
-        K, P = Q.shape[0], len(self.joints)
-        pos = np.empty((K, P, 3))
-        J = np.empty((K, 6, self.model.nv))
-        model, data = self.model, self.data
-        for k in range(K):
-            pin.computeJointJacobians(model, data, Q[k])
-            J[k] = data.J
-            pos[k] = self._positions(data)
-        twist = np.einsum("pc,sic,sc->spi", self.support, J, dQ)
-        return pos, twist[..., :3] + np.einsum("ijl,spj,spl->spi", _EPS, twist[..., 3:], pos)
+        return self.core.motion(Q, dQ)
+
+    def positions(self, q: _F) -> _F:
+        """Chain points (P, 3) at q."""
+        pos, _ = self.core.motion(q[None], self._still)
+        return pos[0]
 
     def distances(self, q: _F, rows: _F) -> float:
         """Least distance between the obstacles (rows (N, 13)) and the link capsules at q."""
-        data = self.data
-        pin.forwardKinematics(self.model, data, q)
-        d = _core.link_distances(rows, np.array(self._positions(data)), self.radii)
+        d = _core.link_distances(rows, self.positions(q), self.radii)
         return float(d.min()) if d.size else math.inf
 
 

@@ -330,19 +330,20 @@ class Robot:
     def chain_description(self):
         """The chain as forward kinematics along its path of joints needs it.
 
-        Returns ``(kinds, axes, placements, idx_q, depths, offsets)``: per
-        path joint (base to tip) its motion (0 revolute, 1 continuous, 2
+        Returns ``(kinds, axes, placements, idx_q, idx_v, depths, offsets)``:
+        per path joint (base to tip) its motion (0 revolute, 1 continuous, 2
         spherical, 3 spherical ZYX, 4 universal), its axes (J, 6), its
         placement in its parent's frame (J, 12: rotation row-major, then
-        translation) and where its configuration starts in q; per chain point
-        the number of path joints its body sits after and its offset in that
-        body's frame. The Rust core (``rust/src/kinematics.rs``) computes the
-        chain points from q with it, without reading Pinocchio's placements
-        one by one.
+        translation) and where its configuration starts in q and its
+        velocity in q̇; per chain point the number of path joints its body
+        sits after and its offset in that body's frame. The Rust core
+        (``rust/src/kinematics.rs``) computes the chain points from q (and
+        their velocities from q̇) with it, without reading Pinocchio's
+        placements one by one.
         """
         model = self.model
         path = [int(j) for j in model.supports[self._tip_joint]][1:]
-        kinds, axes, placements, idx_q = [], [], [], []
+        kinds, axes, placements, idx_q, idx_v = [], [], [], [], []
         for j in path:
             jm = model.joints[j]
             name = jm.shortname()
@@ -365,6 +366,7 @@ class Robot:
             M = model.jointPlacements[j]
             placements.append(np.concatenate([np.asarray(M.rotation).ravel(), M.translation]))
             idx_q.append(int(jm.idx_q))
+            idx_v.append(int(jm.idx_v))
         depth = {0: 0, **{j: i + 1 for i, j in enumerate(path)}}
         depths = [depth[j] for j in self._point_joints]
         return (
@@ -372,6 +374,7 @@ class Robot:
             np.array(axes, dtype=float).reshape(-1, 6),
             np.array(placements, dtype=float).reshape(-1, 12),
             idx_q,
+            idx_v,
             depths,
             np.array(self._point_local, dtype=float).reshape(-1, 3),
         )

@@ -192,7 +192,7 @@ impl Controller {
         if p < 2 {
             return err(format!("the chain must have at least 2 points, got {p}"));
         }
-        robot.chain.check(nq).map_err(ControlError)?;
+        robot.chain.check(nq, nv).map_err(ControlError)?;
         if robot.point_support.len() != p * nv || robot.segment_support.len() != (p - 1) * nv {
             return err(format!(
                 "the supports must have shapes ({p}, {nv}) and ({}, {nv})",

@@ -10,7 +10,7 @@
 //! `forwardKinematics`), so that the controller can take the chain from q
 //! here instead of reading Pinocchio's joint placements one by one.
 
-use crate::geometry::{add, V3};
+use crate::geometry::{add, axpy, cross, scale, sub, V3};
 
 /// A 3 × 3 rotation, row-major.
 pub type Rot = [[f64; 3]; 3];
@@ -41,6 +41,45 @@ impl Joint {
             Joint::RevoluteUnbounded { .. } | Joint::Universal { .. } => 2,
             Joint::SphericalZyx => 3,
             Joint::Spherical => 4,
+        }
+    }
+
+    /// How many velocity entries the joint takes (Pinocchio's nv).
+    pub fn nv(&self) -> usize {
+        match self {
+            Joint::Revolute { .. } | Joint::RevoluteUnbounded { .. } => 1,
+            Joint::Universal { .. } => 2,
+            Joint::SphericalZyx | Joint::Spherical => 3,
+        }
+    }
+
+    /// The world angular velocity the joint adds for its velocity entries
+    /// `v`, with `pre` the world rotation of its frame before its own motion
+    /// (parent · placement) and `post` the one after it. Pinocchio's
+    /// conventions: v is the angle rate for the revolute joints, the Euler
+    /// angle rates (ż, ẏ, ẋ) for ZYX, (q̇₀, q̇₁) for the universal joint, and
+    /// the angular velocity in the joint's own (child) frame for the
+    /// spherical joint.
+    fn angular_velocity(&self, q: &[f64], v: &[f64], pre: &Rot, post: &Rot) -> V3 {
+        match *self {
+            Joint::Revolute { axis } | Joint::RevoluteUnbounded { axis } => {
+                scale(&apply(pre, &axis), v[0])
+            }
+            Joint::Spherical => apply(post, &[v[0], v[1], v[2]]),
+            Joint::SphericalZyx => {
+                let z = axis_angle(&[0.0, 0.0, 1.0], q[0].cos(), q[0].sin());
+                let zy = mul(&z, &axis_angle(&[0.0, 1.0, 0.0], q[1].cos(), q[1].sin()));
+                let local = axpy(
+                    &axpy(&[0.0, 0.0, v[0]], v[1], &[z[0][1], z[1][1], z[2][1]]),
+                    v[2],
+                    &[zy[0][0], zy[1][0], zy[2][0]],
+                );
+                apply(pre, &local)
+            }
+            Joint::Universal { axis1, axis2 } => {
+                let r1 = axis_angle(&axis1, q[0].cos(), q[0].sin());
+                apply(pre, &axpy(&scale(&axis1, v[0]), v[1], &apply(&r1, &axis2)))
+            }
         }
     }
 
@@ -121,6 +160,8 @@ pub struct PathJoint {
     pub translation: V3,
     pub joint: Joint,
     pub idx_q: usize,
+    /// Where its velocity starts in q̇.
+    pub idx_v: usize,
 }
 
 /// The path of joints from the base and the chain points fixed along it.
@@ -134,14 +175,22 @@ pub struct Chain {
 }
 
 impl Chain {
-    /// Checks the description against a configuration of nq entries.
-    pub fn check(&self, nq: usize) -> Result<(), String> {
+    /// Checks the description against configurations of nq and velocities
+    /// of nv entries.
+    pub fn check(&self, nq: usize, nv: usize) -> Result<(), String> {
         for (i, j) in self.path.iter().enumerate() {
             if j.idx_q + j.joint.nq() > nq {
                 return Err(format!(
                     "path joint {i} reads q[{}..{}] beyond nq = {nq}",
                     j.idx_q,
                     j.idx_q + j.joint.nq()
+                ));
+            }
+            if j.idx_v + j.joint.nv() > nv {
+                return Err(format!(
+                    "path joint {i} reads v[{}..{}] beyond nv = {nv}",
+                    j.idx_v,
+                    j.idx_v + j.joint.nv()
                 ));
             }
         }
@@ -167,6 +216,33 @@ impl Chain {
                 depth += 1;
             }
             *point = add(&t, &apply(&r, local));
+        }
+    }
+
+    /// The world positions of the chain points at q and their velocities at
+    /// joint velocity v: a point after joints i moves at Σᵢ ωᵢ × (x − oᵢ),
+    /// ωᵢ the angular velocity joint i adds and oᵢ its origin (every path
+    /// joint rotates about its origin).
+    pub fn motion(&self, q: &[f64], v: &[f64], pos: &mut [V3], vel: &mut [V3]) {
+        let mut r = IDENTITY;
+        let mut t = [0.0; 3];
+        let mut depth = 0;
+        let mut spins: Vec<(V3, V3)> = Vec::with_capacity(self.path.len());
+        for ((point, speed), (d, local)) in pos.iter_mut().zip(vel.iter_mut()).zip(&self.points) {
+            while depth < *d {
+                let j = &self.path[depth];
+                t = add(&t, &apply(&r, &j.translation));
+                let pre = mul(&r, &j.rotation);
+                let qj = &q[j.idx_q..];
+                r = mul(&pre, &j.joint.rotation(qj));
+                let omega = j.joint.angular_velocity(qj, &v[j.idx_v..], &pre, &r);
+                spins.push((omega, t));
+                depth += 1;
+            }
+            *point = add(&t, &apply(&r, local));
+            *speed = spins[..*d]
+                .iter()
+                .fold([0.0; 3], |acc, (w, o)| add(&acc, &cross(w, &sub(point, o))));
         }
     }
 }

@@ -60,6 +60,144 @@ fn matrix(
     Ok(v.iter().copied().collect()) // row-major
 }
 
+/// The chain of `Robot.chain_description()`: per path joint its kind (0
+/// revolute, 1 continuous, 2 spherical, 3 spherical ZYX, 4 universal), axes
+/// (J, 6), placement (J, 12: rotation row-major, translation) and where its
+/// configuration and velocity start; per point its depth and offset (P, 3).
+#[allow(clippy::too_many_arguments)]
+fn chain_of(
+    kinds: &[u8],
+    axes: &Bound<'_, PyArray2<f64>>,
+    placements: &Bound<'_, PyArray2<f64>>,
+    idx_q: &[usize],
+    idx_v: &[usize],
+    depths: &[usize],
+    offsets: &Bound<'_, PyArray2<f64>>,
+) -> PyResult<kinematics::Chain> {
+    let nj = kinds.len();
+    let axes = matrix(axes, nj, 6, "path_axes")?;
+    let placements = matrix(placements, nj, 12, "path_placements")?;
+    if idx_q.len() != nj || idx_v.len() != nj {
+        return value_error(format!("path_idx_q and path_idx_v must have {nj} entries"));
+    }
+    let mut path = Vec::with_capacity(nj);
+    for (i, kind) in kinds.iter().enumerate() {
+        let a = &axes[6 * i..6 * i + 6];
+        let joint = match kind {
+            0 => Joint::Revolute {
+                axis: [a[0], a[1], a[2]],
+            },
+            1 => Joint::RevoluteUnbounded {
+                axis: [a[0], a[1], a[2]],
+            },
+            2 => Joint::Spherical,
+            3 => Joint::SphericalZyx,
+            4 => Joint::Universal {
+                axis1: [a[0], a[1], a[2]],
+                axis2: [a[3], a[4], a[5]],
+            },
+            k => return value_error(format!("unknown path joint kind {k}")),
+        };
+        let p = &placements[12 * i..12 * i + 12];
+        path.push(PathJoint {
+            rotation: [[p[0], p[1], p[2]], [p[3], p[4], p[5]], [p[6], p[7], p[8]]],
+            translation: [p[9], p[10], p[11]],
+            joint,
+            idx_q: idx_q[i],
+            idx_v: idx_v[i],
+        });
+    }
+    let offsets = matrix(offsets, depths.len(), 3, "point_offsets")?;
+    let points = depths
+        .iter()
+        .enumerate()
+        .map(|(i, d)| (*d, [offsets[3 * i], offsets[3 * i + 1], offsets[3 * i + 2]]))
+        .collect();
+    Ok(kinematics::Chain { path, points })
+}
+
+/// Positions and velocities, (K, P, 3) each.
+type Motion<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
+
+/// A robot's chain points for many states at once (planning): positions
+/// and velocities from (q, q̇) by rust/src/kinematics.rs, without a
+/// Pinocchio call per state.
+#[pyclass(name = "ChainKinematics", module = "dangerfield._core", frozen)]
+pub struct PyChainKinematics {
+    chain: kinematics::Chain,
+    nq: usize,
+    nv: usize,
+}
+
+#[pymethods]
+impl PyChainKinematics {
+    /// Arguments as ``Robot.chain_description()`` returns them, then nq, nv.
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        path_kinds: Vec<u8>,
+        path_axes: Bound<'_, PyArray2<f64>>,
+        path_placements: Bound<'_, PyArray2<f64>>,
+        path_idx_q: Vec<usize>,
+        path_idx_v: Vec<usize>,
+        point_depths: Vec<usize>,
+        point_offsets: Bound<'_, PyArray2<f64>>,
+        nq: usize,
+        nv: usize,
+    ) -> PyResult<Self> {
+        guarded("ChainKinematics", || {
+            let chain = chain_of(
+                &path_kinds,
+                &path_axes,
+                &path_placements,
+                &path_idx_q,
+                &path_idx_v,
+                &point_depths,
+                &point_offsets,
+            )?;
+            chain.check(nq, nv).map_err(PyValueError::new_err)?;
+            Ok(PyChainKinematics { chain, nq, nv })
+        })
+    }
+
+    /// Chain points (K, P, 3) and their velocities (K, P, 3) at q (K, nq)
+    /// and q̇ (K, nv).
+    fn motion<'py>(
+        &self,
+        py: Python<'py>,
+        q: Bound<'py, PyArray2<f64>>,
+        dq: Bound<'py, PyArray2<f64>>,
+    ) -> PyResult<Motion<'py>> {
+        guarded("ChainKinematics.motion", || {
+            let k = view2(&q).nrows();
+            let q = matrix(&q, k, self.nq, "q")?;
+            let dq = matrix(&dq, k, self.nv, "dq")?;
+            for (name, x) in [("q", &q), ("dq", &dq)] {
+                if !x.iter().all(|x| x.is_finite()) {
+                    return value_error(format!("{name} must be finite"));
+                }
+            }
+            let p = self.chain.points.len();
+            let mut pos = vec![[0.0; 3]; k * p];
+            let mut vel = vec![[0.0; 3]; k * p];
+            for i in 0..k {
+                self.chain.motion(
+                    &q[i * self.nq..(i + 1) * self.nq],
+                    &dq[i * self.nv..(i + 1) * self.nv],
+                    &mut pos[i * p..(i + 1) * p],
+                    &mut vel[i * p..(i + 1) * p],
+                );
+            }
+            let shape = |rows: Vec<[f64; 3]>| {
+                numpy::ndarray::Array3::from_shape_vec((k, p, 3), rows.into_flattened())
+                    .expect("K·P rows")
+                    .into_pyarray(py)
+            };
+            Ok((shape(pos), shape(vel)))
+        })
+    }
+}
+
 /// (τ (nv,), T_subtask (nv,), T_task (nv,), state (11,) = [m, m_raw, s, s*,
 /// clock, x (3), x_desired (3)], obstacles (N, 17) = [worst point (3),
 /// velocity subtracted (3), danger vector (3), static, kinetic, danger,
@@ -96,13 +234,14 @@ impl PyController {
     /// ``point_depths`` (P,) and ``point_offsets`` (P, 3): each chain point's
     /// body (the number of path joints before it) and offset in it.
     #[new]
-    #[pyo3(signature = (path_kinds, path_axes, path_placements, path_idx_q, point_depths, point_offsets, point_support, segment_support, link_radii, nq, k1, k2, gamma, weighting, k_f, thresholds, ramp, m_filter, kp, kd, damping, posture_gain, speed_threshold, speed_rate, speed_lag, x_desired))]
+    #[pyo3(signature = (path_kinds, path_axes, path_placements, path_idx_q, path_idx_v, point_depths, point_offsets, point_support, segment_support, link_radii, nq, k1, k2, gamma, weighting, k_f, thresholds, ramp, m_filter, kp, kd, damping, posture_gain, speed_threshold, speed_rate, speed_lag, x_desired))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         path_kinds: Vec<u8>,
         path_axes: Bound<'_, PyArray2<f64>>,
         path_placements: Bound<'_, PyArray2<f64>>,
         path_idx_q: Vec<usize>,
+        path_idx_v: Vec<usize>,
         point_depths: Vec<usize>,
         point_offsets: Bound<'_, PyArray2<f64>>,
         point_support: Bound<'_, PyArray2<f64>>,
@@ -127,48 +266,19 @@ impl PyController {
         x_desired: Option<[f64; 3]>,
     ) -> PyResult<Self> {
         guarded("Controller", || {
-            let nj = path_kinds.len();
-            let axes = matrix(&path_axes, nj, 6, "path_axes")?;
-            let placements = matrix(&path_placements, nj, 12, "path_placements")?;
-            if path_idx_q.len() != nj {
-                return value_error(format!("path_idx_q must have {nj} entries"));
-            }
-            let mut path = Vec::with_capacity(nj);
-            for (i, kind) in path_kinds.iter().enumerate() {
-                let a = &axes[6 * i..6 * i + 6];
-                let joint = match kind {
-                    0 => Joint::Revolute {
-                        axis: [a[0], a[1], a[2]],
-                    },
-                    1 => Joint::RevoluteUnbounded {
-                        axis: [a[0], a[1], a[2]],
-                    },
-                    2 => Joint::Spherical,
-                    3 => Joint::SphericalZyx,
-                    4 => Joint::Universal {
-                        axis1: [a[0], a[1], a[2]],
-                        axis2: [a[3], a[4], a[5]],
-                    },
-                    k => return value_error(format!("unknown path joint kind {k}")),
-                };
-                let p = &placements[12 * i..12 * i + 12];
-                path.push(PathJoint {
-                    rotation: [[p[0], p[1], p[2]], [p[3], p[4], p[5]], [p[6], p[7], p[8]]],
-                    translation: [p[9], p[10], p[11]],
-                    joint,
-                    idx_q: path_idx_q[i],
-                });
-            }
+            let chain = chain_of(
+                &path_kinds,
+                &path_axes,
+                &path_placements,
+                &path_idx_q,
+                &path_idx_v,
+                &point_depths,
+                &point_offsets,
+            )?;
             let np = point_depths.len();
-            let offsets = matrix(&point_offsets, np, 3, "point_offsets")?;
-            let points = point_depths
-                .iter()
-                .enumerate()
-                .map(|(i, d)| (*d, [offsets[3 * i], offsets[3 * i + 1], offsets[3 * i + 2]]))
-                .collect();
             let nv = view2(&point_support).ncols();
             let robot = control::Robot {
-                chain: kinematics::Chain { path, points },
+                chain,
                 point_support: matrix(&point_support, np, nv, "point_support")?,
                 segment_support: matrix(
                     &segment_support,
