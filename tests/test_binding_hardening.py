@@ -563,3 +563,17 @@ def test_blocks_bit_identical_whatever_the_thread_count():
         outs.append(run.stdout)
     assert len(outs[0]) == (2 * BLOCK + 3) * 8 * (1 + 1 + 3 + 3 + 1)
     assert outs[0] == outs[1] == outs[2]
+
+
+@pytest.mark.parametrize("k1", [1e153, 1e154, 1e300])
+def test_the_danger_vector_of_a_huge_field_keeps_its_direction(k1):
+    """Issue 16: |∇CDF| formed as sqrt(g·g) overflowed beyond 1.3e154 (a zero
+    danger vector at k1 = 1e153, [0, nan, 0] at 1e154)."""
+    link = ([[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]])
+    p = np.array([[0.5, 0.1, 0.0]])
+    d = df.danger_vector(p, *link, k1=k1, k2=0.0)
+    v = df.cumulative_field(p, *link, k1=k1, k2=0.0)
+    assert np.all(np.isfinite(d)) and np.all(np.isfinite(v))
+    unit = df.danger_vector(p, *link, k1=1.0, k2=0.0)
+    unit = unit / np.linalg.norm(unit)
+    np.testing.assert_allclose(d / v[:, None], unit, rtol=0, atol=1e-15)

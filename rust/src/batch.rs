@@ -53,17 +53,28 @@ pub fn field_gradient_at(r: &[f64; 3], links: &[Link], p: &Params) -> (f64, [f64
 #[inline]
 pub fn danger_vector_at(r: &[f64; 3], links: &[Link], p: &Params) -> [f64; 3] {
     let (v, g) = field_gradient_at(r, links, p);
-    danger_from(v, g)
+    danger_vector_from(v, g)
 }
 
-/// CDF ∇CDF/|∇CDF| from the field and its gradient (see [`danger_vector_at`]).
+/// CDF ∇CDF/|∇CDF| from the field and its gradient (see
+/// [`danger_vector_at`]); zero where the field is not finite or the gradient
+/// vanishes. The gradient is divided by its largest component before its norm
+/// is taken, so that |∇CDF| cannot overflow (it would beyond ~1.3e154) or
+/// underflow; an infinite component gives its axis. The batch functions and
+/// the controller's subtask (chain.rs) both go through this one function.
 #[inline(always)]
-fn danger_from(v: f64, g: [f64; 3]) -> [f64; 3] {
-    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    if !v.is_finite() || n == 0.0 {
+pub fn danger_vector_from(v: f64, g: [f64; 3]) -> [f64; 3] {
+    let m = g[0].abs().max(g[1].abs()).max(g[2].abs());
+    if !v.is_finite() || m == 0.0 || m.is_nan() {
         return [0.0; 3];
     }
-    [v * g[0] / n, v * g[1] / n, v * g[2] / n]
+    let u = if m.is_infinite() {
+        g.map(|x| if x.is_infinite() { x.signum() } else { 0.0 })
+    } else {
+        g.map(|x| x / m)
+    };
+    let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    [v * (u[0] / n), v * (u[1] / n), v * (u[2] / n)]
 }
 
 fn run<O: Send>(
@@ -195,7 +206,7 @@ pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut 
             let fg = &mut fg[..pp.len()];
             simd::gradient_chunk(pp, links, p, fg, isa);
             for (o, &(v, g)) in oo.iter_mut().zip(fg.iter()) {
-                *o = danger_from(v, g);
+                *o = danger_vector_from(v, g);
             }
         }
     };
@@ -248,4 +259,37 @@ pub fn field_with_isa(
     isa: Isa,
 ) -> Option<()> {
     isa_available(isa).then(|| simd::field_chunk(points, links, p, out, isa))
+}
+
+#[cfg(test)]
+mod danger_vector_tests {
+    use super::danger_vector_from;
+
+    #[test]
+    fn the_danger_vector_does_not_overflow_with_the_gradient() {
+        // |g| = sqrt(g·g) overflows beyond ~1.3e154: the direction must not.
+        for scale in [1.0, 1e153, 1e154, 1e300, f64::MAX] {
+            let g = [0.0, scale, 0.0];
+            assert_eq!(danger_vector_from(2.0, g), [0.0, 2.0, 0.0], "{scale:e}");
+            let g = [scale, scale, 0.0];
+            let d = danger_vector_from(1.0, g);
+            let h = std::f64::consts::FRAC_1_SQRT_2;
+            assert!(
+                (d[0] - h).abs() <= 2e-16 && (d[1] - h).abs() <= 2e-16,
+                "{d:?}"
+            );
+        }
+        // Nor underflow: a gradient of 1e-320 still has its direction.
+        assert_eq!(
+            danger_vector_from(3.0, [0.0, 0.0, -1e-320]),
+            [0.0, 0.0, -3.0]
+        );
+        // An infinite component gives its axis; none is undefined.
+        assert_eq!(
+            danger_vector_from(1.0, [f64::INFINITY, 1.0, 0.0]),
+            [1.0, 0.0, 0.0]
+        );
+        assert_eq!(danger_vector_from(1.0, [0.0; 3]), [0.0; 3]);
+        assert_eq!(danger_vector_from(f64::INFINITY, [1.0, 0.0, 0.0]), [0.0; 3]);
+    }
 }

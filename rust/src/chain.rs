@@ -34,7 +34,8 @@
 //! Plain data in, plain data out; no input makes it panic (shape mismatches
 //! are errors, non-finite numbers propagate as NaN/inf).
 
-use crate::geometry::{closest_on_segment, cross, dot, lerp, segment_segment, sub, V3};
+use crate::batch;
+use crate::geometry::{closest_on_segment, cross, lerp, segment_segment, sub, V3};
 use crate::kernel::{link_integrals, Link, Params, Seed};
 use crate::obstacle::{worst_point, Obstacle, Sym3, Warm};
 use crate::real::Dual3;
@@ -120,17 +121,6 @@ pub fn field_parts<T: Seed>(r: &V3, links: &[Link], p: &Params) -> (T, T) {
         }
     }
     (s, k)
-}
-
-/// The danger vector of eq. (10), CDF ∇CDF/|∇CDF|, zero where the direction
-/// is undefined (a vanishing gradient, or an infinite danger).
-#[inline]
-pub fn danger_vector(v: f64, g: &V3) -> V3 {
-    let n = dot(g, g).sqrt();
-    if !v.is_finite() || n == 0.0 {
-        return [0.0; 3];
-    }
-    [v * g[0] / n, v * g[1] / n, v * g[2] / n]
 }
 
 /// The links of a chain whose point velocities are `vel` minus `v_o`.
@@ -346,7 +336,7 @@ fn danger_at(
     } else {
         [0.0; 3]
     };
-    out.danger_vector = danger_vector(worst.value, &out.gradient);
+    out.danger_vector = batch::danger_vector_from(worst.value, out.gradient);
     out.evaluations = worst.evaluations;
     out.hessian = worst.hessian;
     if let Some(robot) = nominal_links {
@@ -471,8 +461,7 @@ pub fn subtask(
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
-    use crate::batch;
-    use crate::geometry::{axpy, norm, scale};
+    use crate::geometry::{axpy, dot, norm, scale};
 
     fn params() -> Params {
         Params {
@@ -551,6 +540,12 @@ mod tests {
                 assert!(close(d.gradient[i], g[i], 1e-14));
                 assert!(close(d.danger_vector[i], v * g[i] / norm(&g), 1e-14));
             }
+            // The danger vector is the batch path's function of the value and
+            // gradient, bit for bit.
+            assert_eq!(
+                d.danger_vector,
+                batch::danger_vector_from(d.value, d.gradient)
+            );
         }
     }
 
