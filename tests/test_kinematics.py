@@ -69,6 +69,9 @@ def test_chain_motion_of_many_states_matches_pinocchio_1e_12(name):
     dQ = rng.normal(size=(50, robot.nv)) * 1.5
     pos, vel = core.motion(Q, dQ)
     assert pos.shape == vel.shape == (50, robot.n_segments + 1, 3)
+    # The positions-only call (the planner's validity checks) gives the same bits.
+    for k in range(0, 50, 7):
+        np.testing.assert_array_equal(core.positions(Q[k]), pos[k])
     for k in range(50):
         r_a, v_a, r_b, v_b = robot.segments(Q[k], dQ[k])
         np.testing.assert_allclose(pos[k], np.vstack([r_a, r_b[-1:]]), atol=1e-12, rtol=0)
@@ -83,6 +86,10 @@ def test_chain_motion_rejects_bad_states():
         core.motion(q[:, :6], np.zeros((2, 7)))
     with pytest.raises(ValueError, match=r"dq must have shape \(2, 7\)"):
         core.motion(q, np.zeros((2, 6)))
+    with pytest.raises(ValueError, match=r"q must have shape \(7,\)"):
+        core.positions(q[0, :6])
     q[1, 3] = np.nan
     with pytest.raises(ValueError, match="q must be finite"):
         core.motion(q, np.zeros((2, 7)))
+    with pytest.raises(ValueError, match="q must be finite"):
+        core.positions(q[1])

@@ -180,7 +180,6 @@ class _Kinematics:
 
     def __init__(self, robot: _robots.Robot) -> None:
         self.radii = np.ascontiguousarray(robot.link_radii, dtype=float)
-        self._still = np.zeros((1, robot.nv))
         self.core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
         q0 = np.array(robot.q_home, dtype=float)
         data = robot.model.createData()
@@ -194,8 +193,7 @@ class _Kinematics:
 
     def positions(self, q: _F) -> _F:
         """Chain points (P, 3) at q."""
-        pos, _ = self.core.motion(q[None], self._still)
-        return pos[0]
+        return self.core.positions(q)
 
     def distances(self, q: _F, rows: _F) -> float:
         """Least distance between the obstacles (rows (N, 13)) and the link capsules at q."""

@@ -160,6 +160,23 @@ impl PyChainKinematics {
         })
     }
 
+    /// The chain points (P, 3) at one configuration q (nq,).
+    fn positions<'py>(
+        &self,
+        py: Python<'py>,
+        q: Bound<'py, PyArray1<f64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        guarded("ChainKinematics.positions", || {
+            let q = vector(&q, self.nq, "q")?;
+            if !q.iter().all(|x| x.is_finite()) {
+                return value_error("q must be finite".into());
+            }
+            let mut pos = vec![[0.0; 3]; self.chain.points.len()];
+            self.chain.positions(&q, &mut pos);
+            super::rows_array(py, pos.into_iter())
+        })
+    }
+
     /// Chain points (K, P, 3) and their velocities (K, P, 3) at q (K, nq)
     /// and q̇ (K, nv).
     fn motion<'py>(
