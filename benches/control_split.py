@@ -113,12 +113,12 @@ def split(ctrl, obs, q, dq):
 
     M, nle, bias, post = pinocchio()
     traj = ctrl.trajectory
-    path = None if traj is None else traj(0.5)
+    path = None if traj is None else traj.sample(0.5)
     step = ctrl._core.step  # the one Rust call, alone
     rows = obs.rows
     t_total = best(lambda: ctrl.torque(q, dq, obs))
     t_pin = best(pinocchio)
-    t_traj = 0.0 if traj is None else best(lambda: traj(0.5))
+    t_traj = 0.0 if traj is None else best(lambda: traj.sample(0.5))
     t_step = best(lambda: step(q, dq, M, nle, d.J, bias, post, rows, None, path, 1e-3, None))
     return t_total, t_pin, t_traj, t_step
 

@@ -132,6 +132,28 @@ def test_sampled_trajectories_interpolate():
         Trajectory.from_samples(t, x[:, :2])
 
 
+def test_sample_is_the_call_as_nine_floats():
+    """The controller's per-period sample: (x, x', x'') of the call, flattened,
+    for a stroke, a sampled trajectory and a user's function, before, inside
+    and after the duration."""
+    t = np.linspace(0, 2, 21)
+    x = np.column_stack([np.sin(t), np.cos(t), t**2])
+    kinds = [
+        stroke([0.3, -0.2, 0.5], [0.3, 0.2, 0.5], period=2.4, cycles=1, hold=0.2),
+        Trajectory.from_samples(t, x),
+        Trajectory(lambda tau: ([tau, 0.0, 1.0], [1.0, 0.0, 0.0], np.zeros(3)), duration=2.0),
+    ]
+    for tr in kinds:
+        for tau in (-1.0, 0.0, 0.37, 1.3, tr.duration, 50.0):
+            s = tr.sample(tau)
+            assert isinstance(s, tuple) and len(s) == 9
+            assert all(type(v) is float for v in s)
+            assert s == tuple(np.concatenate(tr(tau)).tolist())
+    # At rest at the end, on the end point.
+    end = kinds[2].sample(10.0)
+    assert end == (2.0, 0.0, 1.0) + (0.0,) * 6
+
+
 @pytest.mark.parametrize(
     "f, match",
     [

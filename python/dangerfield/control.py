@@ -694,11 +694,12 @@ class DangerFieldController:
             the torque cannot be computed (a kinematic singularity of the task;
             never a non-finite torque).
         """
+        # float64 arrays of the right shape pass as they are: the core checks
+        # them (and every array below) for non-finite numbers before any
+        # arithmetic of its own, naming the argument (Pinocchio, which sees
+        # them first, only propagates NaN).
         q = _check_shape(q, "q", self.nq)
         dq = _check_shape(dq, "dq", self.nv)
-        if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-            _robots._real_array(q, "q")
-            _robots._real_array(dq, "dq")
         rows = self._obstacle_rows(obstacles, radii)
         point = None
         if x_desired is not None:
@@ -730,7 +731,7 @@ class DangerFieldController:
         bias = pin.getFrameClassicalAcceleration(model, data, self.tool_frame, _LWA).linear
         pin.computeJointJacobians(model, data)
         posture = pin.difference(model, self.q_rest, q) if self.posture_gain else None
-        path = None if self.trajectory is None else self.trajectory(self.last_tau)
+        path = None if self.trajectory is None else self.trajectory.sample(self.last_tau)
         out = self._core.step(
             q, dq, M, nle, data.J, bias, posture, rows, point, path, dt, speed_scale
         )

@@ -46,33 +46,46 @@ class Trajectory:
     """
 
     def __init__(self, function: Callable, duration: float = math.inf) -> None:
-        self._check = True
         if not callable(function):
             raise ValueError(f"trajectory must be callable, got {type(function).__name__}")
         d = float(duration)
         if not (d > 0):
             raise ValueError(f"duration must be > 0 (inf allowed), got {duration!r}")
         self._f = function
+        # This module's own trajectories sample as nine floats (``_flat``);
+        # a user's function returns three vectors that are checked.
+        self._flat: Optional[Callable[[float], Tuple[float, ...]]] = None
         self.duration = d
-        self._end: Optional[Tuple[_F, _F, _F]] = None
+        self._end: Optional[Tuple[float, ...]] = None
 
     def __call__(self, tau: float) -> Tuple[_F, _F, _F]:
         """(x, x', x'') at path time ``tau``, each (3,)."""
+        s = np.array(self.sample(tau))
+        return s[0:3], s[3:6], s[6:9]
+
+    def sample(self, tau: float) -> Tuple[float, ...]:
+        """(x, x', x'') at path time ``tau`` as nine floats: what a control
+        loop needs each period, without building arrays."""
         if tau >= self.duration:
             if self._end is None:
-                x, _, _ = self._evaluate(self.duration)
-                self._end = (x, np.zeros(3), np.zeros(3))
+                x = self._sample(self.duration)[:3]
+                self._end = (*x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             return self._end
-        if not self._check:  # this module's own, which return (3,) float arrays
-            return self._f(max(tau, 0.0))
-        return self._evaluate(max(tau, 0.0))
+        return self._sample(max(tau, 0.0))
 
     @classmethod
-    def _own(cls, function: Callable, duration: float) -> "Trajectory":
-        """A trajectory of this module (stroke, samples): its outputs need no checks."""
-        tr = cls(function, duration)
-        tr._check = False
+    def _own(cls, flat: Callable[[float], Tuple[float, ...]], duration: float) -> "Trajectory":
+        """A trajectory of this module (stroke, samples): ``flat(tau)`` gives
+        the nine floats of :meth:`sample`, which need no checks."""
+        tr = cls(flat, duration)
+        tr._flat = flat
         return tr
+
+    def _sample(self, tau: float) -> Tuple[float, ...]:
+        if self._flat is not None:
+            return self._flat(tau)
+        x, dx, ddx = self._evaluate(tau)
+        return (*x.tolist(), *dx.tolist(), *ddx.tolist())
 
     def _evaluate(self, tau: float) -> Tuple[_F, _F, _F]:
         try:
@@ -145,7 +158,7 @@ class Trajectory:
             pos = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
             vel = (d00 * p0 + d10 * m0 + d01 * p1 + d11 * m1) / h
             acc = (e00 * p0 + e10 * m0 + e01 * p1 + e11 * m1) / (h * h)
-            return pos, vel, acc
+            return (*pos.tolist(), *vel.tolist(), *acc.tolist())
 
         return cls._own(hermite, float(t[-1]))
 
@@ -172,7 +185,8 @@ def stroke(
         raise ValueError(f"hold must be >= 0, got {hold!r}")
     half = 0.5 * period
     leg = half + hold
-    d = b - a
+    a0, a1, a2 = a.tolist()
+    d0, d1, d2 = (b - a).tolist()
 
     def f(tau):
         k, r = divmod(tau, leg)
@@ -183,6 +197,11 @@ def stroke(
         ddp = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (half * half)
         if int(k) % 2:  # the way back
             p, dp, ddp = 1.0 - p, -dp, -ddp
-        return a + p * d, dp * d, ddp * d
+        # Plain floats: a 1 kHz loop samples this every period.
+        return (
+            a0 + p * d0, a1 + p * d1, a2 + p * d2,
+            dp * d0, dp * d1, dp * d2,
+            ddp * d0, ddp * d1, ddp * d2,
+        )  # fmt: skip
 
     return Trajectory._own(f, 2 * cycles * leg)

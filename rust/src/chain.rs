@@ -115,26 +115,38 @@ pub fn field_parts<T: Seed>(r: &V3, links: &[Link], p: &Params) -> (T, T) {
         if i1.val() == f64::INFINITY {
             return (T::cst(f64::INFINITY), T::cst(0.0));
         }
-        s = s + i1 * (p.k1 * w);
+        // The terms as `kernel::link_field` forms them, so that each part
+        // has the bits of the field with the other weight zero (the lanes
+        // of `batch::field_from_rows` compute K₁ and K_o that way).
+        s = s + i1 * p.k1 * w;
         if p.k2 != 0.0 {
-            k = k + (i2 * p.gamma + i3) * (p.k2 * w);
+            k = k + (i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
         }
     }
     (s, k)
 }
 
-/// The links of a chain whose point velocities are `vel` minus `v_o`.
-fn relative_links(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<Link> {
+/// The rows (r_a, v_a, r_b, v_b) of the links of a chain whose point
+/// velocities are `vel` minus `v_o`.
+fn relative_rows(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<[V3; 4]> {
     (0..chain.len() - 1)
         .map(|k| {
-            Link::new(
+            [
                 chain[k],
                 sub(&vel[k], v_o),
                 chain[k + 1],
                 sub(&vel[k + 1], v_o),
-            )
+            ]
         })
         .collect()
+}
+
+/// The kinetic part K of `rows`' field at r: the field with k1 = 0, links in
+/// vector lanes, no `Link` built (the bits of [`field_parts`]' K).
+fn kinetic_at(r: &V3, rows: &[[V3; 4]], p: &Params) -> f64 {
+    let mut out = [0.0];
+    batch::field_from_rows(&[*r], rows, &Params { k1: 0.0, ..*p }, &mut out);
+    out[0]
 }
 
 /// What the subtask finds at one obstacle.
@@ -262,16 +274,16 @@ pub fn obstacle_danger(
     p: &Params,
     warm: Option<&Warm>,
 ) -> Danger {
-    danger_at(obstacle, chain, p, warm, nominal_links(chain).as_deref())
+    danger_at(obstacle, chain, p, warm, nominal_rows(chain).as_deref())
 }
 
-/// [`obstacle_danger`] with the nominal motion's links already set up.
+/// [`obstacle_danger`] with the nominal motion's link rows already set up.
 fn danger_at(
     obstacle: &Obstacle,
     chain: &Chain,
     p: &Params,
     warm: Option<&Warm>,
-    nominal_links: Option<&[Link]>,
+    nominal_rows: Option<&[[V3; 4]]>,
 ) -> Danger {
     let pts = chain.points;
     let l = pts.len() - 1;
@@ -301,7 +313,7 @@ fn danger_at(
         out.value = f64::INFINITY;
         return out;
     }
-    let links = relative_links(pts, chain.velocities, &v_o);
+    let links = batch::links(&relative_rows(pts, chain.velocities, &v_o));
     let mut seen: Vec<(V3, f64, f64)> = Vec::with_capacity(8);
     let worst = worst_point(
         obstacle,
@@ -339,22 +351,21 @@ fn danger_at(
     out.danger_vector = batch::danger_vector_from(worst.value, out.gradient);
     out.evaluations = worst.evaluations;
     out.hessian = worst.hessian;
-    if let Some(robot) = nominal_links {
+    if let Some(robot) = nominal_rows {
         if p.k2 != 0.0 {
-            out.kinetic_nominal = field_parts::<f64>(&out.point, robot, p).1;
+            out.kinetic_nominal = kinetic_at(&out.point, robot, p);
             let still = vec![[0.0; 3]; pts.len()];
-            let obstacle_only = relative_links(pts, &still, &v_o);
-            out.kinetic_obstacle = field_parts::<f64>(&out.point, &obstacle_only, p).1;
+            out.kinetic_obstacle = kinetic_at(&out.point, &relative_rows(pts, &still, &v_o), p);
         }
     }
     out
 }
 
-/// The links of the chain's nominal motion (for K₁), if it has one.
-fn nominal_links(chain: &Chain) -> Option<Vec<Link>> {
+/// The link rows of the chain's nominal motion (for K₁), if it has one.
+fn nominal_rows(chain: &Chain) -> Option<Vec<[V3; 4]>> {
     chain
         .nominal_velocities
-        .map(|v| relative_links(chain.points, v, &[0.0; 3]))
+        .map(|v| relative_rows(chain.points, v, &[0.0; 3]))
 }
 
 /// The danger subtask of the controller (see the module docs).
@@ -397,7 +408,7 @@ pub fn subtask(
             "k_F must be finite and >= 0, got {k_f:?}"
         )));
     }
-    let nominal = nominal_links(chain);
+    let nominal = nominal_rows(chain);
     let dangers: Vec<Danger> = obstacles
         .iter()
         .enumerate()
@@ -638,7 +649,7 @@ mod tests {
             let d = &subtask(&[o], None, &c, &jac, &ss, 1.0, &p).unwrap().dangers[0];
             assert!(d.distance > 0.0);
             assert!((norm(&sub(&d.point, &centre)) - radius).abs() < 1e-14);
-            let links = relative_links(&chain, &vel, &d.velocity);
+            let links = batch::links(&relative_rows(&chain, &vel, &d.velocity));
             let mut sampled = f64::NEG_INFINITY;
             for u in sphere_points(10_000) {
                 sampled = sampled.max(batch::field_at(&axpy(&centre, radius, &u), &links, &p));
@@ -652,6 +663,41 @@ mod tests {
             let n = scale(&sub(&d.point, &centre), 1.0 / radius);
             let gt = axpy(&d.gradient, -dot(&d.gradient, &n), &n);
             assert!(norm(&gt) <= 1e-8 * norm(&d.gradient), "{gt:?}");
+        }
+    }
+
+    #[test]
+    fn kinetic_parts_in_lanes_have_the_bits_of_field_parts() {
+        // A 6-link chain (links in lanes, some near, some in the far field)
+        // moving, and the obstacle velocity subtracted or alone.
+        let chain: Vec<V3> = (0..7)
+            .map(|i| {
+                let t = i as f64;
+                [0.3 * t, 0.1 * (t * 1.3).sin(), 0.05 * t * t]
+            })
+            .collect();
+        let vel: Vec<V3> = (0..7)
+            .map(|i| {
+                let t = i as f64;
+                [0.2 * t.cos(), -0.4 + 0.1 * t, 0.3 * (2.0 * t).sin()]
+            })
+            .collect();
+        let p = params();
+        let still = vec![[0.0; 3]; chain.len()];
+        for v_o in [[0.0; 3], [0.5, -0.2, 0.1]] {
+            for vs in [&vel, &still] {
+                let rows = relative_rows(&chain, vs, &v_o);
+                let links = batch::links(&rows);
+                for r in [
+                    [0.4, 0.5, 0.1],
+                    [0.9, -0.3, 0.6],
+                    [12.0, 5.0, -3.0],
+                    [1.5, 0.1, 0.5],
+                ] {
+                    let k = field_parts::<f64>(&r, &links, &p).1;
+                    assert_eq!(kinetic_at(&r, &rows, &p).to_bits(), k.to_bits(), "{r:?}");
+                }
+            }
         }
     }
 

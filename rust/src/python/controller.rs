@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::{check_params, guarded, obstacle_rows, shape_repr, value_error};
+use super::{check_copy, check_params, guarded, obstacle_rows, shape_repr, value_error};
 use crate::control::{self, Controller, Dynamics, Settings, SpeedScaling, Switch, Target};
 use crate::kinematics::{self, Joint, PathJoint};
 
@@ -24,31 +24,29 @@ fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> numpy::ndarray::ArrayView2<'a, 
     unsafe { a.as_array() }
 }
 
-fn vec3(a: &Bound<'_, PyArray1<f64>>, name: &str) -> PyResult<[f64; 3]> {
-    let v = view1(a);
-    if v.len() != 3 {
-        return value_error(format!("{name} must have shape (3,), got ({},)", v.len()));
-    }
-    let out = [v[0], v[1], v[2]];
-    if !out.iter().all(|x| x.is_finite()) {
-        return value_error(format!("{name} must be finite, got {out:?}"));
-    }
-    Ok(out)
+fn vec3(a: &Bound<'_, PyArray1<f64>>, name: &'static str) -> PyResult<[f64; 3]> {
+    let v = vector(a, 3, name)?;
+    Ok([v[0], v[1], v[2]])
 }
 
-fn vector(a: &Bound<'_, PyArray1<f64>>, n: usize, name: &str) -> PyResult<Vec<f64>> {
+/// An (n,) array, copied, then checked finite (what is checked is what is
+/// computed on).
+fn vector(a: &Bound<'_, PyArray1<f64>>, n: usize, name: &'static str) -> PyResult<Vec<f64>> {
     let v = view1(a);
     if v.len() != n {
         return value_error(format!("{name} must have shape ({n},), got ({},)", v.len()));
     }
-    Ok(v.iter().copied().collect())
+    let out: Vec<f64> = v.iter().copied().collect();
+    check_copy(&out, name, 0)?;
+    Ok(out)
 }
 
+/// A (rows, cols) array, copied row-major, then checked finite.
 fn matrix(
     a: &Bound<'_, PyArray2<f64>>,
     rows: usize,
     cols: usize,
-    name: &str,
+    name: &'static str,
 ) -> PyResult<Vec<f64>> {
     let v = view2(a);
     if v.nrows() != rows || v.ncols() != cols {
@@ -57,7 +55,26 @@ fn matrix(
             shape_repr(v.shape())
         ));
     }
-    Ok(v.iter().copied().collect()) // row-major
+    let out: Vec<f64> = v.iter().copied().collect();
+    check_copy(&out, name, cols)?;
+    Ok(out)
+}
+
+/// The trajectory's sample (x, x', x''), nine floats, each vector checked.
+fn path_sample(s: &[f64; 9]) -> PyResult<Target> {
+    let mut v = [[0.0; 3]; 3];
+    for (k, name) in ["trajectory x", "trajectory dx", "trajectory ddx"]
+        .into_iter()
+        .enumerate()
+    {
+        v[k] = [s[3 * k], s[3 * k + 1], s[3 * k + 2]];
+        check_copy(&v[k], name, 0)?;
+    }
+    Ok(Target::Path {
+        x: v[0],
+        dx: v[1],
+        ddx: v[2],
+    })
 }
 
 /// The chain of `Robot.chain_description()`: per path joint its kind (0
@@ -230,12 +247,6 @@ type StepArrays<'py> = (
 );
 
 /// A trajectory sample: x(τ), x'(τ), x''(τ).
-type Sample<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-);
-
 /// The controller's state and arithmetic (see rust/src/control.rs); one per thread.
 #[pyclass(name = "Controller", module = "dangerfield._core", unsendable)]
 pub struct PyController {
@@ -385,7 +396,7 @@ impl PyController {
         posture_error: Option<Bound<'py, PyArray1<f64>>>,
         obstacles: Bound<'py, PyArray2<f64>>,
         point: Option<Bound<'py, PyArray1<f64>>>,
-        path: Option<Sample<'py>>,
+        path: Option<[f64; 9]>,
         dt: Option<f64>,
         speed_scale: Option<f64>,
     ) -> PyResult<StepArrays<'py>> {
@@ -395,17 +406,12 @@ impl PyController {
             let dqv = vector(&dq, nv, "dq")?;
             let mass = matrix(&mass, nv, nv, "mass")?;
             let nle = vector(&nle, nv, "nle")?;
-            let jac = view2(&joint_jacobian);
-            if jac.nrows() != 6 || jac.ncols() != nv {
-                return value_error(format!(
-                    "joint_jacobian must have shape (6, {nv}), got {}",
-                    shape_repr(jac.shape())
-                ));
-            }
+            let jac = matrix(&joint_jacobian, 6, nv, "joint_jacobian")?;
+            // Column by column, as Dynamics takes it.
             let mut jcols = Vec::with_capacity(6 * nv);
             for c in 0..nv {
                 for r in 0..6 {
-                    jcols.push(jac[[r, c]]);
+                    jcols.push(jac[r * nv + c]);
                 }
             }
             let posture = posture_error
@@ -414,28 +420,10 @@ impl PyController {
                 .transpose()?;
             let obs = obstacle_rows(view2(&obstacles))?;
             let target = match (&point, &path) {
-                (_, Some((x, dx, ddx))) => Target::Path {
-                    x: vec3(x, "trajectory x")?,
-                    dx: vec3(dx, "trajectory dx")?,
-                    ddx: vec3(ddx, "trajectory ddx")?,
-                },
+                (_, Some(s)) => path_sample(s)?,
                 (Some(p), None) => Target::Fixed(Some(vec3(p, "x_desired")?)),
                 (None, None) => Target::Fixed(None),
             };
-            for (name, v) in [
-                ("q", &qv),
-                ("dq", &dqv),
-                ("mass", &mass),
-                ("nle", &nle),
-                ("joint_jacobian", &jcols),
-            ] {
-                if let Some(bad) = v.iter().position(|x| !x.is_finite()) {
-                    return value_error(format!(
-                        "{name} must be finite, got {:?} at flat index {bad}",
-                        v[bad]
-                    ));
-                }
-            }
             let dyn_ = Dynamics {
                 q: &qv,
                 dq: &dqv,
