@@ -175,6 +175,7 @@ STATE = {
     "m": 0, "m_raw": 1, "s": 2, "s_target": 3, "clock": 4,
     "x": slice(5, 8), "x_desired": slice(8, 11),
 }  # fmt: skip
+_CLOCK = STATE["clock"]
 #: Columns of :attr:`DangerFieldController.last_table`, one row per obstacle:
 #: the worst point, the obstacle velocity subtracted, the danger vector, the
 #: static and kinetic parts, the danger, the distance to the link capsules,
@@ -614,7 +615,7 @@ class DangerFieldController:
             rows = self._no_rows
         else:
             rows = as_obstacles(obstacles, radii).rows
-        th = self.thresholds
+        th = self._thresholds
         if isinstance(th, np.ndarray) and th.shape[0] != rows.shape[0]:
             raise ValueError(
                 f"obstacles must number {th.shape[0]} (one per threshold), got {rows.shape[0]}"
@@ -731,7 +732,9 @@ class DangerFieldController:
         bias = pin.getFrameClassicalAcceleration(model, data, self.tool_frame, _LWA).linear
         pin.computeJointJacobians(model, data)
         posture = pin.difference(model, self.q_rest, q) if self.posture_gain else None
-        path = None if self.trajectory is None else self.trajectory.sample(self.last_tau)
+        path = None
+        if self.trajectory is not None:  # sampled at the clock the last step left
+            path = self.trajectory.sample(float(self._out[3][_CLOCK]))
         out = self._core.step(
             q, dq, M, nle, data.J, bias, posture, rows, point, path, dt, speed_scale
         )

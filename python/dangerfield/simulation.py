@@ -249,10 +249,16 @@ def _run(
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
         for k in range(K + 1):
             try:
+                # (a state the last integration step left non-finite is
+                # caught here, by the controller's own check of q and dq)
                 tau = torque(q, dq, steps[k])
             except ValueError as exc:
                 finite = math.isfinite(q.sum()) and math.isfinite(dq.sum())
-                what = "the state is not finite" if not finite else f"the controller failed: {exc}"
+                what = (
+                    f"the state is not finite (the gains are too high for dt = {dt:g} s?)"
+                    if not finite
+                    else f"the controller failed: {exc}"
+                )
                 raise SimulationDivergedError(
                     f"{name}: the simulation diverged at step {k} (t = {t[k]:.3f} s): {what}",
                     k,
@@ -268,13 +274,6 @@ def _run(
                 break
             dq = dq + dt * aba(model, data, q, dq, tau)
             q = integrate(model, q, dq * dt)
-            if not (math.isfinite(q.sum()) and math.isfinite(dq.sum())):
-                raise SimulationDivergedError(
-                    f"{name}: the simulation diverged at step {k + 1} (t = {t[k + 1]:.3f} s): "
-                    f"the state is not finite (the gains are too high for dt = {dt:g} s?)",
-                    k + 1,
-                    float(t[k + 1]),
-                )
             if bar is not None and (k + 1) % step_every == 0:
                 bar.update(step_every)
     if bar is not None:

@@ -71,7 +71,9 @@ class Trajectory:
                 x = self._sample(self.duration)[:3]
                 self._end = (*x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             return self._end
-        return self._sample(max(tau, 0.0))
+        tau = tau if tau > 0.0 else 0.0
+        flat = self._flat
+        return self._sample(tau) if flat is None else flat(tau)
 
     @classmethod
     def _own(cls, flat: Callable[[float], Tuple[float, ...]], duration: float) -> "Trajectory":

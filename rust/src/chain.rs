@@ -126,10 +126,11 @@ pub fn field_parts<T: Seed>(r: &V3, links: &[Link], p: &Params) -> (T, T) {
     (s, k)
 }
 
-/// The rows (r_a, v_a, r_b, v_b) of the links of a chain whose point
-/// velocities are `vel` minus `v_o`.
-fn relative_rows(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<[V3; 4]> {
-    (0..chain.len() - 1)
+/// The links of a chain whose point velocities are `vel` minus `v_o`, set
+/// up in vector lanes (`batch::links`: the bits of `Link::new`, and cheaper
+/// for a chain's several links than one by one).
+fn relative_links(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<Link> {
+    let rows: Vec<[V3; 4]> = (0..chain.len() - 1)
         .map(|k| {
             [
                 chain[k],
@@ -138,7 +139,15 @@ fn relative_rows(chain: &[V3], vel: &[V3], v_o: &V3) -> Vec<[V3; 4]> {
                 sub(&vel[k + 1], v_o),
             ]
         })
-        .collect()
+        .collect();
+    batch::links(&rows)
+}
+
+/// The rows (r_a, v_a, r_b, v_b) of the links of the chain standing still
+/// while the obstacle moves at `v_o`: every end moves at −v_o relative to it.
+fn still_rows(chain: &[V3], v_o: &V3) -> Vec<[V3; 4]> {
+    let v = [-v_o[0], -v_o[1], -v_o[2]];
+    chain.windows(2).map(|e| [e[0], v, e[1], v]).collect()
 }
 
 /// The kinetic part K of `rows`' field at r: the field with k1 = 0, links in
@@ -274,16 +283,17 @@ pub fn obstacle_danger(
     p: &Params,
     warm: Option<&Warm>,
 ) -> Danger {
-    danger_at(obstacle, chain, p, warm, nominal_rows(chain).as_deref())
+    danger_at(obstacle, chain, p, warm, nominal_links(chain).as_deref())
 }
 
-/// [`obstacle_danger`] with the nominal motion's link rows already set up.
+/// [`obstacle_danger`] with the nominal motion's links already set up (once
+/// for every obstacle: their far-field speed moments are computed once).
 fn danger_at(
     obstacle: &Obstacle,
     chain: &Chain,
     p: &Params,
     warm: Option<&Warm>,
-    nominal_rows: Option<&[[V3; 4]]>,
+    nominal_links: Option<&[Link]>,
 ) -> Danger {
     let pts = chain.points;
     let l = pts.len() - 1;
@@ -313,8 +323,11 @@ fn danger_at(
         out.value = f64::INFINITY;
         return out;
     }
-    let links = batch::links(&relative_rows(pts, chain.velocities, &v_o));
-    let mut seen: Vec<(V3, f64, f64)> = Vec::with_capacity(8);
+    let links = relative_links(pts, chain.velocities, &v_o);
+    // The parts of the last evaluations (a ring): the worst point's are
+    // among them but for a long search, and need no evaluation of their own.
+    let mut seen = [([f64::NAN; 3], 0.0, 0.0); 8];
+    let mut count = 0;
     let worst = worst_point(
         obstacle,
         warm,
@@ -326,13 +339,12 @@ fn danger_at(
         |r| {
             let (s, k) = field_parts::<Dual3>(r, &links, p);
             let d = s + k;
-            // The parts of every evaluation are kept: the worst point's are
-            // among them, and need no evaluation of their own.
-            seen.push((*r, s.v, k.v));
+            seen[count % seen.len()] = (*r, s.v, k.v);
+            count += 1;
             (d.v, d.g)
         },
     );
-    let (s, k) = match seen.iter().rev().find(|(r, _, _)| *r == worst.point) {
+    let (s, k) = match seen.iter().find(|(r, _, _)| *r == worst.point) {
         Some(&(_, s, k)) => (s, k),
         None => {
             let (s, k) = field_parts::<f64>(&worst.point, &links, p);
@@ -351,21 +363,20 @@ fn danger_at(
     out.danger_vector = batch::danger_vector_from(worst.value, out.gradient);
     out.evaluations = worst.evaluations;
     out.hessian = worst.hessian;
-    if let Some(robot) = nominal_rows {
+    if let Some(robot) = nominal_links {
         if p.k2 != 0.0 {
-            out.kinetic_nominal = kinetic_at(&out.point, robot, p);
-            let still = vec![[0.0; 3]; pts.len()];
-            out.kinetic_obstacle = kinetic_at(&out.point, &relative_rows(pts, &still, &v_o), p);
+            out.kinetic_nominal = field_parts::<f64>(&out.point, robot, p).1;
+            out.kinetic_obstacle = kinetic_at(&out.point, &still_rows(pts, &v_o), p);
         }
     }
     out
 }
 
-/// The link rows of the chain's nominal motion (for K₁), if it has one.
-fn nominal_rows(chain: &Chain) -> Option<Vec<[V3; 4]>> {
+/// The links of the chain's nominal motion (for K₁), if it has one.
+fn nominal_links(chain: &Chain) -> Option<Vec<Link>> {
     chain
         .nominal_velocities
-        .map(|v| relative_rows(chain.points, v, &[0.0; 3]))
+        .map(|v| relative_links(chain.points, v, &[0.0; 3]))
 }
 
 /// The danger subtask of the controller (see the module docs).
@@ -408,7 +419,7 @@ pub fn subtask(
             "k_F must be finite and >= 0, got {k_f:?}"
         )));
     }
-    let nominal = nominal_rows(chain);
+    let nominal = nominal_links(chain);
     let dangers: Vec<Danger> = obstacles
         .iter()
         .enumerate()
@@ -649,7 +660,7 @@ mod tests {
             let d = &subtask(&[o], None, &c, &jac, &ss, 1.0, &p).unwrap().dangers[0];
             assert!(d.distance > 0.0);
             assert!((norm(&sub(&d.point, &centre)) - radius).abs() < 1e-14);
-            let links = batch::links(&relative_rows(&chain, &vel, &d.velocity));
+            let links = relative_links(&chain, &vel, &d.velocity);
             let mut sampled = f64::NEG_INFINITY;
             for u in sphere_points(10_000) {
                 sampled = sampled.max(batch::field_at(&axpy(&centre, radius, &u), &links, &p));
@@ -683,10 +694,20 @@ mod tests {
             })
             .collect();
         let p = params();
-        let still = vec![[0.0; 3]; chain.len()];
+        let moving = |v_o: &V3| -> Vec<[V3; 4]> {
+            (0..6)
+                .map(|k| {
+                    [
+                        chain[k],
+                        sub(&vel[k], v_o),
+                        chain[k + 1],
+                        sub(&vel[k + 1], v_o),
+                    ]
+                })
+                .collect()
+        };
         for v_o in [[0.0; 3], [0.5, -0.2, 0.1]] {
-            for vs in [&vel, &still] {
-                let rows = relative_rows(&chain, vs, &v_o);
+            for rows in [moving(&v_o), still_rows(&chain, &v_o)] {
                 let links = batch::links(&rows);
                 for r in [
                     [0.4, 0.5, 0.1],

@@ -226,7 +226,7 @@ pub fn worst_point(
     // The tops found, each with the length over which the field there
     // changes by its own size (v/|∇v|): a start closer to a top than that
     // lies on its slope and leads back to it.
-    let mut tops: Vec<(V3, f64)> = Vec::with_capacity(ASCENTS);
+    let mut tops = Tops::default();
     let mut climb = |p: V3, n: Option<V3>, h: Option<&Sym3>, evaluations: &mut usize| {
         let (v, g) = field(&p);
         *evaluations += 1;
@@ -250,36 +250,34 @@ pub fn worst_point(
         if top.value == f64::INFINITY {
             return Worst { evaluations, ..top };
         }
-        tops.push((top.point, top.value / norm(&top.gradient)));
+        tops.push(top.point, top.value / norm(&top.gradient));
         best = Some(top);
     }
     let mut evaluated: Vec<(V3, Option<V3>, f64)> = Vec::with_capacity(starts.len());
     for s in starts {
         let (p, n) = obstacle.project(s, &fallback);
-        if tops.iter().any(|(t, len)| norm(&sub(t, &p)) < *len) {
+        if tops.near(&p) {
             continue;
         }
         evaluations += 1;
         evaluated.push((p, n, value(&p)));
     }
-    // Highest first; ties keep the earlier start.
-    let mut order: Vec<usize> = (0..evaluated.len()).collect();
-    order.sort_by(|&i, &j| evaluated[j].2.total_cmp(&evaluated[i].2).then(i.cmp(&j)));
-    for &i in order.iter() {
-        let (p, n, v) = evaluated[i];
+    // Highest first; ties keep the earlier start (the sort is stable).
+    evaluated.sort_by(|a, b| b.2.total_cmp(&a.2));
+    for &(p, n, v) in evaluated.iter() {
         // (a NaN start climbs nowhere: below any top)
         let low = |b: Worst| v < CLIMB_RATIO * b.value || v.is_nan();
-        if tops.len() == ASCENTS || best.is_some_and(low) {
+        if tops.len == ASCENTS || best.is_some_and(low) {
             break;
         }
-        if tops.iter().any(|(t, len)| norm(&sub(t, &p)) < *len) {
+        if tops.near(&p) {
             continue;
         }
         let top = climb(p, n, None, &mut evaluations);
         if top.value == f64::INFINITY {
             return Worst { evaluations, ..top };
         }
-        tops.push((top.point, top.value / norm(&top.gradient)));
+        tops.push(top.point, top.value / norm(&top.gradient));
         if best.is_none_or(|b| top.value > b.value) {
             best = Some(top);
         }
@@ -287,6 +285,30 @@ pub fn worst_point(
     let mut best = best.expect("a warm start or starts are needed");
     best.evaluations = evaluations;
     best
+}
+
+/// The tops an ascent found (at most [`ASCENTS`]), each with the length over
+/// which the field there changes by its own size: a start closer than that
+/// lies on its slope.
+#[derive(Default)]
+struct Tops {
+    at: [(V3, f64); ASCENTS],
+    len: usize,
+}
+
+impl Tops {
+    fn push(&mut self, p: V3, slope: f64) {
+        if self.len < ASCENTS {
+            self.at[self.len] = (p, slope);
+            self.len += 1;
+        }
+    }
+
+    fn near(&self, p: &V3) -> bool {
+        self.at[..self.len]
+            .iter()
+            .any(|(t, slope)| norm(&sub(t, p)) < *slope)
+    }
 }
 
 /// The surface at one of its points: two tangent directions (one for a

@@ -246,7 +246,6 @@ type StepArrays<'py> = (
     Bound<'py, PyArray3<f64>>,
 );
 
-/// A trajectory sample: x(τ), x'(τ), x''(τ).
 /// The controller's state and arithmetic (see rust/src/control.rs); one per thread.
 #[pyclass(name = "Controller", module = "dangerfield._core", unsendable)]
 pub struct PyController {
@@ -475,13 +474,15 @@ impl PyController {
                 step.subtask.closest.iter().flatten().copied().collect(),
             )
             .map_err(shape)?;
+            // Copies into arrays numpy owns: cheaper for a step's few numbers
+            // than handing over each Vec with an owner object of its own.
             Ok((
-                step.tau.into_pyarray(py),
-                step.tau_subtask.into_pyarray(py),
-                step.tau_task.into_pyarray(py),
-                state.into_pyarray(py),
-                table.into_pyarray(py),
-                closest.into_pyarray(py),
+                PyArray1::from_slice(py, &step.tau),
+                PyArray1::from_slice(py, &step.tau_subtask),
+                PyArray1::from_slice(py, &step.tau_task),
+                PyArray1::from_slice(py, &state),
+                PyArray2::from_array(py, &table),
+                PyArray3::from_array(py, &closest),
             ))
         })
     }
