@@ -93,3 +93,76 @@ def test_chain_motion_rejects_bad_states():
         core.motion(q, np.zeros((2, 7)))
     with pytest.raises(ValueError, match="q must be finite"):
         core.positions(q[1])
+
+
+@pytest.mark.parametrize("name", ("puma560", "panda", "ur5", "every joint type"))
+def test_chain_jacobian_and_tool_bias_match_pinocchio_1e_12(name):
+    """ChainKinematics.jacobian (the controller's step): the world-frame joint
+    Jacobian against computeJointJacobians' data.J and J̇q̇ of the tool point
+    against getFrameClassicalAcceleration at q̈ = 0 (LOCAL_WORLD_ALIGNED)."""
+    if name == "every joint type":
+        robot = robots.Robot(every_joint_type(), "tip", tool_offset=[0.05, 0.0, 0.1])
+    else:
+        robot = robots.load(name)
+    ctrl = DangerFieldController(robot)  # its model has a frame at the tool point
+    model, data, frame = ctrl.model, ctrl.model.createData(), ctrl.tool_frame
+    core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
+    on_path = np.zeros(robot.nv, dtype=bool)
+    for j in model.supports[model.frames[frame].parentJoint][1:]:
+        on_path[model.joints[j].idx_v : model.joints[j].idx_v + model.joints[j].nv] = True
+    rng = np.random.default_rng(2)
+    worst_bias = 0.0
+    for _ in range(100):
+        q = pin.integrate(robot.model, robot.q_home, rng.normal(size=robot.nv) * 2.0)
+        dq = rng.normal(size=robot.nv) * 2.0
+        J, bias = core.jacobian(q, dq)
+        pin.forwardKinematics(model, data, q, dq, np.zeros(robot.nv))
+        pin.computeJointJacobians(model, data, q)
+        theirs = pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J[:, on_path], data.J[:, on_path], atol=1e-12, rtol=0)
+        assert not J[:, ~on_path].any()
+        np.testing.assert_allclose(bias, theirs.linear, atol=1e-12, rtol=0)
+        worst_bias = max(worst_bias, float(np.abs(theirs.linear).max()))
+    assert worst_bias > 1.0  # the bias was exercised, not zero by accident
+
+
+def test_step_on_its_own_kinematics_matches_the_step_fed_by_pinocchio():
+    """The controller's step takes the joint Jacobian and J̇q̇ along the chain;
+    fed Pinocchio's instead (the binding accepts both) the torques agree to 1e-12."""
+    from dangerfield.obstacles import Obstacles
+
+    robot = robots.load("panda")
+    rng = np.random.default_rng(4)
+    obstacles = Obstacles.spheres(
+        [[0.4, 0.2, 0.5], [0.3, -0.3, 0.6]], 0.05, v=[[-0.3, 0, 0], [0, 0.2, 0]]
+    )
+    kw = dict(thresholds=5.0, k_F=0.3, switch="ramp", posture_gain=2.0)
+    ours, fed = DangerFieldController(robot, **kw), DangerFieldController(robot, **kw)
+    model, data = fed.model, fed.data
+    for _ in range(30):
+        q = robot.q_home + 0.3 * rng.normal(size=robot.nq)
+        dq = rng.normal(size=robot.nv)
+        tau = ours.torque(q, dq, obstacles)
+        M = pin.crba(model, data, q)
+        nle = pin.nonLinearEffects(model, data, q, dq)
+        pin.forwardKinematics(model, data, q, dq, np.zeros(robot.nv))
+        bias = pin.getFrameClassicalAcceleration(
+            model, data, fed.tool_frame, pin.LOCAL_WORLD_ALIGNED
+        )
+        pin.computeJointJacobians(model, data)
+        posture = pin.difference(model, fed.q_rest, q)
+        out = fed._core.step(
+            q,
+            dq,
+            M,
+            nle,
+            data.J,
+            bias.linear.copy(),
+            posture,
+            obstacles.rows,
+            None,
+            None,
+            None,
+            None,
+        )
+        np.testing.assert_allclose(tau, out[0], atol=1e-12 * max(1.0, np.abs(tau).max()), rtol=0)

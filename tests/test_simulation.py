@@ -537,3 +537,40 @@ def test_sigint_is_held_while_a_set_is_swapped_in(runs, tmp_path, monkeypatch):
     assert sent
     assert json.loads((out / "summary.json").read_text())["scenario"] == "crossing"
     assert (out / "timeseries_paper.csv").exists()
+
+
+def test_the_integrator_adds_exactly_where_pinocchio_does():
+    """The loop's q ⊕ v: a plain sum for nq = nv (every joint type with a
+    vector-space configuration), bit for bit Pinocchio's integrate; the
+    Lie-group step for the others (here a spherical joint's quaternion)."""
+    import pinocchio as pin
+
+    from dangerfield.simulation import _integrator
+
+    rng = np.random.default_rng(5)
+    vector_space = pin.Model()
+    parent = 0
+    for i, j in enumerate(
+        [
+            pin.JointModelRX(),
+            pin.JointModelPY(),
+            pin.JointModelSphericalZYX(),
+            pin.JointModelUniversal(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+            pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
+            pin.JointModelTranslation(),
+        ]
+    ):
+        parent = vector_space.addJoint(parent, j, pin.SE3.Random(), f"j{i}")
+    models = [robots.load(n).model for n in ("puma560", "panda", "ur5")] + [vector_space]
+    for model in models:
+        assert model.nq == model.nv
+        step = _integrator(model)
+        for _ in range(20):
+            q = rng.normal(size=model.nq) * 3
+            v = rng.normal(size=model.nv) * 1e-3
+            np.testing.assert_array_equal(step(q, v), pin.integrate(model, q, v))
+    curved = pin.Model()
+    curved.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    q, v = pin.neutral(curved), np.array([0.3, -0.2, 0.1])
+    np.testing.assert_array_equal(_integrator(curved)(q, v), pin.integrate(curved, q, v))
+    assert np.linalg.norm(_integrator(curved)(q, v)) == pytest.approx(1.0)

@@ -124,14 +124,14 @@ it advances).
 
 Cost
 ----
-One :meth:`~DangerFieldController.torque` call runs Pinocchio's ``crba``,
-``nonLinearEffects``, ``forwardKinematics`` with ``q̈ = 0`` (for J̇q̇) and
-``computeJointJacobians`` on its result (and ``difference`` with a posture
-gain), evaluates the trajectory, and makes one call of the Rust core
-(``_core.Controller.step``, rust/src/control.rs), which does the rest: the
-chain points from q (its own forward kinematics along the chain's joints,
-rust/src/kinematics.rs, checked against Pinocchio's), the tool Jacobian from
-the joint Jacobian, M factored once (Cholesky) instead of M⁻¹, the danger
+One :meth:`~DangerFieldController.torque` call runs Pinocchio's ``crba`` and
+``nonLinearEffects`` (and ``difference`` with a posture gain), evaluates the
+trajectory, and makes one call of the Rust core (``_core.Controller.step``,
+rust/src/control.rs), which does the rest: the chain points, the joint
+Jacobian and the tool point's J̇q̇ from q and q̇ (its own kinematics along the
+chain's joints, rust/src/kinematics.rs, checked against Pinocchio's
+``forwardKinematics``, ``computeJointJacobians`` and
+``getFrameClassicalAcceleration``), M factored once (Cholesky) instead of M⁻¹, the danger
 subtask, the switch and its filter, speed scaling and the clock, and the law
 (18) (``benches/test_bench_control.py``). The controller owns a copy of the
 robot's model (with a frame added at the tool point), its own
@@ -459,8 +459,6 @@ class DangerFieldController:
         self.nq, self.nv = robot.nq, robot.nv
         self.n_links = robot.n_segments
 
-        self._zeros = np.zeros(self.nv)
-        self._zeros.setflags(write=False)
         self._no_rows = np.zeros((0, 13))
         self._no_rows.setflags(write=False)
         self._kinematics = robot.chain_description()
@@ -723,20 +721,17 @@ class DangerFieldController:
             if not (0.0 <= s <= 1.0):
                 raise ValueError(f"speed_scale must be in [0, 1], got {speed_scale!r}")
             speed_scale = s
-        # Pinocchio: M, b + g, the kinematics with q̈ = 0 (for J̇q̇) and the
-        # world-frame joint Jacobians; everything after is one Rust call.
+        # Pinocchio: M and b + g; everything after is one Rust call (which
+        # takes the joint Jacobian and J̇q̇ along the chain itself).
         model, data = self.model, self.data
         M = pin.crba(model, data, q)
         nle = pin.nonLinearEffects(model, data, q, dq)
-        pin.forwardKinematics(model, data, q, dq, self._zeros)
-        bias = pin.getFrameClassicalAcceleration(model, data, self.tool_frame, _LWA).linear
-        pin.computeJointJacobians(model, data)
         posture = pin.difference(model, self.q_rest, q) if self.posture_gain else None
         path = None
         if self.trajectory is not None:  # sampled at the clock the last step left
             path = self.trajectory.sample(float(self._out[3][_CLOCK]))
         out = self._core.step(
-            q, dq, M, nle, data.J, bias, posture, rows, point, path, dt, speed_scale
+            q, dq, M, nle, None, None, posture, rows, point, path, dt, speed_scale
         )
         self._out = out
         return out[0]

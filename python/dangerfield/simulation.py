@@ -9,8 +9,9 @@ Integration
 -----------
 Forward dynamics by Pinocchio's ABA (``pin.aba``) with a fixed step ``dt``
 (1 ms) and semi-implicit (symplectic) Euler: ``q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ``,
-``qₖ₊₁ = qₖ ⊕ dt q̇ₖ₊₁`` (``pin.integrate``). The torque is held over the step
-(zero-order hold, as a 1 kHz digital controller would). The controller is
+``qₖ₊₁ = qₖ ⊕ dt q̇ₖ₊₁`` (``pin.integrate``; a plain sum where nq = nv).
+The torque is held over the step (zero-order hold, as a 1 kHz digital
+controller would). The controller is
 called through its public :meth:`~dangerfield.DangerFieldController.torque`
 with the obstacles of each step. The state is checked every step: if it stops
 being finite, or the controller fails, :class:`SimulationDivergedError` names
@@ -224,6 +225,14 @@ def summarize(result: SimulationResult) -> Dict[str, Any]:
 # the loop
 
 
+def _integrator(model: pin.Model):
+    """q ⊕ v: ``pin.integrate``, or q + v where every joint's configuration
+    space is a vector space (nq = nv: Pinocchio then adds, to the same bits)."""
+    if model.nq == model.nv:
+        return np.add
+    return lambda q, v: pin.integrate(model, q, v)
+
+
 def _run(
     name: str,
     robot: "_robots.Robot",
@@ -243,7 +252,7 @@ def _run(
     N = len(steps[0])
     q, dq = q0.copy(), np.zeros(robot.nv)
     torque = controller.torque
-    aba, integrate = pin.aba, pin.integrate
+    aba, integrate = pin.aba, _integrator(model)
     qs, dqs, taus, states, tables = [], [], [], [], []
     step_every = 100
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
@@ -273,7 +282,7 @@ def _run(
             if k == K:
                 break
             dq = dq + dt * aba(model, data, q, dq, tau)
-            q = integrate(model, q, dq * dt)
+            q = integrate(q, dq * dt)
             if bar is not None and (k + 1) % step_every == 0:
                 bar.update(step_every)
     if bar is not None:

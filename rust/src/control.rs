@@ -109,10 +109,11 @@ pub struct Dynamics<'a> {
     pub mass: &'a [f64],
     /// b + g, (nv,).
     pub nle: &'a [f64],
-    /// The world-frame joint Jacobian, column-major (6, nv): Pinocchio's data.J.
-    pub joint_jacobian: &'a [f64],
-    /// J̇q̇ of the tool point (world-aligned), at q̈ = 0.
-    pub tool_bias: V3,
+    /// The world-frame joint Jacobian, column-major (6, nv) (Pinocchio's
+    /// data.J), and J̇q̇ of the tool point (world-aligned, at q̈ = 0); None:
+    /// the step computes both along the chain ([`kinematics::Chain::jacobian`]).
+    pub joint_jacobian: Option<&'a [f64]>,
+    pub tool_bias: Option<V3>,
     /// q ⊖ q_rest, (nv,), where a posture gain is set.
     pub posture_error: Option<&'a [f64]>,
 }
@@ -253,7 +254,7 @@ impl Controller {
                 self.robot.nq
             ));
         }
-        if dyn_.mass.len() != nv * nv || dyn_.joint_jacobian.len() != 6 * nv {
+        if dyn_.mass.len() != nv * nv || dyn_.joint_jacobian.is_some_and(|j| j.len() != 6 * nv) {
             return err(format!(
                 "mass must be ({nv}, {nv}) and the joint Jacobian (6, {nv})"
             ));
@@ -276,10 +277,21 @@ impl Controller {
         };
 
         // The chain, the joint Jacobian's columns, the tool point and its Jacobian.
-        self.robot.chain.positions(dyn_.q, &mut self.points);
-        for (c, col) in self.columns.iter_mut().enumerate() {
-            col.copy_from_slice(&dyn_.joint_jacobian[6 * c..6 * c + 6]);
-        }
+        let tool_bias = match (dyn_.joint_jacobian, dyn_.tool_bias) {
+            (Some(jac), Some(bias)) => {
+                self.robot.chain.positions(dyn_.q, &mut self.points);
+                for (c, col) in self.columns.iter_mut().enumerate() {
+                    col.copy_from_slice(&jac[6 * c..6 * c + 6]);
+                }
+                bias
+            }
+            (None, None) => {
+                self.robot
+                    .chain
+                    .jacobian(dyn_.q, dyn_.dq, &mut self.points, &mut self.columns)
+            }
+            _ => return err("give both the joint Jacobian and the tool bias, or neither".into()),
+        };
         let p = self.points.len();
         let x = self.points[p - 1];
         let tool_support = &self.robot.point_support[(p - 1) * nv..p * nv];
@@ -454,7 +466,7 @@ impl Controller {
         }
         let kp = Vector3::from(set.kp);
         let kd = Vector3::from(set.kd);
-        let bias = Vector3::from(dyn_.tool_bias);
+        let bias = Vector3::from(tool_bias);
         let w0 = match (vd, ad) {
             (Some(vd), Some(ad)) => {
                 kp.component_mul(&err_v) + kd.component_mul(&(vd - xdot)) + ad - bias

@@ -83,6 +83,36 @@ impl Joint {
         }
     }
 
+    /// The part of the joint's angular acceleration (world frame) at q̈ = 0
+    /// that its own motion subspace's change with q adds: ṡ(q, q̇) v with
+    /// s the map from v to the angular velocity in the frame `pre`, zero
+    /// where that map is constant (revolute, continuous, spherical).
+    fn subspace_rate(&self, q: &[f64], v: &[f64], pre: &Rot) -> V3 {
+        match *self {
+            Joint::Revolute { .. } | Joint::RevoluteUnbounded { .. } | Joint::Spherical => [0.0; 3],
+            Joint::SphericalZyx => {
+                // local = v₀ e_z + v₁ Rz e_y + v₂ Rz Ry e_x; Rz turns at v₀ e_z
+                // and Rz Ry at v₀ e_z + v₁ Rz e_y.
+                let z = axis_angle(&[0.0, 0.0, 1.0], q[0].cos(), q[0].sin());
+                let zy = mul(&z, &axis_angle(&[0.0, 1.0, 0.0], q[1].cos(), q[1].sin()));
+                let z_ey = [z[0][1], z[1][1], z[2][1]];
+                let zy_ex = [zy[0][0], zy[1][0], zy[2][0]];
+                let spin_z = [0.0, 0.0, v[0]];
+                let local = add(
+                    &scale(&cross(&spin_z, &z_ey), v[1]),
+                    &scale(&cross(&axpy(&spin_z, v[1], &z_ey), &zy_ex), v[2]),
+                );
+                apply(pre, &local)
+            }
+            Joint::Universal { axis1, axis2 } => {
+                // local = v₀ a₁ + v₁ R₁ a₂; R₁ turns at v₀ a₁.
+                let r1 = axis_angle(&axis1, q[0].cos(), q[0].sin());
+                let local = scale(&cross(&scale(&axis1, v[0]), &apply(&r1, &axis2)), v[1]);
+                apply(pre, &local)
+            }
+        }
+    }
+
     fn rotation(&self, q: &[f64]) -> Rot {
         match *self {
             Joint::Revolute { axis } => axis_angle(&axis, q[0].cos(), q[0].sin()),
@@ -217,6 +247,68 @@ impl Chain {
             }
             *point = add(&t, &apply(&r, local));
         }
+    }
+
+    /// The chain points at q, into `pos`; the world-frame joint Jacobian of
+    /// the path's velocity entries into `columns` (one per entry of q̇,
+    /// `[linear; angular]` of the twist about the world origin, as
+    /// Pinocchio's `data.J` after `computeJointJacobians`; entries off the
+    /// path get zeros, they move no chain point); and, returned, J̇q̇ of the
+    /// last chain point (the tool point): its classical acceleration at
+    /// velocity v and q̈ = 0, world frame.
+    ///
+    /// Along the path, with ω, α the body's angular velocity and
+    /// acceleration at q̈ = 0 and o, ȯ, ö its origin's motion, a joint at
+    /// d = R tⱼ from the parent's origin gives ö' = ö + α × d + ω × (ω × d),
+    /// ω' = ω + wⱼ and α' = α + ω × wⱼ + ṡⱼ with wⱼ the angular velocity it
+    /// adds and ṡⱼ its [`Joint::subspace_rate`] (docs/derivation.md §12).
+    pub fn jacobian(&self, q: &[f64], v: &[f64], pos: &mut [V3], columns: &mut [[f64; 6]]) -> V3 {
+        const ZERO: V3 = [0.0; 3];
+        for c in columns.iter_mut() {
+            *c = [0.0; 6];
+        }
+        let mut r = IDENTITY;
+        let (mut t, mut acc) = (ZERO, ZERO);
+        let (mut omega, mut alpha) = (ZERO, ZERO);
+        let mut depth = 0;
+        let mut bias = ZERO;
+        for (point, (d, local)) in pos.iter_mut().zip(&self.points) {
+            while depth < *d {
+                let j = &self.path[depth];
+                let step = apply(&r, &j.translation);
+                acc = add(
+                    &add(&acc, &cross(&alpha, &step)),
+                    &cross(&omega, &cross(&omega, &step)),
+                );
+                t = add(&t, &step);
+                let pre = mul(&r, &j.rotation);
+                let qj = &q[j.idx_q..];
+                r = mul(&pre, &j.joint.rotation(qj));
+                let mut unit = [0.0; 3];
+                for k in 0..j.joint.nv() {
+                    unit[k] = 1.0;
+                    let w = j.joint.angular_velocity(qj, &unit, &pre, &r);
+                    unit[k] = 0.0;
+                    let lin = cross(&t, &w);
+                    columns[j.idx_v + k] = [lin[0], lin[1], lin[2], w[0], w[1], w[2]];
+                }
+                let vj = &v[j.idx_v..];
+                let w = j.joint.angular_velocity(qj, vj, &pre, &r);
+                alpha = add(
+                    &add(&alpha, &cross(&omega, &w)),
+                    &j.joint.subspace_rate(qj, vj, &pre),
+                );
+                omega = add(&omega, &w);
+                depth += 1;
+            }
+            *point = add(&t, &apply(&r, local));
+            let arm = sub(point, &t);
+            bias = add(
+                &add(&acc, &cross(&alpha, &arm)),
+                &cross(&omega, &cross(&omega, &arm)),
+            );
+        }
+        bias
     }
 
     /// The world positions of the chain points at q and their velocities at

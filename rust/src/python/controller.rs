@@ -133,6 +133,9 @@ fn chain_of(
     Ok(kinematics::Chain { path, points })
 }
 
+/// The joint Jacobian (6, nv) and the tool point's J̇q̇ (3,).
+type JacobianBias<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// Positions and velocities, (K, P, 3) each.
 type Motion<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 
@@ -191,6 +194,29 @@ impl PyChainKinematics {
             let mut pos = vec![[0.0; 3]; self.chain.points.len()];
             self.chain.positions(&q, &mut pos);
             super::rows_array(py, pos.into_iter())
+        })
+    }
+
+    /// The world-frame joint Jacobian (6, nv) of the path's velocity
+    /// entries (Pinocchio's ``data.J``; zero columns off the path) and J̇q̇
+    /// of the tool point (3,) at q (nq,) and q̇ (nv,).
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: Bound<'py, PyArray1<f64>>,
+        dq: Bound<'py, PyArray1<f64>>,
+    ) -> PyResult<JacobianBias<'py>> {
+        guarded("ChainKinematics.jacobian", || {
+            let q = vector(&q, self.nq, "q")?;
+            let dq = vector(&dq, self.nv, "dq")?;
+            let mut pos = vec![[0.0; 3]; self.chain.points.len()];
+            let mut columns = vec![[0.0; 6]; self.nv];
+            let bias = self.chain.jacobian(&q, &dq, &mut pos, &mut columns);
+            let jac = numpy::ndarray::Array2::from_shape_fn((6, self.nv), |(r, c)| columns[c][r]);
+            Ok((
+                PyArray2::from_array(py, &jac),
+                PyArray1::from_slice(py, &bias),
+            ))
         })
     }
 
@@ -390,8 +416,8 @@ impl PyController {
         dq: Bound<'py, PyArray1<f64>>,
         mass: Bound<'py, PyArray2<f64>>,
         nle: Bound<'py, PyArray1<f64>>,
-        joint_jacobian: Bound<'py, PyArray2<f64>>,
-        tool_bias: Bound<'py, PyArray1<f64>>,
+        joint_jacobian: Option<Bound<'py, PyArray2<f64>>>,
+        tool_bias: Option<Bound<'py, PyArray1<f64>>>,
         posture_error: Option<Bound<'py, PyArray1<f64>>>,
         obstacles: Bound<'py, PyArray2<f64>>,
         point: Option<Bound<'py, PyArray1<f64>>>,
@@ -405,14 +431,18 @@ impl PyController {
             let dqv = vector(&dq, nv, "dq")?;
             let mass = matrix(&mass, nv, nv, "mass")?;
             let nle = vector(&nle, nv, "nle")?;
-            let jac = matrix(&joint_jacobian, 6, nv, "joint_jacobian")?;
             // Column by column, as Dynamics takes it.
-            let mut jcols = Vec::with_capacity(6 * nv);
-            for c in 0..nv {
-                for r in 0..6 {
-                    jcols.push(jac[r * nv + c]);
-                }
-            }
+            let jcols = joint_jacobian
+                .as_ref()
+                .map(|j| -> PyResult<Vec<f64>> {
+                    let jac = matrix(j, 6, nv, "joint_jacobian")?;
+                    Ok((0..6 * nv).map(|i| jac[(i % 6) * nv + i / 6]).collect())
+                })
+                .transpose()?;
+            let bias = tool_bias
+                .as_ref()
+                .map(|b| vec3(b, "tool_bias"))
+                .transpose()?;
             let posture = posture_error
                 .as_ref()
                 .map(|p| vector(p, nv, "posture_error"))
@@ -428,8 +458,8 @@ impl PyController {
                 dq: &dqv,
                 mass: &mass,
                 nle: &nle,
-                joint_jacobian: &jcols,
-                tool_bias: vec3(&tool_bias, "tool_bias")?,
+                joint_jacobian: jcols.as_deref(),
+                tool_bias: bias,
                 posture_error: posture.as_deref(),
             };
             let step = self
