@@ -28,7 +28,7 @@ from dangerfield.trajectory import stroke  # noqa: E402
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def best(f, number=5000, repeat=7):
+def best(f, number=2000, repeat=25):
     return min(timeit.repeat(f, number=number, repeat=repeat)) / number * 1e6
 
 
@@ -99,19 +99,15 @@ def main() -> None:
 def split(ctrl, obs, q, dq):
     """(torque(), its Pinocchio calls, its trajectory sample, its Rust call), µs."""
     m, d = ctrl.model, ctrl.data
-    zeros = np.zeros(ctrl.nv)
     ctrl.torque(q, dq, obs)
 
     def pinocchio():
         M = pin.crba(m, d, q)
         nle = pin.nonLinearEffects(m, d, q, dq)
-        pin.forwardKinematics(m, d, q, dq, zeros)
-        bias = pin.getFrameClassicalAcceleration(m, d, ctrl.tool_frame, LWA).linear
-        pin.computeJointJacobians(m, d)
         post = pin.difference(m, ctrl.q_rest, q) if ctrl.posture_gain else None
-        return M, nle, bias, post
+        return M, nle, post
 
-    M, nle, bias, post = pinocchio()
+    M, nle, post = pinocchio()
     traj = ctrl.trajectory
     path = None if traj is None else traj.sample(0.5)
     step = ctrl._core.step  # the one Rust call, alone
@@ -119,7 +115,7 @@ def split(ctrl, obs, q, dq):
     t_total = best(lambda: ctrl.torque(q, dq, obs))
     t_pin = best(pinocchio)
     t_traj = 0.0 if traj is None else best(lambda: traj.sample(0.5))
-    t_step = best(lambda: step(q, dq, M, nle, d.J, bias, post, rows, None, path, 1e-3, None))
+    t_step = best(lambda: step(q, dq, M, nle, None, None, post, rows, None, path, 1e-3, None))
     return t_total, t_pin, t_traj, t_step
 
 

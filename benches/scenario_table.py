@@ -36,9 +36,9 @@ def main() -> None:
     print()
     print(
         "| crossing | controller | max danger | kinetic share at peak | m crossings of 0.5 "
-        "| least s | min distance | task delay | final offset | max torque step |"
+        "| least s | max tool error | min distance | task delay | final offset | max torque step |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for robot in ("puma560", "panda"):
         s = simulate("crossing", robot).summary
         for name in ("baseline", "paper", "speed_scaling"):

@@ -272,8 +272,11 @@ type StepArrays<'py> = (
     Bound<'py, PyArray3<f64>>,
 );
 
-/// The controller's state and arithmetic (see rust/src/control.rs); one per thread.
-#[pyclass(name = "Controller", module = "dangerfield._core", unsendable)]
+/// The controller's state and arithmetic (see rust/src/control.rs). It may
+/// move between threads (a simulation's runs go on threads of their own);
+/// two threads stepping one controller at once get pyo3's borrow error, as
+/// its state is one control loop's.
+#[pyclass(name = "Controller", module = "dangerfield._core")]
 pub struct PyController {
     inner: Controller,
 }
@@ -462,9 +465,10 @@ impl PyController {
                 tool_bias: bias,
                 posture_error: posture.as_deref(),
             };
-            let step = self
-                .inner
-                .step(&dyn_, &obs, target, dt, speed_scale)
+            // Without the GIL: simulations run their controllers on threads.
+            let inner = &mut self.inner;
+            let step = py
+                .detach(|| inner.step(&dyn_, &obs, target, dt, speed_scale))
                 .map_err(|e| PyValueError::new_err(e.0))?;
             let n = obs.len();
             let l = self.inner.robot.link_radii.len();
