@@ -11,10 +11,10 @@ Groups:
   obstacles at rest on a fixed target, and with a three-capsule human arm
   moving, a trajectory and speed scaling. The ratio of the means is the
   controller's cost in bare passes.
-* ``simulation`` — one 5 s, 1 kHz run of the Panda "circle" scenario with
-  danger field control (controller + ABA + semi-implicit Euler; no plots, no
-  baseline run), and the whole 10 s "crossing" scenario for the Panda (its
-  three controllers, no plots). Faster than real time by simulated time / mean.
+* ``simulation`` — the 5 s, 1 kHz Panda "circle" scenario with danger field
+  control and its baseline (two runs: controller + ABA + semi-implicit Euler;
+  no plots), and the whole 10 s "crossing" scenario for the Panda (its three
+  controllers, no plots). Faster than real time by simulated time / time.
 
 Every benchmark records ``extra_info``: case, implementation.
 """

@@ -585,3 +585,32 @@ def test_subtask_torque_adds_no_tool_acceleration_with_m_1_1e_10(loaded, name):
         acc = tm.J @ np.linalg.solve(tm.M, diff)
         free = tm.J @ np.linalg.solve(tm.M, on.last_tau_subtask)
         assert np.abs(acc).max() < 1e-10 * np.abs(free).max()
+
+
+def test_a_controller_built_on_one_thread_steps_on_another():
+    """The Rust controller is not tied to the thread that built it: a control
+    loop's own thread steps it (and drops it) with the torques of the main
+    thread's twin."""
+    import threading
+
+    robot = robots.load("panda")
+    rng = np.random.default_rng(8)
+    obstacles = Obstacles.spheres([[0.4, 0.2, 0.5]], 0.05, v=[[-0.3, 0.0, 0.0]])
+    states_ = [(robot.q_home + 0.2 * rng.normal(size=7), rng.normal(size=7)) for _ in range(20)]
+    here = DangerFieldController(robot, thresholds=5.0, k_F=0.3)
+    there = [DangerFieldController(robot, thresholds=5.0, k_F=0.3)]
+    out, errors = [], []
+
+    def loop():
+        try:
+            out.extend(there[0].torque(q, dq, obstacles) for q, dq in states_)
+            there.clear()  # the last reference: dropped on this thread
+        except BaseException as exc:  # noqa: BLE001 (reported below)
+            errors.append(exc)
+
+    worker = threading.Thread(target=loop)
+    worker.start()
+    worker.join()
+    assert not errors and not there
+    for (q, dq), tau in zip(states_, out):
+        np.testing.assert_array_equal(here.torque(q, dq, obstacles), tau)

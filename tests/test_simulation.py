@@ -460,11 +460,8 @@ def test_ctrl_c_during_simulate_leaves_nothing_and_exits_130(tmp_path):
         signal.signal(signal.SIGINT, signal.default_int_handler)
         from dangerfield import cli, simulation
         real = simulation._run
-        sent = []
-        def run(*a, **k):  # one Ctrl-C, 0.3 s into the first run (they go on threads)
-            if not sent:
-                sent.append(threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)))
-                sent[0].start()
+        def run(*a, **k):
+            threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
             return real(*a, **k)
         simulation._run = run
         sys.exit(cli.main(["simulate", "crossing", "--robot", "panda", "--out", {str(out)!r},
@@ -577,46 +574,3 @@ def test_the_integrator_adds_exactly_where_pinocchio_does():
     q, v = pin.neutral(curved), np.array([0.3, -0.2, 0.1])
     np.testing.assert_array_equal(_integrator(curved)(q, v), pin.integrate(curved, q, v))
     assert np.linalg.norm(_integrator(curved)(q, v)) == pytest.approx(1.0)
-
-
-def test_runs_on_threads_give_the_bits_of_runs_one_after_the_other():
-    """simulate's runs go on threads (the Rust step releases the GIL): the
-    same arrays, bit for bit, as with threads=1."""
-    kw = dict(duration=0.6, progress=False)
-    one = simulate("crossing", "panda", threads=1, **kw)
-    many = simulate("crossing", "panda", threads=3, **kw)
-    assert list(one.runs) == list(many.runs)
-    assert set(one.runs) == {"baseline", "paper", "speed_scaling"}
-    for name in one.runs:
-        a, b = one.runs[name], many.runs[name]
-        for key in ("q", "dq", "tau", "m", "s", "points", "static", "kinetic", "danger"):
-            np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=f"{name}.{key}")
-    assert one.summary == many.summary
-    for bad in (0, -1, 1.5, True, "2"):
-        with pytest.raises(ValueError, match="threads must be a whole number >= 1"):
-            simulate("line", "puma560", duration=0.01, threads=bad)
-
-
-def test_a_run_failing_on_its_thread_stops_the_others_and_raises():
-    """One run failing (its divergence injected) while the baseline runs fine
-    on the other thread: the failure is raised, and the baseline is stopped,
-    not waited out."""
-    from dangerfield import simulation
-
-    real = simulation._run
-    finished = []
-
-    def run(name, *a, **k):
-        if name == "paper":
-            raise SimulationDivergedError(f"{name}: the simulation diverged (injected)", 3, 0.003)
-        out = real(name, *a, **k)
-        finished.append(name)
-        return out
-
-    simulation._run = run
-    try:
-        with pytest.raises(SimulationDivergedError, match=r"^paper: the simulation diverged"):
-            simulate("crossing", "panda", threads=2, duration=60.0, runs=("paper",))
-    finally:
-        simulation._run = real
-    assert finished == []  # the baseline's 60,000 steps were cut short

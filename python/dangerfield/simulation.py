@@ -15,9 +15,7 @@ controller would). The controller is
 called through its public :meth:`~dangerfield.DangerFieldController.torque`
 with the obstacles of each step. The state is checked every step: if it stops
 being finite, or the controller fails, :class:`SimulationDivergedError` names
-the step and the time. A scenario's runs go on threads of their own (the Rust
-part of a controller step releases the GIL), with the same results as one
-after the other.
+the step and the time.
 
 What a run records
 ------------------
@@ -34,8 +32,6 @@ from __future__ import annotations
 import math
 import os
 import sys
-import threading
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any, Dict, Optional, Union
 
@@ -229,37 +225,6 @@ def summarize(result: SimulationResult) -> Dict[str, Any]:
 # the loop
 
 
-class _Stopped(Exception):
-    """A run ended early because another one failed or the caller was interrupted."""
-
-
-def _run_all(names, make_run, threads: int) -> Dict[str, Run]:
-    """The runs, in ``names`` order: on up to ``threads`` threads at once.
-
-    The Rust part of each controller step runs without the GIL, so the runs'
-    steps overlap (each run is deterministic and alone with its controller,
-    model data and state: the results are the same bits whatever the number
-    of threads). The first failure, or an interrupt of the caller, stops the
-    other runs within 100 steps and is raised."""
-    if threads <= 1 or len(names) <= 1:
-        return {name: make_run(name, None) for name in names}
-    stop = threading.Event()
-    pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="dangerfield-run")
-    try:
-        futures = {name: pool.submit(make_run, name, stop) for name in names}
-        try:
-            for f in as_completed(futures.values()):
-                if f.exception() is not None and not isinstance(f.exception(), _Stopped):
-                    stop.set()
-                    raise f.exception()
-        except BaseException:
-            stop.set()
-            raise
-        return {name: f.result() for name, f in futures.items()}
-    finally:
-        pool.shutdown(wait=True)
-
-
 def _integrator(model: pin.Model):
     """q ⊕ v: ``pin.integrate``, or q + v where every joint's configuration
     space is a vector space (nq = nv: Pinocchio then adds, to the same bits)."""
@@ -278,10 +243,8 @@ def _run(
     steps: list,
     dt: float,
     bar=None,
-    stop: Optional[threading.Event] = None,
 ) -> Run:
-    """One run: controller in the loop, ABA, semi-implicit Euler. ``stop``
-    set (by another run's failure or an interrupt) ends it early."""
+    """One run: controller in the loop, ABA, semi-implicit Euler."""
     controller = DangerFieldController(robot, dt=dt, trajectory=trajectory, **controller_kw)
     model = robot.model
     data = model.createData()
@@ -320,11 +283,8 @@ def _run(
                 break
             dq = dq + dt * aba(model, data, q, dq, tau)
             q = integrate(q, dq * dt)
-            if (k + 1) % step_every == 0:
-                if stop is not None and stop.is_set():
-                    raise _Stopped()
-                if bar is not None:
-                    bar.update(step_every)
+            if bar is not None and (k + 1) % step_every == 0:
+                bar.update(step_every)
     if bar is not None:
         bar.update(K - (K // step_every) * step_every)
     state = np.array(states)  # (K+1, 11)
@@ -362,7 +322,6 @@ def simulate(
     progress: bool = False,
     params: Optional[Dict[str, Any]] = None,
     runs: Optional[tuple] = None,
-    threads: Optional[int] = None,
 ) -> SimulationResult:
     """Run a scenario: each of its runs (controllers) on the same robot and obstacles.
 
@@ -383,11 +342,6 @@ def simulate(
     runs : tuple of str, optional
         A subset of the scenario's runs (default all; ``"baseline"`` is
         always included).
-    threads : int, optional
-        How many runs go at once, each on a thread of its own (default: as
-        many as there are runs and CPUs). The results are the same bits for
-        any number. A trajectory callable in ``params`` is then called from
-        those threads.
 
     Raises
     ------
@@ -434,18 +388,11 @@ def simulate(
         bar = tqdm(
             total=len(names) * K, desc=f"{robot.name} {scenario}", unit="step", file=sys.stderr
         )
-    if threads is None:
-        threads = min(len(names), os.cpu_count() or 1)
-    elif not (isinstance(threads, (int, np.integer)) and not isinstance(threads, bool)) or (
-        threads < 1
-    ):
-        raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
-
-    def make_run(name: str, stop) -> Run:
-        return _run(name, robot, controllers[name], trajectory, q0, t, steps, dt, bar, stop)
-
     try:
-        out = _run_all(names, make_run, int(threads))
+        out = {
+            name: _run(name, robot, controllers[name], trajectory, q0, t, steps, dt, bar)
+            for name in names
+        }
     finally:
         if bar is not None:
             bar.close()

@@ -273,7 +273,7 @@ type StepArrays<'py> = (
 );
 
 /// The controller's state and arithmetic (see rust/src/control.rs). It may
-/// move between threads (a simulation's runs go on threads of their own);
+/// be built on one thread and stepped on another (a control loop's own);
 /// two threads stepping one controller at once get pyo3's borrow error, as
 /// its state is one control loop's.
 #[pyclass(name = "Controller", module = "dangerfield._core")]
@@ -465,7 +465,8 @@ impl PyController {
                 tool_bias: bias,
                 posture_error: posture.as_deref(),
             };
-            // Without the GIL: simulations run their controllers on threads.
+            // Without the GIL: the application's other Python threads run
+            // meanwhile (a control loop beside a GUI or a ROS node).
             let inner = &mut self.inner;
             let step = py
                 .detach(|| inner.step(&dyn_, &obs, target, dt, speed_scale))
