@@ -577,3 +577,38 @@ def test_the_danger_vector_of_a_huge_field_keeps_its_direction(k1):
     unit = df.danger_vector(p, *link, k1=1.0, k2=0.0)
     unit = unit / np.linalg.norm(unit)
     np.testing.assert_allclose(d / v[:, None], unit, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("n_points, n_links", [(1, 1), (1, 7), (20, 1), (20, 7)])
+def test_k2_zero_ignores_speeds_that_overflow(n_points, n_links):
+    """With k2 = 0 there are no kinetic terms: speeds of 1.7e308 m/s (where
+    I2 overflows, and 0·inf would be NaN) give the static field, the bits of
+    the same links at rest, on every path (the scalar kernel, points in
+    lanes, links in lanes) and for the value, the gradient and the parts."""
+    rng = np.random.default_rng(11)
+    r_a = rng.normal(size=(n_links, 3))
+    r_b = r_a + rng.normal(size=(n_links, 3))
+    fast = np.full((n_links, 3), 1.7e308) * rng.choice([-1.0, 1.0], size=(n_links, 3))
+    still = np.zeros((n_links, 3))
+    pts = rng.normal(size=(n_points, 3)) * 2.0
+    kw = dict(k1=1.3, k2=0.0, gamma=2.0)
+    v_fast = df.cumulative_field(pts, r_a, fast, r_b, -fast, **kw)
+    v_still = df.cumulative_field(pts, r_a, still, r_b, still, **kw)
+    assert np.all(np.isfinite(v_fast)) and np.all(v_fast > 0)
+    np.testing.assert_array_equal(v_fast, v_still)
+    (gv, g_fast), (_, g_still) = (
+        df.cumulative_field_gradient(pts, r_a, v, r_b, -v, **kw) for v in (fast, still)
+    )
+    np.testing.assert_array_equal(gv, v_still)
+    assert np.all(np.isfinite(g_fast))
+    np.testing.assert_array_equal(g_fast, g_still)
+    static, kinetic = df.field_parts(pts, r_a, fast, r_b, -fast, **kw)
+    np.testing.assert_array_equal(static, v_still)
+    assert np.all(kinetic == 0.0)
+
+
+def test_k2_zero_elementary_field_ignores_an_overflowing_speed():
+    pts = np.array([[0.3, 0.1, -0.2], [1.0, 2.0, 3.0]])
+    rt, vt = np.array([0.0, 0.0, 0.0]), np.array([1.7e308, -1.7e308, 0.0])
+    out = df.elementary_field(pts, rt, vt, k1=2.0, k2=0.0)
+    np.testing.assert_allclose(out, 2.0 / np.linalg.norm(pts, axis=1), rtol=1e-15, atol=0)

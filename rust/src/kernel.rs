@@ -1031,6 +1031,13 @@ pub fn link_field<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> T {
         // The singular point: I3 carries no sign there (see link_integrals).
         return T::cst(f64::INFINITY);
     }
+    if p.k2 == 0.0 {
+        // No kinetic terms, rather than 0·I2: where a speed makes I2 overflow
+        // 0·inf would be NaN. The same bits as the sum below where I2 and
+        // I3 are finite (x + 0 = x), so the vector lanes, which hand a
+        // non-finite value to this function, agree with it.
+        return i1 * p.k1 * w;
+    }
     (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w
 }
 
@@ -1043,6 +1050,9 @@ pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) 
         return f64::INFINITY;
     }
     let rho = rho2.sqrt();
+    if p.k2 == 0.0 {
+        return p.k1 / rho; // (not 0·inf where |v| overflows: see link_field)
+    }
     // |v|(γ + cos φ) = γ|v| + x·v/ρ.
     p.k1 / rho + p.k2 * (p.gamma * norm(vt) + dot(&x, vt) / rho) / rho2
 }

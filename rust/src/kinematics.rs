@@ -261,7 +261,7 @@ impl Chain {
     /// acceleration at q̈ = 0 and o, ȯ, ö its origin's motion, a joint at
     /// d = R tⱼ from the parent's origin gives ö' = ö + α × d + ω × (ω × d),
     /// ω' = ω + wⱼ and α' = α + ω × wⱼ + ṡⱼ with wⱼ the angular velocity it
-    /// adds and ṡⱼ its [`Joint::subspace_rate`] (docs/derivation.md §12).
+    /// adds and ṡⱼ the rate of its motion subspace along q̇ (docs/derivation.md §12).
     pub fn jacobian(&self, q: &[f64], v: &[f64], pos: &mut [V3], columns: &mut [[f64; 6]]) -> V3 {
         const ZERO: V3 = [0.0; 3];
         for c in columns.iter_mut() {

@@ -536,3 +536,57 @@ fn at_rest_and_on_link_conventions() {
     let [a, b, c] = integrals(&m, &[2.0, 0.0, 0.0]);
     assert!(a.is_finite() && b.is_finite() && c.is_finite());
 }
+
+/// With k2 = 0 the field has no kinetic terms: link ends moving at 1.7e308
+/// m/s, where I2 overflows (0·inf would be NaN), give the bits of the same
+/// links at rest, for the value and the gradient, one point or a batch.
+#[test]
+fn k2_zero_ignores_speeds_that_overflow() {
+    let p = Params {
+        k1: 1.3,
+        k2: 0.0,
+        gamma: 2.0,
+        length_weighted: false,
+    };
+    let ends = [
+        ([0.0, 0.0, 0.0], [1.0, 0.2, 0.0]),
+        ([1.0, 0.2, 0.0], [1.1, 0.9, 0.4]),
+        ([1.1, 0.9, 0.4], [0.3, 1.5, 0.6]),
+        ([0.3, 1.5, 0.6], [0.2, 1.6, 1.4]),
+        ([0.2, 1.6, 1.4], [-0.5, 1.0, 1.2]),
+    ];
+    let v = 1.7e308;
+    let fast: Vec<Link> = ends
+        .iter()
+        .map(|&(a, b)| Link::new(a, [v, -v, v], b, [-v, v, 0.0]))
+        .collect();
+    let still: Vec<Link> = ends
+        .iter()
+        .map(|&(a, b)| Link::new(a, [0.0; 3], b, [0.0; 3]))
+        .collect();
+    let points: Vec<[f64; 3]> = (0..40)
+        .map(|i| {
+            let t = i as f64 * 0.37;
+            [t.sin() * 2.0, t.cos() * 1.5, 0.1 * t - 1.0]
+        })
+        .collect();
+    for n in [1, 40] {
+        let pts = &points[..n];
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        batch::field(pts, &fast, &p, &mut a);
+        batch::field(pts, &still, &p, &mut b);
+        assert!(a.iter().all(|x| x.is_finite() && *x > 0.0), "{a:?}");
+        assert_eq!(a, b);
+        let (mut ga, mut gb) = (vec![(0.0, [0.0; 3]); n], vec![(0.0, [0.0; 3]); n]);
+        batch::field_gradient(pts, &fast, &p, &mut ga);
+        batch::field_gradient(pts, &still, &p, &mut gb);
+        assert_eq!(ga, gb);
+        assert!(ga
+            .iter()
+            .all(|(v, g)| v.is_finite() && g.iter().all(|x| x.is_finite())));
+    }
+    for link in &fast {
+        let f: f64 = link_field(link, &points[3], &p);
+        assert!(f.is_finite());
+    }
+}
