@@ -6,9 +6,11 @@
 //!
 //! What it needs of the robot's dynamics at (q, q̇) comes from Pinocchio
 //! (through the Python layer, or from any other source for a Rust control
-//! loop): the joint-space inertia M, the nonlinear effects b + g, the world
-//! frame joint Jacobian and the tool point's bias acceleration J̇q̇. M⁻¹ is
-//! never formed: M is factored once (Cholesky) and solved against Jᵀ.
+//! loop): the joint-space inertia M and the nonlinear effects b + g. The
+//! world-frame joint Jacobian and the tool point's bias acceleration J̇q̇ it
+//! takes along the chain itself ([`kinematics::Chain::jacobian`]), unless
+//! given. M⁻¹ is never formed: M is factored once (Cholesky) and solved
+//! against Jᵀ.
 //!
 //! A [`Controller`] owns its settings, the robot's chain description, its
 //! state (the filter, the speed scale, the clock, the worst points of the last
