@@ -176,42 +176,76 @@ def _link_reference(key, dps):
         ):
             raise ValueError("the field point lies on the link: the integrals diverge")
         splits = split_points(point, r_a, v_a, r_b, v_b)
-        F = _integrands(p, E, v_a, w)
-        results = [mpf(0)] * 12
-        errors = [mpf(0)] * 12
-        for a, b in zip(splits[:-1], splits[1:]):
-            # mpmath.quad's convergence test is absolute (eps/8): scale each
-            # integrand by its magnitude on this sub-interval so that every
-            # piece is integrated to full relative precision.
-            probes = [a + (b - a) * mpf(f) for f in _PROBES]
-            mags = [mpf(0)] * 12
-            for t in probes:
-                vals = F(t)
-                mags = [max(m, abs(x)) for m, x in zip(mags, vals)]
-            for i in range(12):
-                s = mags[i] * (b - a)
-                if s == 0:
-                    s = mpf(1)
-                val, err = mp.quad(lambda t, i=i, s=s: F(t)[i] / s, [a, b], error=True, maxdegree=8)
-                results[i] += val * s
-                errors[i] += err * s
-        I1, I2, I3 = results[0:3]
-        gI1 = tuple(results[3:6])
-        gI2 = tuple(results[6:9])
-        gI3 = tuple(results[9:12])
+        results, errors = _quad_all(_integrands(p, E, v_a, w), splits)
+        return _reference(results, errors, E)
 
-        # quadrature error estimates, relative to the scale each is tested against
-        def _n(g):
-            return mpmath.sqrt(_dot(g, g))
 
-        s23 = max(I2, abs(I3)) or I1
-        sg = max(_n(gI1), _n(gI2), _n(gI3))
-        scales = [I1, s23, s23] + [sg] * 9
-        qerr = max(
-            (e / s if s > 0 else (mpf(0) if e == 0 else mpmath.inf)) for e, s in zip(errors, scales)
-        )
-        length = mpmath.sqrt(_dot(E, E))
-        return LinkReference(I1, I2, I3, gI1, gI2, gI3, length, qerr)
+def _quad_all(F, splits):
+    """The twelve integrals of F over [splits[0], splits[-1]], piece by piece."""
+    results = [mpf(0)] * 12
+    errors = [mpf(0)] * 12
+    for a, b in zip(splits[:-1], splits[1:]):
+        # mpmath.quad's convergence test is absolute (eps/8): scale each
+        # integrand by its magnitude on this sub-interval so that every
+        # piece is integrated to full relative precision.
+        probes = [a + (b - a) * mpf(f) for f in _PROBES]
+        mags = [mpf(0)] * 12
+        for t in probes:
+            vals = F(t)
+            mags = [max(m, abs(x)) for m, x in zip(mags, vals)]
+        for i in range(12):
+            s = mags[i] * (b - a)
+            if s == 0:
+                s = mpf(1)
+            val, err = mp.quad(lambda t, i=i, s=s: F(t)[i] / s, [a, b], error=True, maxdegree=8)
+            results[i] += val * s
+            errors[i] += err * s
+    return results, errors
+
+
+def _reference(results, errors, E) -> LinkReference:
+    """The LinkReference of the twelve integrals and their error estimates."""
+    I1, I2, I3 = results[0:3]
+    gI1 = tuple(results[3:6])
+    gI2 = tuple(results[6:9])
+    gI3 = tuple(results[9:12])
+
+    # quadrature error estimates, relative to the scale each is tested against
+    def _n(g):
+        return mpmath.sqrt(_dot(g, g))
+
+    s23 = max(I2, abs(I3)) or I1
+    sg = max(_n(gI1), _n(gI2), _n(gI3))
+    scales = [I1, s23, s23] + [sg] * 9
+    qerr = max(
+        (e / s if s > 0 else (mpf(0) if e == 0 else mpmath.inf)) for e, s in zip(errors, scales)
+    )
+    length = mpmath.sqrt(_dot(E, E))
+    return LinkReference(I1, I2, I3, gI1, gI2, gI3, length, qerr)
+
+
+def near_link_reference(point, r_a, v_a, r_b, v_b, t_star, delta, dps: int = DEFAULT_DPS):
+    """The integrals for a point extremely near a link (1e-30 to 1e-300 link
+    lengths): in the parameter σ = t − t_star, where t_star (exact: 0, 1/2, 1,
+    …) is the parameter of the point's nearest point on the link, so that
+    x = (r − r_a − t_star e) − σ e is formed without cancellation at any dps,
+    cut at ±delta·100^k (delta the distance in units of the parameter) so that
+    each piece sees the near-singularity at a distance comparable to its size."""
+    with mp.workdps(dps):
+        exact = (tuple(mpf(float(c)) for c in k) for k in (point, r_a, v_a, r_b, v_b))
+        point, r_a, v_a, r_b, v_b = exact
+        E, w = _sub(r_b, r_a), _sub(v_b, v_a)
+        ts, d = mpf(t_star), mpf(delta)
+        q = tuple(point[i] - r_a[i] - ts * E[i] for i in range(3))
+        v0 = tuple(v_a[i] + ts * w[i] for i in range(3))
+        lo, hi = -ts, 1 - ts
+        cuts = {lo, hi}
+        c = d
+        while c < 1:
+            cuts.update(x for x in (-c, c) if lo < x < hi)
+            c *= 100
+        results, errors = _quad_all(_integrands(q, E, v0, w), sorted(cuts))
+        return _reference(results, errors, E)
 
 
 @functools.lru_cache(maxsize=4096)

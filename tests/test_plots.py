@@ -429,12 +429,15 @@ def test_an_overflowing_point_field_is_refused_not_drawn(tmp_path, capsys):
     from dangerfield import cli
 
     out = tmp_path / "p.png"
-    rc = cli.main(["plot", "point", "--out", str(out), "--speeds", "1e308", "--resolution", "20"])
+    args = ["plot", "point", "--out", str(out), "--resolution", "20"]
+    # k2 |v| = 1e608: the field overflows on the whole panel.
+    rc = cli.main(args + ["--speeds", "1e308", "--k2", "1e300"])
     err = capsys.readouterr().err
     assert rc == 2 and "the field is not finite on" in err and "too large for a picture" in err
     assert not out.exists() and list(tmp_path.iterdir()) == []
-    # A sane speed draws, and leaves nothing beside the file.
-    assert (
-        cli.main(["plot", "point", "--out", str(out), "--speeds", "1", "--resolution", "20"]) == 0
-    )
+    # 1e308 m/s overflows only near and ahead of the point: drawn, with
+    # ticks up to 1e308; and nothing is left beside the file.
+    assert cli.main(args + ["--speeds", "1e308"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]
+    assert cli.main(args + ["--speeds", "1"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.png"]

@@ -479,12 +479,13 @@ def _draw_field(ax, grid: FieldGrid, levels: NDArray[np.float64], *, lines: bool
 def _nice_ticks(vmin: float, vmax: float) -> List[float]:
     """Round 1-2-5 ticks inside [vmin, vmax] (thinned to at most 8)."""
     lo, hi = math.floor(math.log10(vmin)), math.ceil(math.log10(vmax))
+    # float("me") is inf rather than an OverflowError past 1.8e308.
     for mantissas in ((1, 2, 5), (1, 3), (1,)):
         ticks = [
-            m * 10.0**e
+            t
             for e in range(lo, hi + 1)
             for m in mantissas
-            if vmin * (1 - 1e-9) <= m * 10.0**e <= vmax * (1 + 1e-9)
+            if vmin * (1 - 1e-9) <= (t := float(f"{m}e{e}")) <= vmax * (1 + 1e-9)
         ]
         if len(ticks) <= 8:
             break

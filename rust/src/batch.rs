@@ -10,7 +10,8 @@ use rayon::prelude::*;
 mod simd;
 pub use simd::Isa;
 
-use crate::kernel::{link_field, Link, Params};
+use crate::kernel::{link_field, link_term, sum3_in_range, Link, Params};
+use crate::real::scalbn;
 use crate::real::Dual3;
 
 /// Points per task; batches smaller than a few chunks stay on the calling thread.
@@ -31,29 +32,68 @@ pub fn field_at(r: &[f64; 3], links: &[Link], p: &Params) -> f64 {
 /// The field and its gradient at one point. On a link: (+inf, 0).
 #[inline]
 pub fn field_gradient_at(r: &[f64; 3], links: &[Link], p: &Params) -> (f64, [f64; 3]) {
+    gradient_over(r, links, p)
+}
+
+/// [`gradient_over`] before the gradient is scaled back: (value, g, e),
+/// the gradient g·2^e.
+fn gradient_scaled<'a>(
+    r: &[f64; 3],
+    links: impl IntoIterator<Item = &'a Link>,
+    p: &Params,
+) -> (f64, [f64; 3], i32) {
     let mut v = 0.0;
     let mut g = [0.0; 3];
+    let mut eg = 0;
     for link in links {
-        let d = link_field::<Dual3>(link, r, p);
-        v += d.v;
-        if d.v.is_finite() {
-            g[0] += d.g[0];
-            g[1] += d.g[1];
-            g[2] += d.g[2];
+        let t = link_term::<Dual3>(link, r, p);
+        let (tv, te) = (scalbn(t.m.v, t.e), t.e + t.de);
+        v += tv;
+        if !tv.is_finite() {
+            continue;
+        }
+        if eg == 0 && te == 0 {
+            g[0] += t.m.g[0];
+            g[1] += t.m.g[1];
+            g[2] += t.m.g[2];
+        } else {
+            (g, eg) = sum3_in_range(g, eg, t.m.g, te);
         }
     }
     if v == f64::INFINITY {
-        g = [0.0; 3];
+        return (v, [0.0; 3], 0);
     }
-    (v, g)
+    (v, g, eg)
+}
+
+/// [`field_gradient_at`] over any sequence of links. A link's term that
+/// the kernel rescaled (docs/derivation.md §13) can overflow alone and
+/// cancel against another's: from the first such term on, the gradient is
+/// summed as m·2^e (`kernel::sum3_in_range`) and scaled back once.
+pub(crate) fn gradient_over<'a>(
+    r: &[f64; 3],
+    links: impl IntoIterator<Item = &'a Link>,
+    p: &Params,
+) -> (f64, [f64; 3]) {
+    let (v, g, e) = gradient_scaled(r, links, p);
+    (v, g.map(|c| scalbn(c, e)))
 }
 
 /// Danger vector of eq. (10): CDF ∇CDF/|∇CDF|; zero where the direction is
 /// undefined (vanishing gradient, or a point on a link).
 #[inline]
 pub fn danger_vector_at(r: &[f64; 3], links: &[Link], p: &Params) -> [f64; 3] {
-    let (v, g) = field_gradient_at(r, links, p);
+    // The direction of g·2^e is that of g, also where g·2^e leaves the range.
+    let (v, g, _) = gradient_scaled(r, links, p);
     danger_vector_from(v, g)
+}
+
+/// Whether [`danger_vector_from`] of this gradient may differ from
+/// [`danger_vector_at`]'s (an over- or underflowed gradient, which only
+/// the kernel's rescaled terms give): those points are recomputed so.
+fn out_of_range(g: &[f64; 3]) -> bool {
+    let m = g[0].abs().max(g[1].abs()).max(g[2].abs());
+    !(m >= f64::MIN_POSITIVE * 2f64.powi(53) && m < f64::INFINITY)
 }
 
 /// CDF ∇CDF/|∇CDF| from the field and its gradient (see
@@ -205,8 +245,12 @@ pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut 
         for (pp, oo) in pc.chunks(CHUNK).zip(oc.chunks_mut(CHUNK)) {
             let fg = &mut fg[..pp.len()];
             simd::gradient_chunk(pp, links, p, fg, isa);
-            for (o, &(v, g)) in oo.iter_mut().zip(fg.iter()) {
-                *o = danger_vector_from(v, g);
+            for ((o, &(v, g)), r) in oo.iter_mut().zip(fg.iter()).zip(pp) {
+                *o = if v.is_finite() && out_of_range(&g) {
+                    danger_vector_at(r, links, p)
+                } else {
+                    danger_vector_from(v, g)
+                };
             }
         }
     };

@@ -36,7 +36,7 @@
 
 use crate::batch;
 use crate::geometry::{closest_on_segment, cross, lerp, segment_segment, sub, V3};
-use crate::kernel::{link_integrals, Link, Params, Seed};
+use crate::kernel::{link_parts, Link, Params, Seed};
 use crate::obstacle::{worst_point, Obstacle, Sym3, Warm};
 use crate::real::Dual3;
 
@@ -107,20 +107,12 @@ pub fn field_parts<T: Seed>(r: &V3, links: &[Link], p: &Params) -> (T, T) {
     let mut s = T::cst(0.0);
     let mut k = T::cst(0.0);
     for link in links {
-        let w = if p.length_weighted { link.len } else { 1.0 };
-        if w == 0.0 {
-            continue;
-        }
-        let [i1, i2, i3] = link_integrals::<T>(link, r);
-        if i1.val() == f64::INFINITY {
+        let Some((a, b)) = link_parts::<T>(link, r, p) else {
             return (T::cst(f64::INFINITY), T::cst(0.0));
-        }
-        // The terms as `kernel::link_field` forms them, so that each part
-        // has the bits of the field with the other weight zero (the lanes
-        // of `batch::field_from_rows` compute K₁ and K_o that way).
-        s = s + i1 * p.k1 * w;
+        };
+        s = s + a;
         if p.k2 != 0.0 {
-            k = k + (i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
+            k = k + b;
         }
     }
     (s, k)

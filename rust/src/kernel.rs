@@ -17,13 +17,76 @@
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::real::{exp_f64_bits, ln1p_lanes, mid_unscale_bits, unscale_bits, Dual3, Lanes, Real};
+use crate::real::{
+    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Real,
+};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
 pub(crate) const FAR_RATIO: f64 = 8.0;
 /// Terms of the far-field series: at FAR_RATIO each term is ≤ 16⁻ᵏ of the first.
 pub const FAR_TERMS: usize = 16;
+
+/// The magnitudes at which the closed forms are evaluated as written: a
+/// point's larger distance from a link's ends and a link's largest velocity
+/// component in [2⁻¹⁰⁰, 2¹⁰⁰] (m, m/s). Their squares, cubes and the products
+/// of a few of them stay far inside the floating-point range there; the
+/// closed forms hold to 2^±160 m and 2^±200 m/s at least (measured), and
+/// the margin is left for the ratios of the problem itself (a point 10⁻²⁰
+/// link lengths from a link). Outside it the problem is rescaled by powers
+/// of two first, which is exact (docs/derivation.md §13).
+pub(crate) const SCALE_MAX: f64 = (1u128 << 100) as f64;
+pub(crate) const SCALE_MIN: f64 = 1.0 / SCALE_MAX;
+/// A link shorter than this fraction of the point's larger end distance is
+/// evaluated as a point source at its midpoint: the two fields differ by
+/// (L/ρ)² ≤ 2⁻⁴⁰⁰ of the value, while L² and 1/L² leave the range.
+pub(crate) const SHORT_LINK: f64 = SCALE_MIN * SCALE_MIN;
+
+/// A point nearer than this fraction of a link's length to the link (but
+/// not on it) has the link cut into pieces for which it is not (`split`):
+/// the products of the closed forms (h² ρ0 ρ1, …) underflow below about
+/// 10⁻¹⁴⁰ link lengths.
+pub(crate) const NEAR_LINK: f64 = SCALE_MIN;
+
+/// Whether the closed forms take as written a point at distances ρ0, ρ1
+/// from the ends of a link of length L and at `near` from the link (h
+/// where the foot is inside, else the smaller ρ); else `rescaled` takes
+/// it. One source for the scalar kernel and the vector lanes, which hand
+/// the lanes it rejects to the scalar kernel; NaN is rejected.
+#[inline(always)]
+pub(crate) fn as_written<L: Lanes>(len: L, rho0: L, rho1: L, near: L) -> L::Mask {
+    let far = L::select(rho0.lt(rho1), rho1, rho0);
+    let max = L::splat(SCALE_MAX);
+    let in_range = L::and(
+        L::splat(SCALE_MIN).le(far),
+        L::and(rho0.le(max), rho1.le(max)),
+    );
+    let not_short = (far * L::splat(SHORT_LINK)).le(len);
+    // On the link (near = 0) the closed forms report the singular point.
+    let near = L::select(near.eq(L::splat(0.0)), len, near);
+    let not_near = (len * L::splat(NEAR_LINK)).le(near);
+    L::and(in_range, L::and(not_short, not_near))
+}
+
+/// The `near` of [`as_written`]: h where the foot is inside, else min(ρ0, ρ1).
+#[inline(always)]
+pub(crate) fn nearness<L: Lanes>(h: L, rho0: L, rho1: L, foot_inside: L::Mask) -> L {
+    L::select(foot_inside, h, L::select(rho0.lt(rho1), rho0, rho1))
+}
+
+/// Whether a link's speed, its largest end velocity component (read
+/// without squaring, which would underflow), is in the range of
+/// [`as_written`] (a link at rest always is).
+#[inline(always)]
+pub(crate) fn speed_as_written<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L::Mask {
+    let max = |a: L, b: L| L::select(a.lt(b), b, a);
+    let m = va
+        .iter()
+        .chain(vb)
+        .fold(L::splat(0.0), |m, c| max(m, c.abs_bits()));
+    let s = L::select(m.eq(L::splat(0.0)), L::splat(1.0), m);
+    L::and(L::splat(SCALE_MIN).le(s), s.le(L::splat(SCALE_MAX)))
+}
 
 /// Per-link quantities that do not depend on the field point.
 #[derive(Clone, Debug)]
@@ -57,6 +120,8 @@ pub struct Link {
     /// need it per point).
     pub(crate) mean_speed: f64,
     pub(crate) at_rest: bool,
+    /// The link's speed is in the range of `speed_as_written`.
+    pub(crate) speed_as_written: bool,
     /// 1/L, 1/L² and 1/Ω (zero where L or Ω vanishes): the kernel multiplies
     /// by these instead of dividing (a division costs as much as ten
     /// multiplications in the vector lanes of batch/simd.rs).
@@ -86,6 +151,22 @@ fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 #[inline(always)]
 fn norm(a: &[f64; 3]) -> f64 {
     dot(a, a).sqrt()
+}
+
+/// |a| also where a·a would underflow or overflow (scaled by a power of
+/// two there; elsewhere the bits of [`norm`]).
+#[inline(always)]
+fn norm_in_range(a: &[f64; 3]) -> f64 {
+    let n2 = dot(a, a);
+    if (f64::MIN_POSITIVE..f64::INFINITY).contains(&n2) {
+        return n2.sqrt();
+    }
+    let m = a[0].abs().max(a[1].abs()).max(a[2].abs());
+    if m == 0.0 || m.is_nan() {
+        return m;
+    }
+    let e = exponent(m);
+    scalbn(norm(&a.map(|c| scalbn(c, -e))), e)
 }
 
 /// ρ0 + ρ1 − L for a point at distances ρ0, ρ1 from the ends of a segment of
@@ -292,6 +373,13 @@ impl Link {
         Link::from_setup(&[ra, va, rb, vb], &setup::<f64>(ra, va, rb, vb), |x| *x)
     }
 
+    /// Whether the vector lanes evaluate this link (else every point goes
+    /// to the scalar kernel): not a point source, and its speed in range.
+    #[inline(always)]
+    pub(crate) fn in_lanes(&self) -> bool {
+        self.len != 0.0 && self.speed_as_written
+    }
+
     /// The link of these ends and end velocities from their [`Setup`], of
     /// which `lane` picks this link's lane.
     #[inline(always)]
@@ -348,6 +436,7 @@ impl Link {
                 0.0
             },
             at_rest: na == 0.0 && nb == 0.0,
+            speed_as_written: speed_as_written(&va, &vb),
             inv_len,
             inv_l2: inv_len * inv_len,
             inv_omega: lane(&s.inv_omega),
@@ -392,14 +481,35 @@ struct Geometry<T> {
     beta_re: T,
 }
 
+impl<T: Real> Geometry<T> {
+    /// The point's distance from the link, as [`as_written`] reads it.
+    #[inline(always)]
+    fn near(&self) -> f64 {
+        let inside = self.s0.val() <= 0.0 && self.s1.val() >= 0.0;
+        nearness(self.h.val(), self.rho0.val(), self.rho1.val(), inside)
+    }
+}
+
 /// Seeds a value and its gradient into the generic number type.
 pub trait Seed: Real {
     fn seed(v: f64, g: [f64; 3]) -> Self;
+    /// The value times 2^e, its gradient times 2^(e + de).
+    fn ldexp(self, e: i32, de: i32) -> Self;
+    /// a·2^ea + b·2^eb (their gradients a further 2^da, 2^db) as m·2^e
+    /// (its gradient a further 2^de), formed in range: (m, e, de).
+    fn sum_scaled(a: Term<Self>, b: Term<Self>) -> Term<Self>;
 }
 impl Seed for f64 {
     #[inline(always)]
     fn seed(v: f64, _g: [f64; 3]) -> Self {
         v
+    }
+    fn ldexp(self, e: i32, _de: i32) -> Self {
+        scalbn(self, e)
+    }
+    fn sum_scaled(a: Term<f64>, b: Term<f64>) -> Term<f64> {
+        let (m, e) = sum_in_range(a.m, a.e, b.m, b.e);
+        Term { m, e, de: 0 }
     }
 }
 impl Seed for Dual3 {
@@ -407,6 +517,48 @@ impl Seed for Dual3 {
     fn seed(v: f64, g: [f64; 3]) -> Self {
         Dual3::new(v, g)
     }
+    fn ldexp(self, e: i32, de: i32) -> Self {
+        Dual3::new(scalbn(self.v, e), self.g.map(|c| scalbn(c, e + de)))
+    }
+    fn sum_scaled(a: Term<Dual3>, b: Term<Dual3>) -> Term<Dual3> {
+        let (v, e) = sum_in_range(a.m.v, a.e, b.m.v, b.e);
+        let (g, eg) = sum3_in_range(a.m.g, a.e + a.de, b.m.g, b.e + b.de);
+        Term {
+            m: Dual3::new(v, g),
+            e,
+            de: eg - e,
+        }
+    }
+}
+
+/// a·2^ea + b·2^eb as m·2^e with m in range: both scaled to the larger
+/// one's exponent, so the sum rounds once (and, where both exponents are 0
+/// and the terms normal, has the bits of a + b).
+pub(crate) fn sum_in_range(a: f64, ea: i32, b: f64, eb: i32) -> (f64, i32) {
+    if !(a.is_finite() && b.is_finite()) {
+        return (scalbn(a, ea) + scalbn(b, eb), 0);
+    }
+    if b == 0.0 {
+        return (a, ea);
+    }
+    if a == 0.0 {
+        return (b, eb);
+    }
+    let e = (exponent(a.abs()) + ea).max(exponent(b.abs()) + eb);
+    (scalbn(a, ea - e) + scalbn(b, eb - e), e)
+}
+
+/// [`sum_in_range`] for three components, given one common exponent (the
+/// largest; the others' mantissas scaled to it).
+pub(crate) fn sum3_in_range(a: [f64; 3], ea: i32, b: [f64; 3], eb: i32) -> ([f64; 3], i32) {
+    let s = [0, 1, 2].map(|i| sum_in_range(a[i], ea, b[i], eb));
+    let e = s
+        .iter()
+        .filter(|(m, _)| *m != 0.0)
+        .map(|&(_, e)| e)
+        .max()
+        .unwrap_or(0);
+    (s.map(|(m, ei)| scalbn(m, ei - e)), e)
 }
 
 #[inline(always)]
@@ -434,14 +586,14 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         let t = cross(&link.e, &c);
         [t[0] * link.inv_l2, t[1] * link.inv_l2, t[2] * link.inv_l2]
     };
-    let h = norm(&c) * link.inv_len;
+    let h = norm_in_range(&c) * link.inv_len;
     let hg = if h > 0.0 {
         [nvec[0] / h, nvec[1] / h, nvec[2] / h]
     } else {
         [0.0; 3]
     };
-    let rho0 = norm(&dv);
-    let rho1 = norm(&d1v);
+    let rho0 = norm_in_range(&dv);
+    let rho1 = norm_in_range(&d1v);
     let g0 = if rho0 > 0.0 {
         [dv[0] / rho0, dv[1] / rho0, dv[2] / rho0]
     } else {
@@ -513,10 +665,183 @@ fn dot_t<T: Real>(a: &[T; 3], b: &[f64; 3]) -> T {
 /// I3, whose sign is undefined there, is reported as 0.
 #[inline]
 pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
+    integrals_scaled::<T>(link, r).map(Term::value)
+}
+
+/// The integrals, each as a [`Term`]: e = de = 0 where [`as_written`] takes
+/// them (the closed forms' bits), else as `rescaled` left them.
+#[inline(always)]
+fn integrals_scaled<T: Seed>(link: &Link, r: &[f64; 3]) -> [Term<T>; 3] {
     if link.len == 0.0 {
-        return point_source(link, r);
+        let d = sub(r, &link.ra);
+        let far = d[0].abs().max(d[1].abs()).max(d[2].abs());
+        if link.speed_as_written && (far == 0.0 || (SCALE_MIN..=SCALE_MAX).contains(&far)) {
+            return point_source(link, r).map(Term::plain);
+        }
+        return rescaled(link, r, false);
+    }
+    if !link.speed_as_written {
+        return rescaled(link, r, true);
     }
     let g = geometry::<T>(link, r);
+    if !as_written(link.len, g.rho0.val(), g.rho1.val(), g.near()) {
+        return rescaled(link, r, true);
+    }
+    segment_integrals(link, r, g).map(Term::plain)
+}
+
+/// [`link_integrals`] outside the range of [`as_written`]: the same
+/// problem with positions scaled by 2^−p and speeds by 2^−q, so that the
+/// largest coordinate difference and the largest speed component lie in
+/// [1, 2), a link too short for its distance taken as a point source, and
+/// a point too near the link taken by `split`; I1 is 2^−p times the
+/// result, I2 and I3 2^(q−2p) times theirs, every gradient a further 2^−p.
+/// Every scaling is by a power of two: exact until it is scaled back, which
+/// rounds once (docs/derivation.md §13).
+#[cold]
+fn rescaled<T: Seed>(link: &Link, r: &[f64; 3], may_split: bool) -> [Term<T>; 3] {
+    let p = position_exponent(r, &link.ra, &link.rb);
+    let q = exponent(
+        link.va
+            .iter()
+            .chain(&link.vb)
+            .fold(0.0, |m, c| c.abs().max(m)),
+    );
+    let pos = |x: &[f64; 3]| x.map(|c| scalbn(c, -p));
+    let vel = |x: &[f64; 3]| x.map(|c| scalbn(c, -q));
+    let (r, ra, rb, va, vb) = (
+        pos(r),
+        pos(&link.ra),
+        pos(&link.rb),
+        vel(&link.va),
+        vel(&link.vb),
+    );
+    let far = norm(&sub(&r, &ra)).max(norm(&sub(&r, &rb)));
+    let i = if norm(&sub(&rb, &ra)) < SHORT_LINK * far {
+        let m = mid(&ra, &rb);
+        point_source(&Link::new(m, va, m, vb), &r).map(Term::plain)
+    } else {
+        let link = Link::new(ra, va, rb, vb);
+        let g = geometry::<T>(&link, &r);
+        let near = g.near();
+        if may_split && near > 0.0 && near < NEAR_LINK * link.len {
+            split(&link, &r, &g)
+        } else {
+            segment_integrals(&link, &r, g).map(Term::plain)
+        }
+    };
+    let [i1, i2, i3] = i;
+    [
+        i1.scaled(-p, -p),
+        i2.scaled(q - 2 * p, -p),
+        i3.scaled(q - 2 * p, -p),
+    ]
+}
+
+/// A point at δ from a link, δ < [`NEAR_LINK`]·L (in the range of
+/// [`as_written`] otherwise): the integrals over the normalised parameter
+/// are sums over pieces, ∫₀¹ = Σ ∫_{t_i}^{t_{i+1}}, each piece in its own
+/// parameter times t_{i+1} − t_i. The pieces are cut at arc distances
+/// ±δ·2^(96 j) from the point's nearest point on the link (the foot, or the
+/// nearer end), so that every piece is at least 2⁻⁹⁶ of its length away
+/// from the point. They are laid out from that nearest point as seen from
+/// r (−n for the foot, r_a − r or r_b − r for an end, each accurate to its
+/// own size), so that r itself becomes the origin and nothing near it
+/// cancels. At most 2·12 pieces.
+#[cold]
+fn split<T: Seed>(link: &Link, r: &[f64; 3], g: &Geometry<T>) -> [Term<T>; 3] {
+    let len = link.len;
+    let (s0, s1) = (g.s0.val(), g.s1.val());
+    let u = link.u;
+    // The anchor: its position from r, its arc coordinate from r_a, and
+    // the span of the link in arc coordinates from it.
+    let (anchor, xi, lo, hi) = if s0 <= 0.0 && s1 >= 0.0 {
+        let n = [g.n[0].val(), g.n[1].val(), g.n[2].val()];
+        ([-n[0], -n[1], -n[2]], -s0, s0, s1)
+    } else if g.rho0.val() <= g.rho1.val() {
+        (sub(&link.ra, r), 0.0, 0.0, len)
+    } else {
+        (sub(&link.rb, r), len, -len, 0.0)
+    };
+    let delta = g.near();
+    let t = xi * link.inv_len;
+    let w = sub(&link.vb, &link.va);
+    let v_anchor = [
+        link.va[0] + t * w[0],
+        link.va[1] + t * w[1],
+        link.va[2] + t * w[2],
+    ];
+    let om = link.omega_vec;
+    let at = |sigma: f64| {
+        let x = [0, 1, 2].map(|i| anchor[i] + sigma * u[i]);
+        let v = [0, 1, 2].map(|i| v_anchor[i] + sigma * om[i]);
+        (x, v)
+    };
+    // Cuts lo < −δ 2^(96 j) < … < −δ < δ < … < δ 2^(96 j) < hi.
+    const GROW: f64 = (1u128 << 96) as f64;
+    let mut cuts = [0.0f64; 28];
+    let mut n = 0;
+    let mut d = delta;
+    while d < -lo && n < 12 {
+        d *= GROW;
+        n += 1;
+    }
+    cuts[0] = lo;
+    let mut k = 1;
+    let mut d = delta;
+    let mut below = [0.0f64; 12];
+    for b in below.iter_mut().take(n) {
+        *b = -d;
+        d *= GROW;
+    }
+    for &b in below[..n].iter().rev() {
+        cuts[k] = b;
+        k += 1;
+    }
+    let mut d = delta;
+    while d < hi && k < cuts.len() - 1 {
+        cuts[k] = d;
+        k += 1;
+        d *= GROW;
+    }
+    cuts[k] = hi;
+    let origin = [0.0; 3];
+    let mut sum = [Term::plain(T::cst(0.0)); 3];
+    for pair in cuts[..=k].windows(2) {
+        let (a, b) = (at(pair[0]), at(pair[1]));
+        let piece = Link::new(a.0, a.1, b.0, b.1);
+        let weight = (pair[1] - pair[0]) * link.inv_len;
+        // No piece is near (by its cuts), so it is not split again; it may
+        // be rescaled, and its terms overflow alone (summed in range).
+        for (s, i) in sum.iter_mut().zip(integrals_scaled::<T>(&piece, &origin)) {
+            *s = T::sum_scaled(*s, i.times(weight));
+        }
+    }
+    sum
+}
+
+/// The exponent p of the largest coordinate difference between r and the
+/// ends, 2^p ≤ max |r − r_end|∞ < 2^(p+1), without overflow.
+fn position_exponent(r: &[f64; 3], ra: &[f64; 3], rb: &[f64; 3]) -> i32 {
+    let largest = |s: f64| {
+        (0..3).fold(0.0f64, |m, i| {
+            let (x, a, b) = (s * r[i], s * ra[i], s * rb[i]);
+            m.max((x - a).abs()).max((x - b).abs())
+        })
+    };
+    let m = largest(1.0);
+    if m.is_finite() {
+        exponent(m)
+    } else {
+        // A difference of coordinates near ±f64::MAX overflows; a quarter
+        // of each does not.
+        exponent(largest(0.25)) + 2
+    }
+}
+
+/// [`link_integrals`] for a segment, in the range of [`as_written`].
+#[inline(always)]
+fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 3] {
     let len = link.len;
     let (s0, s1, rho0, rho1) = (g.s0, g.s1, g.rho0, g.rho1);
     let foot_inside = s0.val() <= 0.0 && s1.val() >= 0.0;
@@ -1022,37 +1347,164 @@ impl Default for Params {
 /// One link's contribution k1 I1 + k2 γ I2 + k2 I3 (eq. 12), weighted.
 #[inline(always)]
 pub fn link_field<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> T {
+    link_term::<T>(link, r, p).value()
+}
+
+/// A number m·2^e whose gradient is m's times 2^(e + de): a link's term of
+/// eq. (9) or one of its integrals as the kernel forms it before scaling
+/// it back, so that sums of terms that overflow alone stay in range
+/// (`batch::field_gradient_at`).
+#[derive(Clone, Copy, Debug)]
+pub struct Term<T> {
+    pub m: T,
+    pub e: i32,
+    pub de: i32,
+}
+
+impl<T: Seed> Term<T> {
+    /// m itself (e = de = 0).
+    pub fn plain(m: T) -> Term<T> {
+        Term { m, e: 0, de: 0 }
+    }
+    /// The number, scaled back (rounded once).
+    pub fn value(self) -> T {
+        if self.e == 0 && self.de == 0 {
+            self.m
+        } else {
+            self.m.ldexp(self.e, self.de)
+        }
+    }
+    /// This term times 2^e, its gradient a further 2^de.
+    fn scaled(self, e: i32, de: i32) -> Term<T> {
+        Term {
+            m: self.m,
+            e: self.e + e,
+            de: self.de + de,
+        }
+    }
+    /// This term times a finite x, the power of two of x in the exponent.
+    fn times(self, x: f64) -> Term<T> {
+        let e = exponent(x.abs());
+        Term {
+            m: self.m * scalbn(x, -e),
+            e: self.e + e,
+            de: self.de,
+        }
+    }
+}
+
+/// [`link_field`] before it is scaled back (e = de = 0 where the closed
+/// forms take the point as written: the lanes' bits).
+#[inline]
+pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
     let w = if p.length_weighted { link.len } else { 1.0 };
     if w == 0.0 {
-        return T::cst(0.0);
+        return Term::plain(T::cst(0.0));
     }
-    let [i1, i2, i3] = link_integrals::<T>(link, r);
-    if i1.val() == f64::INFINITY {
+    let [i1, i2, i3] = integrals_scaled::<T>(link, r);
+    if i1.m.val() == f64::INFINITY {
         // The singular point: I3 carries no sign there (see link_integrals).
-        return T::cst(f64::INFINITY);
+        return Term::plain(T::cst(f64::INFINITY));
     }
+    if i1.e == 0 && i2.e == 0 && i3.e == 0 && i1.de == 0 && i2.de == 0 && i3.de == 0 {
+        let (i1, i2, i3) = (i1.m, i2.m, i3.m);
+        if p.k2 == 0.0 {
+            // No kinetic terms, rather than 0·I2: where a speed makes I2
+            // overflow 0·inf would be NaN. The same bits as the sum below
+            // where I2 and I3 are finite (x + 0 = x), so the vector lanes,
+            // which hand a non-finite value to this function, agree with it.
+            return Term::plain(i1 * p.k1 * w);
+        }
+        let v = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
+        return Term::plain(non_negative(v, p));
+    }
+    // Rescaled: the terms summed in range (I2 and I3 may overflow alone
+    // with opposite signs), and scaled back once by the caller.
+    let s = i1.times(p.k1).times(w);
     if p.k2 == 0.0 {
-        // No kinetic terms, rather than 0·I2: where a speed makes I2 overflow
-        // 0·inf would be NaN. The same bits as the sum below where I2 and
-        // I3 are finite (x + 0 = x), so the vector lanes, which hand a
-        // non-finite value to this function, agree with it.
-        return i1 * p.k1 * w;
+        return s;
     }
-    (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w
+    let k = T::sum_scaled(i2.times(p.k2 * p.gamma), i3.times(p.k2)).times(w);
+    let k = Term {
+        m: non_negative(k.m, p),
+        ..k
+    };
+    T::sum_scaled(s, k)
+}
+
+/// A link's static and kinetic terms, k1 I1 and k2 (γ I2 + I3), each
+/// weighted, as [`link_field`] forms them (so that each has the bits of the
+/// field with the other weight zero); None at a singular point. With k2 = 0
+/// the kinetic integrals are not used.
+#[inline]
+pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Option<(T, T)> {
+    let w = if p.length_weighted { link.len } else { 1.0 };
+    if w == 0.0 {
+        return Some((T::cst(0.0), T::cst(0.0)));
+    }
+    let [i1, i2, i3] = integrals_scaled::<T>(link, r);
+    if i1.m.val() == f64::INFINITY {
+        return None;
+    }
+    let plain = [i1, i2, i3].iter().all(|t| t.e == 0 && t.de == 0);
+    if plain {
+        let s = i1.m * p.k1 * w;
+        if p.k2 == 0.0 {
+            return Some((s, T::cst(0.0)));
+        }
+        let k = non_negative((i2.m * (p.k2 * p.gamma) + i3.m * p.k2) * w, p);
+        return Some((s, k));
+    }
+    let s = i1.times(p.k1).times(w).value();
+    if p.k2 == 0.0 {
+        return Some((s, T::cst(0.0)));
+    }
+    let k = T::sum_scaled(i2.times(p.k2 * p.gamma), i3.times(p.k2)).times(w);
+    Some((s, non_negative(k.value(), p)))
+}
+
+/// For γ ≥ 1 a link's field is non-negative (I2 ≥ |I3|); on the line
+/// through a link, behind its motion, I3 = −I2 and the sum can round to a
+/// few ulps below zero: that is zero (and its gradient, at a minimum, too).
+#[inline(always)]
+pub(crate) fn non_negative<T: Real>(v: T, p: &Params) -> T {
+    if v.val() < 0.0 && p.gamma >= 1.0 {
+        T::cst(0.0)
+    } else {
+        v
+    }
 }
 
 /// The elementary field of eq. (11) of a point r_t moving with v_t.
 #[inline]
 pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) -> f64 {
     let x = sub(r, rt);
-    let rho2 = dot(&x, &x);
+    let largest = |a: &[f64; 3]| a.iter().fold(0.0f64, |m, c| c.abs().max(m));
+    let (far, speed) = (largest(&x), largest(vt));
+    let in_range = |m: f64| m == 0.0 || (SCALE_MIN..=SCALE_MAX).contains(&m);
+    if in_range(far) && in_range(speed) {
+        return point_field(&x, vt, p, 0, 0);
+    }
+    // As `rescaled` does for a link.
+    let (e, q) = (position_exponent(r, rt, rt), exponent(speed));
+    let x = sub(&r.map(|c| scalbn(c, -e)), &rt.map(|c| scalbn(c, -e)));
+    point_field(&x, &vt.map(|c| scalbn(c, -q)), p, e, q)
+}
+
+/// Eq. (11) at x = r − r_t from a point moving with v, both scaled by 2^−e
+/// and 2^−q: the static term scaled back by 2^−e, the kinetic one by
+/// 2^(q−2e) (the same bits as unscaled for e = q = 0).
+fn point_field(x: &[f64; 3], v: &[f64; 3], p: &Params, e: i32, q: i32) -> f64 {
+    let rho2 = dot(x, x);
     if rho2 == 0.0 {
         return f64::INFINITY;
     }
     let rho = rho2.sqrt();
+    let s = scalbn(p.k1 / rho, -e);
     if p.k2 == 0.0 {
-        return p.k1 / rho; // (not 0·inf where |v| overflows: see link_field)
+        return s; // (not 0·inf where |v| overflows: see link_field)
     }
     // |v|(γ + cos φ) = γ|v| + x·v/ρ.
-    p.k1 / rho + p.k2 * (p.gamma * norm(vt) + dot(&x, vt) / rho) / rho2
+    let k = p.k2 * (p.gamma * norm(v) + dot(x, v) / rho) / rho2;
+    non_negative(s + scalbn(k, q - 2 * e), p)
 }

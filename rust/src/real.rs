@@ -656,3 +656,80 @@ mod tests {
         std::f64::consts::FRAC_PI_2
     }
 }
+
+/// x · 2ⁿ for any n, rounded once (musl's scalbn: the steps into the
+/// subnormal range stop 53 binary places short, so that only the last
+/// multiplication rounds).
+pub fn scalbn(x: f64, n: i32) -> f64 {
+    const UP: f64 = f64::from_bits(0x7fe0_0000_0000_0000); // 2^1023
+    const DOWN: f64 = f64::from_bits((1023 - 969) << 52); // 2^−1022 · 2^53
+    let (mut y, mut n) = (x, n);
+    if n > 1023 {
+        y *= UP;
+        n -= 1023;
+        if n > 1023 {
+            y *= UP;
+            n = (n - 1023).min(1023);
+        }
+    } else if n < -1022 {
+        y *= DOWN;
+        n += 1022 - 53;
+        if n < -1022 {
+            y *= DOWN;
+            n = (n + 1022 - 53).max(-1022);
+        }
+    }
+    y * f64::from_bits(((0x3ff + n) as u64) << 52)
+}
+
+/// The binary exponent e of a positive x, 2^e ≤ x < 2^(e+1) (subnormals
+/// included; 1024 for +inf, 0 for 0).
+pub(crate) fn exponent(x: f64) -> i32 {
+    if x == 0.0 {
+        return 0;
+    }
+    let field = ((x.to_bits() >> 52) & 0x7ff) as i32;
+    if field == 0 {
+        // 2^64 brings a subnormal into the normal range exactly.
+        return exponent(x * f64::from_bits((1023 + 64) << 52)) - 64;
+    }
+    field - 1023
+}
+
+#[cfg(test)]
+mod scaling_tests {
+    use super::{exponent, scalbn};
+
+    #[test]
+    fn scalbn_rounds_once_and_saturates() {
+        assert_eq!(scalbn(1.5, 3), 12.0);
+        assert_eq!(scalbn(1.0, 1023), f64::from_bits(0x7fe0_0000_0000_0000));
+        assert_eq!(scalbn(1.0, 1024), f64::INFINITY);
+        assert_eq!(scalbn(1.0, -1074), f64::from_bits(1));
+        assert_eq!(scalbn(1.0, -1075), 0.0);
+        assert_eq!(scalbn(f64::MAX, -2098), f64::from_bits(1)); // 2^-1074·(2 − 2^-52) rounds to 2^-1074
+        assert_eq!(
+            scalbn(f64::from_bits(1), 2097),
+            f64::from_bits(0x7fe0_0000_0000_0000)
+        );
+        assert_eq!(scalbn(3.0, 5000), f64::INFINITY);
+        assert_eq!(scalbn(-3.0, -5000), -0.0);
+        // Into the subnormals: the low bits round away, once.
+        let x = 1.0 + f64::EPSILON;
+        assert_eq!(scalbn(x, -1060), f64::from_bits(1 << 14));
+        assert_eq!(scalbn(scalbn(1.25, -1000), 1000), 1.25);
+        assert_eq!(scalbn(scalbn(1.25, 1000), -1000), 1.25);
+    }
+
+    #[test]
+    fn exponent_reads_normals_and_subnormals() {
+        assert_eq!(exponent(1.0), 0);
+        assert_eq!(exponent(1.999), 0);
+        assert_eq!(exponent(0.5), -1);
+        assert_eq!(exponent(f64::MAX), 1023);
+        assert_eq!(exponent(f64::INFINITY), 1024);
+        assert_eq!(exponent(f64::from_bits(1)), -1074);
+        assert_eq!(exponent(f64::MIN_POSITIVE), -1022);
+        assert_eq!(exponent(f64::MIN_POSITIVE / 2.0), -1023);
+    }
+}

@@ -28,7 +28,7 @@
 
 use dangerfield::batch;
 use dangerfield::kernel::{link_field, link_integrals, Link, Params};
-use dangerfield::real::Dual3;
+use dangerfield::real::{scalbn, Dual3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
@@ -331,6 +331,32 @@ proptest! {
         exact3("scaled", [a1 * lam, a2 * lam * lam / mu, a3 * lam * lam / mu], [b1, b2, b3])?;
     }
 
+    /// Beyond the range the closed forms take as written (2^±100, see
+    /// `kernel::as_written`) the kernel rescales by powers of two, so the
+    /// law holds there bit for bit too, values and gradients, including
+    /// results that round to subnormals, 0 or ±inf.
+    #[test]
+    fn power_of_two_scaling_is_exact_over_the_whole_range(
+        c in case(-9.0, 1.0), k in -1000i32..1000, j in -1000i32..1000,
+    ) {
+        let (lam, mu) = (|x: f64| scalbn(x, k), |x: f64| scalbn(x, j));
+        let (l, r) = (
+            Link::new(c.ra.map(lam), c.va.map(mu), c.rb.map(lam), c.vb.map(mu)),
+            c.r.map(lam),
+        );
+        // Inputs that scale exactly (none rounded into the subnormals).
+        let back = |x: &V, e: i32| x.map(|v| scalbn(v, -e));
+        prop_assume!(back(&l.ra, k) == c.ra && back(&l.rb, k) == c.rb && back(&r, k) == c.r);
+        prop_assume!(back(&l.va, j) == c.va && back(&l.vb, j) == c.vb);
+        let e = [-k, j - 2 * k, j - 2 * k];
+        let want = integrals(&c.link(), &c.r);
+        exact3("scaled", integrals(&l, &r), [0, 1, 2].map(|i| scalbn(want[i], e[i])))?;
+        let (got, want) = (gradients(&l, &r), gradients(&c.link(), &c.r));
+        for i in 0..3 {
+            exact3("scaled gradient", got[i].g, want[i].g.map(|g| scalbn(g, e[i] - k)))?;
+        }
+    }
+
     #[test]
     fn scaling_positions_and_velocities(c in case(-6.0, 1.0), lam in 1e-3f64..1e3, mu in 1e-3f64..1e3) {
         let (l, r) = scaled(&c, lam, mu);
@@ -588,5 +614,87 @@ fn k2_zero_ignores_speeds_that_overflow() {
     for link in &fast {
         let f: f64 = link_field(link, &points[3], &p);
         assert!(f.is_finite());
+    }
+}
+
+/// Far outside physical scales (and with points extremely near a link),
+/// the vector lanes hand every lane to the scalar kernel that it rescales
+/// or splits: a batch has, point by point, the bits of the one-point
+/// functions, for the value, the gradient and the danger vector.
+#[test]
+fn batches_agree_with_single_points_at_every_scale() {
+    let p = Params {
+        k1: 0.8,
+        k2: 1.3,
+        gamma: 1.7,
+        length_weighted: false,
+    };
+    let ends = [
+        ([0.0, 0.0, 0.0], [1.0, 0.2, 0.0]),
+        ([1.0, 0.2, 0.0], [1.1, 0.9, 0.4]),
+        ([1.1, 0.9, 0.4], [0.3, 1.5, 0.6]),
+        ([0.3, 1.5, 0.6], [0.2, 1.6, 1.4]),
+    ];
+    let mut points: Vec<[f64; 3]> = (0..300)
+        .map(|i| {
+            let t = i as f64 * 0.37;
+            [t.sin() * 2.0, t.cos() * 1.5, 0.01 * t - 1.0]
+        })
+        .collect();
+    // Points 1e-50 to 1e-300 from the first link (at its ends and inside).
+    for k in [50, 120, 200, 300] {
+        let d = 10f64.powi(-k);
+        points.extend([[0.0, 0.0, d], [0.5, 0.1, d], [1.0, 0.2, -d], [-d, 0.0, 0.0]]);
+    }
+    let bits = |x: &[f64; 3]| x.map(f64::to_bits);
+    for (k, j) in [
+        (0, 0),
+        (-500, 0),
+        (500, 0),
+        (0, -400),
+        (0, 400),
+        (-1000, -1000),
+        (1000, 1000),
+    ] {
+        let (s, c) = (|x: f64| scalbn(x, k), |x: f64| scalbn(x, j));
+        let links: Vec<Link> = ends
+            .iter()
+            .enumerate()
+            .map(|(i, &(a, b))| {
+                let v = [0.3 * i as f64 - 0.5, 0.7, -0.2];
+                Link::new(a.map(s), v.map(c), b.map(s), [0.1, -0.4, 0.9].map(c))
+            })
+            .collect();
+        let pts: Vec<[f64; 3]> = points.iter().map(|q| q.map(s)).collect();
+        let n = pts.len();
+        let mut v = vec![0.0; n];
+        batch::field(&pts, &links, &p, &mut v);
+        let mut g = vec![(0.0, [0.0; 3]); n];
+        batch::field_gradient(&pts, &links, &p, &mut g);
+        let mut d = vec![[0.0; 3]; n];
+        batch::danger_vector(&pts, &links, &p, &mut d);
+        for i in 0..n {
+            let (v1, g1) = batch::field_gradient_at(&pts[i], &links, &p);
+            let what = format!("scale 2^{k}, speeds 2^{j}, point {i}");
+            assert_eq!(
+                v[i].to_bits(),
+                batch::field_at(&pts[i], &links, &p).to_bits(),
+                "{what}"
+            );
+            assert_eq!(
+                (g[i].0.to_bits(), bits(&g[i].1)),
+                (v1.to_bits(), bits(&g1)),
+                "{what}"
+            );
+            assert_eq!(
+                bits(&d[i]),
+                bits(&batch::danger_vector_at(&pts[i], &links, &p)),
+                "{what}"
+            );
+            assert!(
+                !v[i].is_nan() && v[i] >= 0.0 && g1.iter().all(|x| !x.is_nan()),
+                "{what}"
+            );
+        }
     }
 }

@@ -29,8 +29,8 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    link_field, setup, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS,
-    TAU_MOMENT,
+    as_written, link_field, nearness, setup, speed_as_written, speed_moments, Link, Params, FAR_B1,
+    FAR_B2, FAR_RATIO, FAR_TERMS, TAU_MOMENT,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -449,7 +449,16 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
         .eq_(zero)
         .or(rho1.eq_(zero))
         .or(h.eq_(zero).and(foot_inside));
-    let mut redo = cross_ok.and(vf_ok).not().or(singular);
+    let mut redo = cross_ok
+        .and(vf_ok)
+        .and(as_written(
+            V::s(len),
+            rho0,
+            rho1,
+            nearness(h, rho0, rho1, foot_inside),
+        ))
+        .not()
+        .or(singular);
     let h2 = h * h;
     // kernel::point_potential
     let d0 = rho0 + s0.rabs();
@@ -514,10 +523,14 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
     };
     redo = redo.or(i1.eq_(V::s(f64::INFINITY)));
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    // NaN or ±inf: let the definition decide. x − x is 0 exactly when x is finite.
-    #[allow(clippy::eq_op)]
-    let finite = (val - val).eq_(zero);
-    (val, redo.or(finite.not()))
+    (val, redo.or(kept(val).not()))
+}
+
+/// The lanes whose value `kernel::link_field` returns as it is: finite
+/// and not negative (NaN, ±inf and a negative rounding are its to decide).
+#[inline(always)]
+fn kept<const N: usize>(val: V<N>) -> M<N> {
+    val.ge(V::s(0.0)).and(val.lt_(V::s(f64::INFINITY)))
 }
 
 /// `kernel::speed_integral` (general branch): L·I2, for a block of points
@@ -869,7 +882,7 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
                 }
                 continue;
             }
-            if link.len == 0.0 {
+            if !link.in_lanes() {
                 for (a, r) in acc[..n].iter_mut().zip(pts) {
                     *a += link_field::<f64>(link, r, p);
                 }
@@ -1019,7 +1032,10 @@ impl<const N: usize> KL<N> {
             },
             at_rest: s.na.eq_(zero).and(s.nb.eq_(zero)),
             turning: om.gt(zero),
-            scalar: len.eq_(zero).or(w.eq_(zero)),
+            scalar: len
+                .eq_(zero)
+                .or(w.eq_(zero))
+                .or(speed_as_written(&va, &vb).not()),
         }
     }
 }
@@ -1119,15 +1135,19 @@ fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<
     let i2 = sel(k.at_rest, zero, li2 * k.inv_len);
     let i3 = sel(k.at_rest, zero, i3);
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    #[allow(clippy::eq_op)]
-    let finite = (val - val).eq_(zero);
     let redo = cross_ok
         .and(vf_ok)
+        .and(as_written(
+            len,
+            rho0,
+            rho1,
+            nearness(h, rho0, rho1, foot_inside),
+        ))
+        .and(kept(val))
         .not()
         .or(singular)
         .or(far)
         .or(i1.eq_(V::s(f64::INFINITY)))
-        .or(finite.not())
         .or(k.scalar);
     (val, redo)
 }

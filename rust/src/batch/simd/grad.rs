@@ -17,8 +17,10 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::{dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
+use crate::batch::gradient_over;
 use crate::kernel::{
-    link_field, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
+    as_written, link_term, nearness, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS,
+    TAU_MOMENT,
 };
 use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes};
 
@@ -528,7 +530,16 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
         .eq_(zero)
         .or(rho1v.eq_(zero))
         .or(hv.eq_(zero).and(foot_inside));
-    let mut redo = cross_ok.and(vf_ok).not().or(singular);
+    let mut redo = cross_ok
+        .and(vf_ok)
+        .and(as_written(
+            V::s(len),
+            rho0v,
+            rho1v,
+            nearness(hv, rho0v, rho1v, foot_inside),
+        ))
+        .not()
+        .or(singular);
     let h2 = h * h;
     // kernel::point_potential
     let d0 = rho0 + s0.abs();
@@ -584,7 +595,9 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
     };
     redo = redo.or(i1.v.eq_(V::s(f64::INFINITY)));
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    (val, redo.or(val.finite().not()))
+    // As `simd::kept`, and every partial finite.
+    let kept = val.finite().and(val.v.ge(zero));
+    (val, redo.or(kept.not()))
 }
 
 /// Adds one link's `Dual3` contribution to a point's sums as
@@ -610,18 +623,31 @@ fn gradient_lanes<const N: usize>(
 ) {
     let mut acc = [0.0f64; GROUP];
     let mut accg = [[0.0f64; 3]; GROUP];
+    // Points with a term the kernel rescaled: summed again by
+    // `batch::gradient_over`, in range.
+    let mut whole = [false; GROUP];
     let mut g = Group::new();
+    // A link's term from the scalar kernel, added as `gradient_over` adds
+    // it where it was not rescaled.
+    let scalar = |v: &mut f64, gs: &mut [f64; 3], whole: &mut bool, link: &Link, r: &[f64; 3]| {
+        let t = link_term::<Dual3>(link, r, p);
+        if t.e == 0 && t.de == 0 {
+            accumulate(v, gs, t.m);
+        } else {
+            *whole = true;
+        }
+    };
     for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
         let n = pts.len();
         acc[..n].fill(0.0);
         accg[..n].fill([0.0; 3]);
+        whole[..n].fill(false);
         g.load(pts);
         for k in ks {
             let link = k.link;
-            if k.w == 0.0 || link.len == 0.0 {
+            if k.w == 0.0 || !link.in_lanes() {
                 for i in 0..n {
-                    let d = link_field::<Dual3>(link, &pts[i], p);
-                    accumulate(&mut acc[i], &mut accg[i], d);
+                    scalar(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i]);
                 }
                 continue;
             }
@@ -631,8 +657,7 @@ fn gradient_lanes<const N: usize>(
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     if redo.0[l] != 0 {
-                        let s = link_field::<Dual3>(link, &pts[i], p);
-                        accumulate(&mut acc[i], &mut accg[i], s);
+                        scalar(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i]);
                     } else {
                         acc[i] += d.v.0[l];
                         accg[i][0] += d.g[0].0[l];
@@ -648,7 +673,11 @@ fn gradient_lanes<const N: usize>(
             } else {
                 accg[i]
             };
-            out[i] = (acc[i], g);
+            out[i] = if whole[i] {
+                gradient_over(&pts[i], ks.iter().map(|k| k.link), p)
+            } else {
+                (acc[i], g)
+            };
         }
     }
 }
