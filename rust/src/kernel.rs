@@ -74,6 +74,24 @@ pub(crate) fn nearness<L: Lanes>(h: L, rho0: L, rho1: L, foot_inside: L::Mask) -
     L::select(foot_inside, h, L::select(rho0.lt(rho1), rho0, rho1))
 }
 
+/// The test the vector lanes make in place of [`as_written`]: cheaper, and
+/// it implies it for a link of length in [[`LANE_MIN_LEN`], 2⁹⁹]
+/// (`Link::in_lanes`) and a lane whose plain cross product the lanes trust
+/// (h > ρ0/10; they hand the others over anyway): ρ0 in [`floor`, 2⁹⁹],
+/// `floor` = 2⁻⁹⁶ L ([`LANE_NEAR`]). For then h > ρ0/10 and ρ1 ≥ h give
+/// ρ1 > ρ0/10; ρ0 + ρ1 ≥ L gives max ρ ≥ L/2 ≥ 2⁻¹⁰⁰; ρ1 ≤ ρ0 + L ≤ 2¹⁰⁰;
+/// max ρ · 2⁻²⁰⁰ ≤ 2⁻¹⁰⁰ ≤ L; and the point's distance from the link (h,
+/// or the smaller ρ) is at least 2⁻¹⁰⁰ L: below L/2 a ρ0 ≥ 2⁻⁹⁶ L, ρ1 >
+/// L/2, h > ρ0/10; above it ρ1 > L/20.
+#[inline(always)]
+pub(crate) fn lanes_take<L: Lanes>(rho0: L, floor: L) -> L::Mask {
+    L::and(floor.le(rho0), rho0.le(L::splat(LANE_MAX)))
+}
+/// See [`lanes_take`].
+pub(crate) const LANE_NEAR: f64 = 16.0 * NEAR_LINK;
+pub(crate) const LANE_MIN_LEN: f64 = 2.0 * SCALE_MIN;
+pub(crate) const LANE_MAX: f64 = 0.5 * SCALE_MAX;
+
 /// Whether a link's speed, its largest end velocity component (read
 /// without squaring, which would underflow), is in the range of
 /// [`as_written`] (a link at rest always is).
@@ -374,10 +392,11 @@ impl Link {
     }
 
     /// Whether the vector lanes evaluate this link (else every point goes
-    /// to the scalar kernel): not a point source, and its speed in range.
+    /// to the scalar kernel): its length in [[`LANE_MIN_LEN`], [`LANE_MAX`]]
+    /// (so not a point source), and its speed in range.
     #[inline(always)]
     pub(crate) fn in_lanes(&self) -> bool {
-        self.len != 0.0 && self.speed_as_written
+        (LANE_MIN_LEN..=LANE_MAX).contains(&self.len) && self.speed_as_written
     }
 
     /// The link of these ends and end velocities from their [`Setup`], of
@@ -1479,13 +1498,22 @@ pub(crate) fn non_negative<T: Real>(v: T, p: &Params) -> T {
 #[inline]
 pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) -> f64 {
     let x = sub(r, rt);
-    let largest = |a: &[f64; 3]| a.iter().fold(0.0f64, |m, c| c.abs().max(m));
-    let (far, speed) = (largest(&x), largest(vt));
-    let in_range = |m: f64| m == 0.0 || (SCALE_MIN..=SCALE_MAX).contains(&m);
-    if in_range(far) && in_range(speed) {
-        return point_field(&x, vt, p, 0, 0);
+    let rho2 = dot(&x, &x);
+    let v2 = dot(vt, vt);
+    // ρ and |v| in the range of `as_written`, read from their squares.
+    let range = SCALE_MIN * SCALE_MIN..=SCALE_MAX * SCALE_MAX;
+    // (ρ = 0, the singular point, is +inf by `point_field`.)
+    if range.contains(&rho2) && (v2 == 0.0 || range.contains(&v2)) {
+        let rho = rho2.sqrt();
+        if p.k2 == 0.0 {
+            return p.k1 / rho; // (not 0·inf where |v| overflows: see link_field)
+        }
+        // |v|(γ + cos φ) = γ|v| + x·v/ρ.
+        let v = p.k1 / rho + p.k2 * (p.gamma * v2.sqrt() + dot(&x, vt) / rho) / rho2;
+        return non_negative(v, p);
     }
     // As `rescaled` does for a link.
+    let speed = vt.iter().fold(0.0f64, |m, c| c.abs().max(m));
     let (e, q) = (position_exponent(r, rt, rt), exponent(speed));
     let x = sub(&r.map(|c| scalbn(c, -e)), &rt.map(|c| scalbn(c, -e)));
     point_field(&x, &vt.map(|c| scalbn(c, -q)), p, e, q)
@@ -1493,7 +1521,8 @@ pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) 
 
 /// Eq. (11) at x = r − r_t from a point moving with v, both scaled by 2^−e
 /// and 2^−q: the static term scaled back by 2^−e, the kinetic one by
-/// 2^(q−2e) (the same bits as unscaled for e = q = 0).
+/// 2^(q−2e).
+#[cold]
 fn point_field(x: &[f64; 3], v: &[f64; 3], p: &Params, e: i32, q: i32) -> f64 {
     let rho2 = dot(x, x);
     if rho2 == 0.0 {

@@ -563,6 +563,15 @@ fn at_rest_and_on_link_conventions() {
     assert!(a.is_finite() && b.is_finite() && c.is_finite());
 }
 
+/// A five-link chain's ends.
+const CHAIN: [(V, V); 5] = [
+    ([0.0, 0.0, 0.0], [1.0, 0.2, 0.0]),
+    ([1.0, 0.2, 0.0], [1.1, 0.9, 0.4]),
+    ([1.1, 0.9, 0.4], [0.3, 1.5, 0.6]),
+    ([0.3, 1.5, 0.6], [0.2, 1.6, 1.4]),
+    ([0.2, 1.6, 1.4], [-0.5, 1.0, 1.2]),
+];
+
 /// With k2 = 0 the field has no kinetic terms: link ends moving at 1.7e308
 /// m/s, where I2 overflows (0·inf would be NaN), give the bits of the same
 /// links at rest, for the value and the gradient, one point or a batch.
@@ -574,13 +583,7 @@ fn k2_zero_ignores_speeds_that_overflow() {
         gamma: 2.0,
         length_weighted: false,
     };
-    let ends = [
-        ([0.0, 0.0, 0.0], [1.0, 0.2, 0.0]),
-        ([1.0, 0.2, 0.0], [1.1, 0.9, 0.4]),
-        ([1.1, 0.9, 0.4], [0.3, 1.5, 0.6]),
-        ([0.3, 1.5, 0.6], [0.2, 1.6, 1.4]),
-        ([0.2, 1.6, 1.4], [-0.5, 1.0, 1.2]),
-    ];
+    let ends = CHAIN;
     let v = 1.7e308;
     let fast: Vec<Link> = ends
         .iter()
@@ -629,12 +632,7 @@ fn batches_agree_with_single_points_at_every_scale() {
         gamma: 1.7,
         length_weighted: false,
     };
-    let ends = [
-        ([0.0, 0.0, 0.0], [1.0, 0.2, 0.0]),
-        ([1.0, 0.2, 0.0], [1.1, 0.9, 0.4]),
-        ([1.1, 0.9, 0.4], [0.3, 1.5, 0.6]),
-        ([0.3, 1.5, 0.6], [0.2, 1.6, 1.4]),
-    ];
+    let ends = CHAIN;
     let mut points: Vec<[f64; 3]> = (0..300)
         .map(|i| {
             let t = i as f64 * 0.37;

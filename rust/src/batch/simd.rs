@@ -29,8 +29,8 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    as_written, link_field, nearness, setup, speed_as_written, speed_moments, Link, Params, FAR_B1,
-    FAR_B2, FAR_RATIO, FAR_TERMS, TAU_MOMENT,
+    lanes_take, link_field, setup, speed_as_written, speed_moments, Link, Params, FAR_B1, FAR_B2,
+    FAR_RATIO, FAR_TERMS, LANE_MAX, LANE_MIN_LEN, LANE_NEAR, TAU_MOMENT,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -313,6 +313,8 @@ struct K<'a> {
     w: f64,
     wv: [f64; 3],
     speed_thr: f64,
+    /// 2⁻⁹⁶ L, the `floor` of `kernel::lanes_take`.
+    near_floor: f64,
     far2: f64,
     mid: [f64; 3],
     gam: f64,
@@ -344,6 +346,7 @@ impl<'a> K<'a> {
             w: if p.length_weighted { len } else { 1.0 },
             wv,
             speed_thr: 1e-3 * link.speed_scale,
+            near_floor: LANE_NEAR * len,
             far2: (FAR_RATIO * len) * (FAR_RATIO * len),
             mid: mid(&link.ra, &link.rb),
             gam: -dot3(&link.u, &link.omega_vec),
@@ -451,12 +454,7 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
         .or(h.eq_(zero).and(foot_inside));
     let mut redo = cross_ok
         .and(vf_ok)
-        .and(as_written(
-            V::s(len),
-            rho0,
-            rho1,
-            nearness(h, rho0, rho1, foot_inside),
-        ))
+        .and(lanes_take(rho0, V::s(k.near_floor)))
         .not()
         .or(singular);
     let h2 = h * h;
@@ -526,11 +524,26 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
     (val, redo.or(kept(val).not()))
 }
 
+/// `kernel::link_field` for a lane the vector code hands over, out of line
+/// (the lane loops stay small).
+#[inline(never)]
+fn scalar_field(link: &Link, r: &[f64; 3], p: &Params) -> f64 {
+    link_field::<f64>(link, r, p)
+}
+
 /// The lanes whose value `kernel::link_field` returns as it is: finite
-/// and not negative (NaN, ±inf and a negative rounding are its to decide).
+/// and not negative (NaN, ±inf and a negative rounding are its to decide;
+/// so is −0). Written as x − x = 0 and a clear sign bit: LLVM folds
+/// `0 <= x && x < inf` into an `is_fpclass` that it lowers lane by lane in
+/// scalar code (20 % of the value path).
 #[inline(always)]
+#[allow(clippy::eq_op)]
 fn kept<const N: usize>(val: V<N>) -> M<N> {
-    val.ge(V::s(0.0)).and(val.lt_(V::s(f64::INFINITY)))
+    let mut sign = [0u64; N];
+    for i in 0..N {
+        sign[i] = ((val.0[i].to_bits() as i64) >> 63) as u64;
+    }
+    (val - val).eq_(V::s(0.0)).and(M(sign).not())
 }
 
 /// `kernel::speed_integral` (general branch): L·I2, for a block of points
@@ -884,7 +897,7 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
             }
             if !link.in_lanes() {
                 for (a, r) in acc[..n].iter_mut().zip(pts) {
-                    *a += link_field::<f64>(link, r, p);
+                    *a += scalar_field(link, r, p);
                 }
                 continue;
             }
@@ -897,7 +910,7 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     let val = if redo.0[l] != 0 {
-                        link_field::<f64>(link, &pts[i], p)
+                        scalar_field(link, &pts[i], p)
                     } else {
                         v.0[l]
                     };
@@ -963,6 +976,7 @@ struct KL<const N: usize> {
     inv_l2: V<N>,
     inv_omega: V<N>,
     speed_thr: V<N>,
+    near_floor: V<N>,
     far2: V<N>,
     gam: V<N>,
     u_va: V<N>,
@@ -972,8 +986,10 @@ struct KL<const N: usize> {
     at_rest: M<N>,
     /// Ω > 0: the vanishing-speed form of I2 may apply.
     turning: M<N>,
-    /// Lanes the scalar kernel takes whole: zero-length links (a point
-    /// source) and links of zero weight.
+    /// Lanes the scalar kernel takes whole: links whose length is out of
+    /// `kernel::LANE_MIN_LEN..=LANE_MAX` (a zero-length one is a point
+    /// source), of zero weight, or with speeds out of range (as
+    /// `Link::in_lanes`).
     scalar: M<N>,
 }
 
@@ -1013,6 +1029,7 @@ impl<const N: usize> KL<N> {
             inv_l2: s.inv_len * s.inv_len,
             inv_omega: s.inv_omega,
             speed_thr: V::s(1e-3) * (s.na + s.nb),
+            near_floor: V::s(LANE_NEAR) * len,
             far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
             gam: -dotvv(&s.u, &s.omega_vec),
             u_va: dotvv(&s.u, &va),
@@ -1033,7 +1050,8 @@ impl<const N: usize> KL<N> {
             at_rest: s.na.eq_(zero).and(s.nb.eq_(zero)),
             turning: om.gt(zero),
             scalar: len
-                .eq_(zero)
+                .lt_(V::s(LANE_MIN_LEN))
+                .or(len.gt(V::s(LANE_MAX)))
                 .or(w.eq_(zero))
                 .or(speed_as_written(&va, &vb).not()),
         }
@@ -1137,12 +1155,7 @@ fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
     let redo = cross_ok
         .and(vf_ok)
-        .and(as_written(
-            len,
-            rho0,
-            rho1,
-            nearness(h, rho0, rho1, foot_inside),
-        ))
+        .and(lanes_take(rho0, k.near_floor))
         .and(kept(val))
         .not()
         .or(singular)
@@ -1174,7 +1187,7 @@ fn field_rows_lanes<const N: usize>(
             for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
                     let link = scalar[l].get_or_insert_with(|| Link::new(*ra, *va, *rb, *vb));
-                    link_field::<f64>(link, r, p)
+                    scalar_field(link, r, p)
                 } else {
                     v.0[l]
                 };

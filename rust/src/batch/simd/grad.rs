@@ -19,8 +19,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use super::{dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{
-    as_written, link_term, nearness, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS,
-    TAU_MOMENT,
+    lanes_take, link_term, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
 };
 use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes};
 
@@ -532,12 +531,7 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
         .or(hv.eq_(zero).and(foot_inside));
     let mut redo = cross_ok
         .and(vf_ok)
-        .and(as_written(
-            V::s(len),
-            rho0v,
-            rho1v,
-            nearness(hv, rho0v, rho1v, foot_inside),
-        ))
+        .and(lanes_take(rho0v, V::s(k.near_floor)))
         .not()
         .or(singular);
     let h2 = h * h;
