@@ -51,8 +51,8 @@ pub(crate) const NEAR_LINK: f64 = SCALE_MIN;
 /// Whether the closed forms take as written a point at distances ρ0, ρ1
 /// from the ends of a link of length L and at `near` from the link (h
 /// where the foot is inside, else the smaller ρ); else `rescaled` takes
-/// it. One source for the scalar kernel and the vector lanes, which hand
-/// the lanes it rejects to the scalar kernel; NaN is rejected.
+/// it. NaN is rejected. The vector lanes make the cheaper [`lanes_take`],
+/// which implies it, and hand the lanes it rejects to the scalar kernel.
 #[inline(always)]
 pub(crate) fn as_written<L: Lanes>(len: L, rho0: L, rho1: L, near: L) -> L::Mask {
     let far = L::select(rho0.lt(rho1), rho1, rho0);
