@@ -599,6 +599,28 @@ def test_far_field_series_across_speed_regimes_rel_1e_12_and_1e_10(ratio, dist):
     )
 
 
+@pytest.mark.parametrize("dist", [8.5, 12.0, 15.9])
+@pytest.mark.parametrize("ratio", SPEED_RATIOS)
+def test_far_field_series_achieves_1e_14(ratio, dist):
+    """The series' own bound, far below the suite's 1e-12: with the switch
+    moved from 8 to 16 link lengths, the closed form errs by up to 7.4e-13 at
+    12 L (issue 16's mutation test), which this fails and 1e-12 did not."""
+    rng = np.random.default_rng([92, int(ratio * 1000), int(dist * 10)])
+    L = _length(rng)
+    e = _unit(rng)
+    mid = rng.normal(size=3)
+    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
+    w = _unit(rng) * rng.uniform(0.5, 2.0)
+    vm = _unit(rng) * ratio * np.linalg.norm(w)
+    va, vb = vm - 0.5 * w, vm + 0.5 * w
+    p = mid + dist * L * _unit(rng)
+    I1, I2, I3 = df.link_integrals(p, ra, va, rb, vb)
+    ref = link_reference(p, ra, va, rb, vb)
+    s23 = max(abs(ref.I3), ref.I2)
+    errs = rel_err(I1, ref.I1), rel_err(I2, ref.I2, s23), rel_err(I3, ref.I3, s23)
+    assert max(errs) <= 1e-14, f"rel errs {errs} | {_fmt(p, ra, va, rb, vb)}"
+
+
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 
 
@@ -678,3 +700,22 @@ def test_danger_vector_rel_1e_10(family, index, weighting):
         f"rel err danger vector={e:.2e} | got {np.asarray(dv).tolist()} | params {kw} | "
         f"point={_fmt(p)} r_a, v_a, r_b, v_b = {_fmt(r_a, v_a, r_b, v_b)}"
     )
+
+
+@pytest.mark.parametrize("family,index,weighting", FIELD_CASES, ids=FIELD_IDS)
+def test_vector_paths_against_the_reference(family, index, weighting):
+    """Each vector path against mpmath itself, not only bit for bit against the
+    scalar path: five copies of the point (the value and gradient lanes over
+    points) and the links twice over, 4 to 6 of them (the lanes over links,
+    one point), whose field is twice the reference."""
+    p, r_a, v_a, r_b, v_b, kw = field_instance(family, index)
+    rv, rg = field_reference(p, r_a, v_a, r_b, v_b, weighting=weighting, **kw)
+    pts = np.repeat(p[None, :], 5, axis=0)
+    val = df.cumulative_field(pts, r_a, v_a, r_b, v_b, weighting=weighting, **kw)
+    gval, grad = df.cumulative_field_gradient(pts, r_a, v_a, r_b, v_b, weighting=weighting, **kw)
+    assert max(rel_err(x, rv) for x in np.concatenate([val, gval])) <= TOL_VALUE
+    assert max(vec_rel_err(g, rg) for g in grad) <= TOL_GRAD
+    twice = [np.concatenate([a, a]) for a in (r_a, v_a, r_b, v_b)]
+    assert len(twice[0]) >= 4
+    v2 = df.cumulative_field(p[None, :], *twice, weighting=weighting, **kw)[0]
+    assert rel_err(v2, 2 * rv) <= TOL_VALUE
