@@ -621,6 +621,52 @@ def test_far_field_series_achieves_1e_14(ratio, dist):
     assert max(errs) <= 1e-14, f"rel errs {errs} | {_fmt(p, ra, va, rb, vb)}"
 
 
+def _vanishing_speed_instance(index):
+    """A link turning about an axis through its point c (the link's speed
+    vanishes there), the field point 1e-5 to 1e-9 link lengths from c, so
+    that the foot velocity is the small difference of large numbers; every
+    third link about 200 m from the origin, where that difference is
+    smaller still against the coordinates."""
+    rng = np.random.default_rng([93, index])
+    L = _length(rng)
+    e = _unit(rng)
+    far = 200.0 * _unit(rng) if index % 3 == 0 else np.zeros(3)
+    c = far + rng.normal(size=3)
+    ra = c - rng.uniform(0.1, 0.9) * L * e
+    rb = ra + L * e
+    omega = _unit(rng) * rng.uniform(0.5, 3.0)
+    va, vb = np.cross(omega, ra - c), np.cross(omega, rb - c)
+    p = c + L * 10 ** -rng.uniform(5, 9) * _unit(rng)
+    return p, ra, va, rb, vb
+
+
+# What the kernel achieves there, with a margin: over the sweep (2026-12-21)
+# I2 and I3 err by at most 1.1e-13 and the gradient by 3.6e-12 (next to c and
+# 200 m out). With the double-double recomputation of the foot velocity
+# skipped (issue 16's mutation test) they err by up to 7e-9 and 2e-7, and 49
+# of the 50 cases fail.
+TOL_VANISHING = 5e-13
+TOL_VANISHING_GRAD = 1e-11
+
+
+@pytest.mark.parametrize("index", range(50))
+def test_dense_sweep_next_to_a_vanishing_speed(index):
+    p, ra, va, rb, vb = _vanishing_speed_instance(index)
+    I1, I2, I3 = df.link_integrals(p, ra, va, rb, vb)
+    ref = link_reference(p, ra, va, rb, vb)
+    s23 = max(abs(ref.I3), ref.I2)
+    errs = rel_err(I1, ref.I1), rel_err(I2, ref.I2, s23), rel_err(I3, ref.I3, s23)
+    kw = dict(k1=0.0, k2=1.0, gamma=1.0)
+    pts = np.repeat(p[None, :], 5, axis=0)
+    _, grads = df.cumulative_field_gradient(pts, [ra], [va], [rb], [vb], **kw)
+    _, rg = field_reference(p, [ra], [va], [rb], [vb], **kw)
+    eg = max(vec_rel_err(g, rg) for g in grads)
+    assert max(errs) <= TOL_VANISHING and eg <= TOL_VANISHING_GRAD, (
+        f"rel errs I1, I2, I3 {errs}, gradient of I2 + I3 {eg:.2e} | "
+        f"point, r_a, v_a, r_b, v_b = {_fmt(p, ra, va, rb, vb)}"
+    )
+
+
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 
 

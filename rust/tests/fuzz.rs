@@ -164,16 +164,17 @@ fn exact_predicate_self_check() {
 // ---------------------------------------------------------------------------
 
 /// A coordinate: 0, ±10^[-12, 6], or O(1).
-fn coord() -> impl Strategy<Value = f64> {
+fn coord() -> BoxedStrategy<f64> {
     prop_oneof![
         1 => Just(0.0),
         3 => (-12.0f64..6.0, any::<bool>()).prop_map(|(e, neg)| if neg { -(10f64.powf(e)) } else { 10f64.powf(e) }),
         2 => -2.0f64..2.0,
     ]
+    .boxed()
 }
 
-fn vec3() -> impl Strategy<Value = [f64; 3]> {
-    prop::array::uniform3(coord())
+fn vec3() -> BoxedStrategy<[f64; 3]> {
+    prop::array::uniform3(coord()).boxed()
 }
 
 fn add(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
@@ -191,7 +192,7 @@ fn lerp(a: &[f64; 3], b: &[f64; 3], t: f64) -> [f64; 3] {
 }
 
 /// (ra, rb): general, zero-length, tiny, or axis-aligned.
-fn link_ends() -> impl Strategy<Value = ([f64; 3], [f64; 3])> {
+fn link_ends() -> BoxedStrategy<([f64; 3], [f64; 3])> {
     prop_oneof![
         4 => (vec3(), vec3()),
         1 => vec3().prop_map(|a| (a, a)),
@@ -206,10 +207,11 @@ fn link_ends() -> impl Strategy<Value = ([f64; 3], [f64; 3])> {
             (a, b)
         }),
     ]
+    .boxed()
 }
 
 /// (va, vb): rest, one end at rest, equal, (anti)parallel, general.
-fn link_velocities() -> impl Strategy<Value = ([f64; 3], [f64; 3])> {
+fn link_velocities() -> BoxedStrategy<([f64; 3], [f64; 3])> {
     prop_oneof![
         1 => Just(([0.0; 3], [0.0; 3])),
         1 => vec3().prop_map(|v| ([0.0; 3], v)),
@@ -219,6 +221,7 @@ fn link_velocities() -> impl Strategy<Value = ([f64; 3], [f64; 3])> {
             .prop_map(|(v, c)| (v, scale(&v, c))),
         4 => (vec3(), vec3()),
     ]
+    .boxed()
 }
 
 #[derive(Clone, Debug)]
@@ -235,7 +238,7 @@ impl LinkIn {
     }
 }
 
-fn link_in() -> impl Strategy<Value = LinkIn> {
+fn link_in() -> BoxedStrategy<LinkIn> {
     prop_oneof![
         5 => (link_ends(), link_velocities()).prop_map(|((ra, rb), (va, vb))| LinkIn { ra, va, rb, vb }),
         // Moving along its own axis: behind it cos φ = −1 and γI2 + I3 = (γ − 1) I2.
@@ -244,6 +247,7 @@ fn link_in() -> impl Strategy<Value = LinkIn> {
             LinkIn { ra, va: scale(&e, a), rb, vb: scale(&e, b) }
         }),
     ]
+    .boxed()
 }
 
 /// A field point relative to a link: anywhere, at an end, on it (exactly or
