@@ -667,6 +667,61 @@ def test_dense_sweep_next_to_a_vanishing_speed(index):
     )
 
 
+# The far-field switch (rust/src/kernel.rs FAR_RATIO), in link lengths from the
+# link's midpoint. Just inside it the closed form errs by up to 3.8e-13 in I2
+# and I3 and 5.5e-13 in the gradient (over these 26 links, 2026-12-21; its
+# error grows as the point recedes, which is why the series takes over), just
+# outside it the series by 6e-16 and 1.1e-15. The switch
+# stays at 8 L: at 4 L the jump would be 1.1e-13, but the single call and the
+# gradient batch ran 1.5x slower (docs/derivation.md §6).
+FAR_RATIO = 8.0
+TOL_INSIDE = 1e-12
+TOL_OUTSIDE = 1e-14
+
+
+@pytest.mark.parametrize("seed", range(2))
+@pytest.mark.parametrize("ratio", SPEED_RATIOS)
+def test_far_field_switch_is_continuous(ratio, seed):
+    """Two points on either side of the switch, 1e-9 apart relative to their
+    distance, the closed form on one and the series on the other: each side
+    as accurate as its regime achieves, and the jump across the switch, less
+    the reference's, no larger than the closed form's own error."""
+    rng = np.random.default_rng([94, int(ratio * 1000), seed])
+    L = _length(rng)
+    e = _unit(rng)
+    mid = rng.normal(size=3)
+    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
+    w = _unit(rng) * rng.uniform(0.5, 2.0)
+    vm = _unit(rng) * ratio * np.linalg.norm(w)
+    va, vb = vm - 0.5 * w, vm + 0.5 * w
+    u = _unit(rng)
+    kw = dict(k1=0.0, k2=1.0, gamma=1.5)
+    sides = []
+    for f in (1 - 1e-9, 1 + 1e-9):
+        p = 0.5 * (ra + rb) + FAR_RATIO * f * L * u
+        I = df.link_integrals(p, ra, va, rb, vb)
+        ref = link_reference(p, ra, va, rb, vb)
+        _, g = df.cumulative_field_gradient(p, [ra], [va], [rb], [vb], **kw)
+        _, rg = field_reference(p, [ra], [va], [rb], [vb], **kw)
+        sides.append((np.array(I[1:]), np.array([ref.I2, ref.I3]), g, np.array(rg)))
+    (i_in, r_in, g_in, rg_in), (i_out, r_out, g_out, rg_out) = sides
+    scale = max(abs(r_in))
+    errs = {
+        "I2, I3 inside": max(abs(i_in - r_in)) / scale,
+        "gradient inside": vec_rel_err(g_in, rg_in),
+        "I2, I3 jump": max(abs((i_out - i_in) - (r_out - r_in))) / scale,
+        "gradient jump": vec_rel_err(g_out - g_in, rg_out - rg_in, mpmath.norm(list(rg_in))),
+        "I2, I3 outside": max(abs(i_out - r_out)) / scale,
+        "gradient outside": vec_rel_err(g_out, rg_out),
+    }
+    errs = {k: float(x) for k, x in errs.items()}
+    bounds = {k: TOL_OUTSIDE if "outside" in k else TOL_INSIDE for k in errs}
+    assert all(errs[k] <= bounds[k] for k in errs), (
+        f"{ {k: f'{x:.1e} (bound {bounds[k]:.0e})' for k, x in errs.items()} } | "
+        f"r_a, v_a, r_b, v_b = {_fmt(ra, va, rb, vb)}"
+    )
+
+
 SINGLE_COMBOS = {"I1only": (1.0, 0.0, 1.0), "mixed": None}
 
 
