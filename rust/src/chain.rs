@@ -178,12 +178,9 @@ pub struct Danger {
 }
 
 impl Danger {
-    /// The warm start this result gives the next search.
-    pub fn warm(&self) -> Warm {
-        Warm {
-            point: self.point,
-            hessian: self.hessian,
-        }
+    /// The warm start this result, at `obstacle`, gives the next search.
+    pub fn warm(&self, obstacle: &Obstacle) -> Warm {
+        Warm::on(obstacle, self.point, self.hessian)
     }
 }
 

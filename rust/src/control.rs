@@ -398,7 +398,12 @@ impl Controller {
             &set.field,
         )
         .map_err(|e| ControlError(e.0))?;
-        self.state.warm = sub.dangers.iter().map(|d| d.warm()).collect();
+        self.state.warm = sub
+            .dangers
+            .iter()
+            .zip(obstacles)
+            .map(|(d, o)| d.warm(o))
+            .collect();
 
         // The switch (17) and its filter.
         let m_raw = match set.switch {

@@ -13,7 +13,7 @@
 //! surface with the field's exact gradient, from several starts
 //! (docs/derivation.md, "The worst point of an obstacle").
 
-use crate::geometry::{axpy, closest_on_segment, cross, dot, lerp, norm, scale, sub, V3};
+use crate::geometry::{add, axpy, closest_on_segment, cross, dot, lerp, norm, scale, sub, V3};
 
 /// A wrong obstacle: a message naming what is wrong.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -180,11 +180,36 @@ pub struct Worst {
 pub type Sym3 = [[f64; 3]; 3];
 
 /// A warm start for [`worst_point`]: the last worst point and the Hessian
-/// model there (all zeros: none).
+/// model there (all zeros: none), and, if known, where the point sat on its
+/// obstacle: the axis parameter t of its foot and its offset from the axis
+/// point there.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Warm {
     pub point: V3,
     pub hessian: Sym3,
+    pub anchor: Option<(f64, V3)>,
+}
+
+impl Warm {
+    /// A warm start at `point` of obstacle `o`, anchored to it.
+    pub fn on(o: &Obstacle, point: V3, hessian: Sym3) -> Warm {
+        let t = closest_on_segment(&point, &o.a, &o.b);
+        Warm {
+            point,
+            hessian,
+            anchor: Some((t, sub(&point, &o.axis_point(t).0))),
+        }
+    }
+
+    /// Where the next search on `o` starts: at the anchor's place on `o`,
+    /// wherever `o` has moved since (the worst point moves with a person's
+    /// limb far more than across it), else at the last point.
+    pub fn start(&self, o: &Obstacle) -> V3 {
+        match self.anchor {
+            Some((t, offset)) => add(&o.axis_point(t).0, &offset),
+            None => self.point,
+        }
+    }
 }
 
 fn mat_vec(m: &Sym3, v: &V3) -> V3 {
@@ -244,7 +269,7 @@ pub fn worst_point(
         top
     };
     if let Some(w) = warm {
-        let (p, n) = obstacle.project(&w.point, &fallback);
+        let (p, n) = obstacle.project(&w.start(obstacle), &fallback);
         let known = w.hessian != [[0.0; 3]; 3];
         let top = climb(p, n, known.then_some(&w.hessian), &mut evaluations);
         if top.value == f64::INFINITY {
