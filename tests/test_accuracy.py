@@ -599,6 +599,18 @@ def test_far_field_series_across_speed_regimes_rel_1e_12_and_1e_10(ratio, dist):
     )
 
 
+def _centred_link(rng, ratio):
+    """A link about its midpoint whose mean velocity v_m is `ratio` times its
+    velocity difference w in size: (L, midpoint, r_a, v_a, r_b, v_b)."""
+    L = _length(rng)
+    e = _unit(rng)
+    mid = rng.normal(size=3)
+    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
+    w = _unit(rng) * rng.uniform(0.5, 2.0)
+    vm = _unit(rng) * ratio * np.linalg.norm(w)
+    return L, mid, ra, vm - 0.5 * w, rb, vm + 0.5 * w
+
+
 @pytest.mark.parametrize("dist", [8.5, 12.0, 15.9])
 @pytest.mark.parametrize("ratio", SPEED_RATIOS)
 def test_far_field_series_achieves_1e_14(ratio, dist):
@@ -606,13 +618,7 @@ def test_far_field_series_achieves_1e_14(ratio, dist):
     moved from 8 to 16 link lengths, the closed form errs by up to 7.4e-13 at
     12 L (issue 16's mutation test), which this fails and 1e-12 did not."""
     rng = np.random.default_rng([92, int(ratio * 1000), int(dist * 10)])
-    L = _length(rng)
-    e = _unit(rng)
-    mid = rng.normal(size=3)
-    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
-    w = _unit(rng) * rng.uniform(0.5, 2.0)
-    vm = _unit(rng) * ratio * np.linalg.norm(w)
-    va, vb = vm - 0.5 * w, vm + 0.5 * w
+    L, mid, ra, va, rb, vb = _centred_link(rng, ratio)
     p = mid + dist * L * _unit(rng)
     I1, I2, I3 = df.link_integrals(p, ra, va, rb, vb)
     ref = link_reference(p, ra, va, rb, vb)
@@ -687,13 +693,7 @@ def test_far_field_switch_is_continuous(ratio, seed):
     as accurate as its regime achieves, and the jump across the switch, less
     the reference's, no larger than the closed form's own error."""
     rng = np.random.default_rng([94, int(ratio * 1000), seed])
-    L = _length(rng)
-    e = _unit(rng)
-    mid = rng.normal(size=3)
-    ra, rb = mid - 0.5 * L * e, mid + 0.5 * L * e
-    w = _unit(rng) * rng.uniform(0.5, 2.0)
-    vm = _unit(rng) * ratio * np.linalg.norm(w)
-    va, vb = vm - 0.5 * w, vm + 0.5 * w
+    L, _, ra, va, rb, vb = _centred_link(rng, ratio)
     u = _unit(rng)
     kw = dict(k1=0.0, k2=1.0, gamma=1.5)
     sides = []

@@ -89,10 +89,18 @@ def test_chain_motion_rejects_bad_states():
     with pytest.raises(ValueError, match=r"q must have shape \(7,\)"):
         core.positions(q[0, :6])
     q[1, 3] = np.nan
-    with pytest.raises(ValueError, match="q must be finite"):
+    with pytest.raises(ValueError, match=r"q must be finite, got nan at index \(1, 3\)"):
         core.motion(q, np.zeros((2, 7)))
-    with pytest.raises(ValueError, match="q must be finite"):
+    with pytest.raises(ValueError, match=r"q must be finite, got nan at index \(3,\)"):
         core.positions(q[1])
+    with pytest.raises(ValueError, match=r"q must be finite, got nan at index \(3,\)"):
+        core.jacobian(q[1], np.zeros(7))
+    dq = np.zeros((2, 7))
+    dq[0, 6] = np.inf
+    with pytest.raises(ValueError, match=r"dq must be finite, got inf at index \(0, 6\)"):
+        core.motion(q[[0, 0]], dq)
+    with pytest.raises(ValueError, match=r"dq must be finite, got inf at index \(6,\)"):
+        core.jacobian(q[0], dq[0])
 
 
 @pytest.mark.parametrize("name", ("puma560", "panda", "ur5", "every joint type"))

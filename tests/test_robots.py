@@ -162,6 +162,21 @@ def test_segments_shape_and_continuity(loaded, name, n_segments):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_check_chain_points_accepts_pinocchios_and_nothing_else(loaded, name):
+    """The check the controller and the planner make of the Rust kinematics:
+    the chain points at q_home to 1e-12 m, else TypeError."""
+    robot = loaded[name]
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, np.array(robot.q_home, dtype=float))
+    points = robot.chain_positions(data)
+    robot.check_chain_points(points)
+    moved = points.copy()
+    moved[-1, 2] += 1e-9
+    with pytest.raises(TypeError, match="chain points could not be reproduced"):
+        robot.check_chain_points(moved)
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_segment_endpoints_are_the_distinct_joint_origins(loaded, name):
     robot = loaded[name]
     model, data = robot.model, robot.data

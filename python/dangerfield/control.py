@@ -470,10 +470,11 @@ class DangerFieldController:
         pin.forwardKinematics(self.model, self.data, q0)
         pin.updateFramePlacement(self.model, self.data, self.tool_frame)
         pos = self._core.chain_points(q0)
-        if not np.allclose(self.data.oMf[self.tool_frame].translation, pos[-1], atol=1e-12):
+        if not np.allclose(
+            self.data.oMf[self.tool_frame].translation, pos[-1], rtol=0.0, atol=1e-12
+        ):
             raise TypeError("unsupported Robot object: its tool point could not be reproduced")
-        if not np.allclose(pos, robot.chain_positions(self.data), atol=1e-12):
-            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
+        robot.check_chain_points(pos)
 
     def _build_core(self):
         """The Rust controller (rust/src/control.rs) with the current settings."""

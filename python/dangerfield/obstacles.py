@@ -96,7 +96,9 @@ class Obstacles:
         message names the argument.
     """
 
-    __slots__ = ("a", "va", "b", "vb", "radius", "rows")
+    # Everything is a view of ``rows``: a step of a series is one object
+    # holding one array (a 5 s simulation makes 5001 of them).
+    __slots__ = ("rows",)
 
     def __init__(
         self,
@@ -121,14 +123,17 @@ class Obstacles:
                 f"va = {va[j].tolist()} and vb = {vb[j].tolist()} differ"
             )
         rows = np.concatenate([a, va, b, vb, radius[:, None]], axis=1)
-        for name, arr in (("a", a), ("va", va), ("b", b), ("vb", vb), ("radius", radius)):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
         rows.setflags(write=False)
         object.__setattr__(self, "rows", rows)
 
     def __setattr__(self, name, value):
         raise AttributeError("Obstacles are immutable; build a new one (e.g. with .moved(dt))")
+
+    a = property(lambda self: self.rows[:, 0:3], doc="First axis ends, (N, 3).")
+    va = property(lambda self: self.rows[:, 3:6], doc="Their velocities, (N, 3).")
+    b = property(lambda self: self.rows[:, 6:9], doc="Second axis ends, (N, 3).")
+    vb = property(lambda self: self.rows[:, 9:12], doc="Their velocities, (N, 3).")
+    radius = property(lambda self: self.rows[:, 12], doc="Radii, (N,).")
 
     # ---- constructors
 
@@ -194,17 +199,10 @@ class Obstacles:
         arr = np.array(arr, dtype=np.float64, order="C")
         arr.setflags(write=False)
         out = []
+        new, set_rows = object.__new__, object.__setattr__
         for step in arr:
-            o = object.__new__(cls)
-            for name, view in (
-                ("a", step[:, 0:3]),
-                ("va", step[:, 3:6]),
-                ("b", step[:, 6:9]),
-                ("vb", step[:, 9:12]),
-                ("radius", step[:, 12]),
-                ("rows", step),
-            ):
-                object.__setattr__(o, name, view)
+            o = new(cls)
+            set_rows(o, "rows", step)
             out.append(o)
         return out
 

@@ -71,7 +71,6 @@ import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
 import ompl.util as ou
-import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
@@ -181,11 +180,7 @@ class _Kinematics:
     def __init__(self, robot: _robots.Robot) -> None:
         self.radii = np.ascontiguousarray(robot.link_radii, dtype=float)
         self.core = _core.ChainKinematics(*robot.chain_description(), robot.nq, robot.nv)
-        q0 = np.array(robot.q_home, dtype=float)
-        data = robot.model.createData()
-        pin.forwardKinematics(robot.model, data, q0)
-        if not np.allclose(self.positions(q0), robot.chain_positions(data), atol=1e-12):
-            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
+        robot.check_chain_points(self.positions(np.array(robot.q_home, dtype=float)))
 
     def chains(self, Q: _F, dQ: _F):
         """Chain points (K, P, 3) and their velocities (K, P, 3) at (Q, dQ) (K, n)."""

@@ -327,6 +327,16 @@ class Robot:
             ]
         ).reshape(-1, 3)
 
+    def check_chain_points(self, points: ArrayLike) -> None:
+        """Raise TypeError unless ``points``, the chain points at ``q_home``
+        computed by other means (the Rust core's kinematics along
+        :meth:`chain_description`), are Pinocchio's to 1e-12 m.
+        """
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, np.array(self.q_home, dtype=float))
+        if not np.allclose(points, self.chain_positions(data), rtol=0.0, atol=1e-12):
+            raise TypeError("unsupported Robot object: its chain points could not be reproduced")
+
     def chain_description(self):
         """The chain as forward kinematics along its path of joints needs it.
 

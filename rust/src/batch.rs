@@ -11,8 +11,7 @@ mod simd;
 pub use simd::Isa;
 
 use crate::kernel::{link_field, link_term, sum3_in_range, Link, Params};
-use crate::real::scalbn;
-use crate::real::Dual3;
+use crate::real::{scalbn, Dual3};
 
 /// Points per task; batches smaller than a few chunks stay on the calling thread.
 const CHUNK: usize = 256;
@@ -47,7 +46,8 @@ fn gradient_scaled<'a>(
     let mut eg = 0;
     for link in links {
         let t = link_term::<Dual3>(link, r, p);
-        let (tv, te) = (scalbn(t.m.v, t.e), t.e + t.de);
+        let tv = if t.e == 0 { t.m.v } else { scalbn(t.m.v, t.e) };
+        let te = t.e + t.de;
         v += tv;
         if !tv.is_finite() {
             continue;
@@ -76,6 +76,9 @@ pub(crate) fn gradient_over<'a>(
     p: &Params,
 ) -> (f64, [f64; 3]) {
     let (v, g, e) = gradient_scaled(r, links, p);
+    if e == 0 {
+        return (v, g);
+    }
     (v, g.map(|c| scalbn(c, e)))
 }
 

@@ -54,24 +54,24 @@ pub(crate) const NEAR_LINK: f64 = SCALE_MIN;
 /// it. NaN is rejected. The vector lanes make the cheaper [`lanes_take`],
 /// which implies it, and hand the lanes it rejects to the scalar kernel.
 #[inline(always)]
-pub(crate) fn as_written<L: Lanes>(len: L, rho0: L, rho1: L, near: L) -> L::Mask {
-    let far = L::select(rho0.lt(rho1), rho1, rho0);
-    let max = L::splat(SCALE_MAX);
-    let in_range = L::and(
-        L::splat(SCALE_MIN).le(far),
-        L::and(rho0.le(max), rho1.le(max)),
-    );
-    let not_short = (far * L::splat(SHORT_LINK)).le(len);
+pub(crate) fn as_written(len: f64, rho0: f64, rho1: f64, near: f64) -> bool {
+    let far = rho0.max(rho1);
+    let in_range = SCALE_MIN <= far && rho0 <= SCALE_MAX && rho1 <= SCALE_MAX;
+    let not_short = far * SHORT_LINK <= len;
     // On the link (near = 0) the closed forms report the singular point.
-    let near = L::select(near.eq(L::splat(0.0)), len, near);
-    let not_near = (len * L::splat(NEAR_LINK)).le(near);
-    L::and(in_range, L::and(not_short, not_near))
+    let near = if near == 0.0 { len } else { near };
+    let not_near = len * NEAR_LINK <= near;
+    in_range && not_short && not_near
 }
 
 /// The `near` of [`as_written`]: h where the foot is inside, else min(ρ0, ρ1).
 #[inline(always)]
-pub(crate) fn nearness<L: Lanes>(h: L, rho0: L, rho1: L, foot_inside: L::Mask) -> L {
-    L::select(foot_inside, h, L::select(rho0.lt(rho1), rho0, rho1))
+pub(crate) fn nearness(h: f64, rho0: f64, rho1: f64, foot_inside: bool) -> f64 {
+    if foot_inside {
+        h
+    } else {
+        rho0.min(rho1)
+    }
 }
 
 /// The test the vector lanes make in place of [`as_written`]: cheaper, and
@@ -553,6 +553,7 @@ impl Seed for Dual3 {
 /// a·2^ea + b·2^eb as m·2^e with m in range: both scaled to the larger
 /// one's exponent, so the sum rounds once (and, where both exponents are 0
 /// and the terms normal, has the bits of a + b).
+#[inline]
 pub(crate) fn sum_in_range(a: f64, ea: i32, b: f64, eb: i32) -> (f64, i32) {
     if !(a.is_finite() && b.is_finite()) {
         return (scalbn(a, ea) + scalbn(b, eb), 0);
@@ -569,6 +570,7 @@ pub(crate) fn sum_in_range(a: f64, ea: i32, b: f64, eb: i32) -> (f64, i32) {
 
 /// [`sum_in_range`] for three components, given one common exponent (the
 /// largest; the others' mantissas scaled to it).
+#[inline]
 pub(crate) fn sum3_in_range(a: [f64; 3], ea: i32, b: [f64; 3], eb: i32) -> ([f64; 3], i32) {
     let s = [0, 1, 2].map(|i| sum_in_range(a[i], ea, b[i], eb));
     let e = s
@@ -1412,43 +1414,79 @@ impl<T: Seed> Term<T> {
     }
 }
 
+/// A link's integrals at r as [`link_term`] and [`link_parts`] weigh them.
+enum Weighed<T: Seed> {
+    /// A zero weight (a zero-length link, length-weighted).
+    Nothing,
+    /// The singular point.
+    Singular,
+    /// As written: the closed forms' own numbers (the lanes' bits).
+    Plain([T; 3]),
+    /// Rescaled (docs/derivation.md §13).
+    Scaled([Term<T>; 3]),
+}
+
+/// The link's weight (its length where the field is length-weighted) and
+/// its integrals at r.
+#[inline(always)]
+fn weighed<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> (f64, Weighed<T>) {
+    let w = if p.length_weighted { link.len } else { 1.0 };
+    if w == 0.0 {
+        return (w, Weighed::Nothing);
+    }
+    let i = integrals_scaled::<T>(link, r);
+    if i[0].m.val() == f64::INFINITY {
+        return (w, Weighed::Singular);
+    }
+    if i.iter().all(|t| t.e == 0 && t.de == 0) {
+        return (w, Weighed::Plain(i.map(|t| t.m)));
+    }
+    (w, Weighed::Scaled(i))
+}
+
+/// The static and kinetic terms of rescaled integrals, each summed in
+/// range (I2 and I3 may overflow alone with opposite signs).
+#[inline(always)]
+fn scaled_parts<T: Seed>(i: [Term<T>; 3], w: f64, p: &Params) -> (Term<T>, Option<Term<T>>) {
+    let s = i[0].times(p.k1).times(w);
+    if p.k2 == 0.0 {
+        return (s, None);
+    }
+    let k = T::sum_scaled(i[1].times(p.k2 * p.gamma), i[2].times(p.k2)).times(w);
+    (
+        s,
+        Some(Term {
+            m: non_negative(k.m, p),
+            ..k
+        }),
+    )
+}
+
 /// [`link_field`] before it is scaled back (e = de = 0 where the closed
 /// forms take the point as written: the lanes' bits).
 #[inline]
 pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
-    let w = if p.length_weighted { link.len } else { 1.0 };
-    if w == 0.0 {
-        return Term::plain(T::cst(0.0));
-    }
-    let [i1, i2, i3] = integrals_scaled::<T>(link, r);
-    if i1.m.val() == f64::INFINITY {
-        // The singular point: I3 carries no sign there (see link_integrals).
-        return Term::plain(T::cst(f64::INFINITY));
-    }
-    if i1.e == 0 && i2.e == 0 && i3.e == 0 && i1.de == 0 && i2.de == 0 && i3.de == 0 {
-        let (i1, i2, i3) = (i1.m, i2.m, i3.m);
-        if p.k2 == 0.0 {
-            // No kinetic terms, rather than 0·I2: where a speed makes I2
-            // overflow 0·inf would be NaN. The same bits as the sum below
-            // where I2 and I3 are finite (x + 0 = x), so the vector lanes,
-            // which hand a non-finite value to this function, agree with it.
-            return Term::plain(i1 * p.k1 * w);
+    match weighed::<T>(link, r, p) {
+        (_, Weighed::Nothing) => Term::plain(T::cst(0.0)),
+        // I3 carries no sign at the singular point (see link_integrals).
+        (_, Weighed::Singular) => Term::plain(T::cst(f64::INFINITY)),
+        (w, Weighed::Plain([i1, i2, i3])) => {
+            if p.k2 == 0.0 {
+                // No kinetic terms, rather than 0·I2: where a speed makes I2
+                // overflow 0·inf would be NaN. The same bits as the sum below
+                // where I2 and I3 are finite (x + 0 = x), so the vector lanes,
+                // which hand a non-finite value to this function, agree with it.
+                return Term::plain(i1 * p.k1 * w);
+            }
+            let v = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
+            Term::plain(non_negative(v, p))
         }
-        let v = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
-        return Term::plain(non_negative(v, p));
+        // Scaled back once by the caller.
+        (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
+            (s, None) => s,
+            (s, Some(k)) => T::sum_scaled(s, k),
+        },
     }
-    // Rescaled: the terms summed in range (I2 and I3 may overflow alone
-    // with opposite signs), and scaled back once by the caller.
-    let s = i1.times(p.k1).times(w);
-    if p.k2 == 0.0 {
-        return s;
-    }
-    let k = T::sum_scaled(i2.times(p.k2 * p.gamma), i3.times(p.k2)).times(w);
-    let k = Term {
-        m: non_negative(k.m, p),
-        ..k
-    };
-    T::sum_scaled(s, k)
 }
 
 /// A link's static and kinetic terms, k1 I1 and k2 (γ I2 + I3), each
@@ -1457,29 +1495,22 @@ pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
 /// the kinetic integrals are not used.
 #[inline]
 pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Option<(T, T)> {
-    let w = if p.length_weighted { link.len } else { 1.0 };
-    if w == 0.0 {
-        return Some((T::cst(0.0), T::cst(0.0)));
-    }
-    let [i1, i2, i3] = integrals_scaled::<T>(link, r);
-    if i1.m.val() == f64::INFINITY {
-        return None;
-    }
-    let plain = [i1, i2, i3].iter().all(|t| t.e == 0 && t.de == 0);
-    if plain {
-        let s = i1.m * p.k1 * w;
-        if p.k2 == 0.0 {
-            return Some((s, T::cst(0.0)));
+    match weighed::<T>(link, r, p) {
+        (_, Weighed::Nothing) => Some((T::cst(0.0), T::cst(0.0))),
+        (_, Weighed::Singular) => None,
+        (w, Weighed::Plain([i1, i2, i3])) => {
+            let s = i1 * p.k1 * w;
+            if p.k2 == 0.0 {
+                return Some((s, T::cst(0.0)));
+            }
+            let k = non_negative((i2 * (p.k2 * p.gamma) + i3 * p.k2) * w, p);
+            Some((s, k))
         }
-        let k = non_negative((i2.m * (p.k2 * p.gamma) + i3.m * p.k2) * w, p);
-        return Some((s, k));
+        (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
+            (s, None) => Some((s.value(), T::cst(0.0))),
+            (s, Some(k)) => Some((s.value(), k.value())),
+        },
     }
-    let s = i1.times(p.k1).times(w).value();
-    if p.k2 == 0.0 {
-        return Some((s, T::cst(0.0)));
-    }
-    let k = T::sum_scaled(i2.times(p.k2 * p.gamma), i3.times(p.k2)).times(w);
-    Some((s, non_negative(k.value(), p)))
 }
 
 /// For γ ≥ 1 a link's field is non-negative (I2 ≥ |I3|); on the line
@@ -1504,19 +1535,30 @@ pub fn elementary_field(r: &[f64; 3], rt: &[f64; 3], vt: &[f64; 3], p: &Params) 
     let range = SCALE_MIN * SCALE_MIN..=SCALE_MAX * SCALE_MAX;
     // (ρ = 0, the singular point, is +inf by `point_field`.)
     if range.contains(&rho2) && (v2 == 0.0 || range.contains(&v2)) {
-        let rho = rho2.sqrt();
-        if p.k2 == 0.0 {
-            return p.k1 / rho; // (not 0·inf where |v| overflows: see link_field)
-        }
-        // |v|(γ + cos φ) = γ|v| + x·v/ρ.
-        let v = p.k1 / rho + p.k2 * (p.gamma * v2.sqrt() + dot(&x, vt) / rho) / rho2;
-        return non_negative(v, p);
+        return match point_terms(&x, vt, rho2, p) {
+            (s, None) => s,
+            (s, Some(k)) => non_negative(s + k, p),
+        };
     }
     // As `rescaled` does for a link.
     let speed = vt.iter().fold(0.0f64, |m, c| c.abs().max(m));
     let (e, q) = (position_exponent(r, rt, rt), exponent(speed));
     let x = sub(&r.map(|c| scalbn(c, -e)), &rt.map(|c| scalbn(c, -e)));
     point_field(&x, &vt.map(|c| scalbn(c, -q)), p, e, q)
+}
+
+/// The static and kinetic terms of eq. (11) at x = r − r_t (ρ² = |x|² > 0)
+/// from a point moving with v; no kinetic term for k2 = 0 (not 0·inf where
+/// |v| overflows: see link_field).
+#[inline(always)]
+fn point_terms(x: &[f64; 3], v: &[f64; 3], rho2: f64, p: &Params) -> (f64, Option<f64>) {
+    let rho = rho2.sqrt();
+    let s = p.k1 / rho;
+    if p.k2 == 0.0 {
+        return (s, None);
+    }
+    // |v|(γ + cos φ) = γ|v| + x·v/ρ.
+    (s, Some(p.k2 * (p.gamma * norm(v) + dot(x, v) / rho) / rho2))
 }
 
 /// Eq. (11) at x = r − r_t from a point moving with v, both scaled by 2^−e
@@ -1528,12 +1570,8 @@ fn point_field(x: &[f64; 3], v: &[f64; 3], p: &Params, e: i32, q: i32) -> f64 {
     if rho2 == 0.0 {
         return f64::INFINITY;
     }
-    let rho = rho2.sqrt();
-    let s = scalbn(p.k1 / rho, -e);
-    if p.k2 == 0.0 {
-        return s; // (not 0·inf where |v| overflows: see link_field)
+    match point_terms(x, v, rho2, p) {
+        (s, None) => scalbn(s, -e),
+        (s, Some(k)) => non_negative(scalbn(s, -e) + scalbn(k, q - 2 * e), p),
     }
-    // |v|(γ + cos φ) = γ|v| + x·v/ρ.
-    let k = p.k2 * (p.gamma * norm(v) + dot(x, v) / rho) / rho2;
-    non_negative(s + scalbn(k, q - 2 * e), p)
 }

@@ -187,10 +187,11 @@ fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
 }
 
 /// Where a non-finite number was found: (i,) of a vector, (i, j) of rows.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 enum At {
     Vector(usize),
     Row(usize, usize),
+    Index(Vec<usize>),
 }
 
 /// A non-finite number in the copy of an argument.
@@ -206,6 +207,10 @@ impl From<NonFinite> for PyErr {
         let at = match e.at {
             At::Vector(j) => format!("({j},)"),
             At::Row(i, j) => format!("({i}, {j})"),
+            At::Index(at) => {
+                let at: Vec<String> = at.iter().map(|i| i.to_string()).collect();
+                format!("({})", at.join(", "))
+            }
         };
         PyValueError::new_err(format!(
             "{} must be finite, got {} at index {at}",
@@ -1352,7 +1357,7 @@ fn arg_dyn<'py>(
 
 /// The rows of a float64 array whose last axis has length 3, in C order,
 /// checked finite (the error names the index of the first non-finite number).
-fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &str) -> PyResult<Vec<[f64; 3]>> {
+fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResult<Vec<[f64; 3]>> {
     use numpy::ndarray::{Ix2, Ix3};
     // SAFETY: as for `view2`: read once into the copy, and only the copy is
     // checked and used.
@@ -1385,12 +1390,12 @@ fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &str) -> PyResult<Vec<[
             *a = rest % d;
             rest /= d;
         }
-        let at: Vec<String> = at.iter().map(|i| i.to_string()).collect();
-        return value_error(format!(
-            "{name} must be finite, got {} at index ({})",
-            py_repr(flat[i]),
-            at.join(", ")
-        ));
+        return Err(NonFinite {
+            name,
+            at: At::Index(at),
+            value: flat[i],
+        }
+        .into());
     }
     Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }

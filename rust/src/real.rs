@@ -660,6 +660,7 @@ mod tests {
 /// x · 2ⁿ for any n, rounded once (musl's scalbn: the steps into the
 /// subnormal range stop 53 binary places short, so that only the last
 /// multiplication rounds).
+#[inline]
 pub fn scalbn(x: f64, n: i32) -> f64 {
     const UP: f64 = f64::from_bits(0x7fe0_0000_0000_0000); // 2^1023
     const DOWN: f64 = f64::from_bits((1023 - 969) << 52); // 2^−1022 · 2^53
@@ -684,6 +685,7 @@ pub fn scalbn(x: f64, n: i32) -> f64 {
 
 /// The binary exponent e of a positive x, 2^e ≤ x < 2^(e+1) (subnormals
 /// included; 1024 for +inf, 0 for 0).
+#[inline]
 pub(crate) fn exponent(x: f64) -> i32 {
     if x == 0.0 {
         return 0;

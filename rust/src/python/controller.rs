@@ -188,9 +188,7 @@ impl PyChainKinematics {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guarded("ChainKinematics.positions", || {
             let q = vector(&q, self.nq, "q")?;
-            if !q.iter().all(|x| x.is_finite()) {
-                return value_error("q must be finite".into());
-            }
+            check_copy(&q, "q", 0)?;
             let mut pos = vec![[0.0; 3]; self.chain.points.len()];
             self.chain.positions(&q, &mut pos);
             super::rows_array(py, pos.into_iter())
@@ -209,6 +207,8 @@ impl PyChainKinematics {
         guarded("ChainKinematics.jacobian", || {
             let q = vector(&q, self.nq, "q")?;
             let dq = vector(&dq, self.nv, "dq")?;
+            check_copy(&q, "q", 0)?;
+            check_copy(&dq, "dq", 0)?;
             let mut pos = vec![[0.0; 3]; self.chain.points.len()];
             let mut columns = vec![[0.0; 6]; self.nv];
             let bias = self.chain.jacobian(&q, &dq, &mut pos, &mut columns);
@@ -232,11 +232,8 @@ impl PyChainKinematics {
             let k = view2(&q).nrows();
             let q = matrix(&q, k, self.nq, "q")?;
             let dq = matrix(&dq, k, self.nv, "dq")?;
-            for (name, x) in [("q", &q), ("dq", &dq)] {
-                if !x.iter().all(|x| x.is_finite()) {
-                    return value_error(format!("{name} must be finite"));
-                }
-            }
+            check_copy(&q, "q", self.nq)?;
+            check_copy(&dq, "dq", self.nv)?;
             let p = self.chain.points.len();
             let mut pos = vec![[0.0; 3]; k * p];
             let mut vel = vec![[0.0; 3]; k * p];
