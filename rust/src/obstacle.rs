@@ -610,6 +610,26 @@ mod tests {
     }
 
     #[test]
+    fn a_warm_start_moves_with_its_obstacle() {
+        let o = Obstacle::new([0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], 0.25).unwrap();
+        let p = [0.3, 0.0, 0.25]; // on the cylinder, above t = 0.3
+        let w = Warm::on(&o, p, [[0.0; 3]; 3]);
+        assert_eq!(w.anchor, Some((0.3, [0.0, 0.0, 0.25])));
+        // Translated: the same point of the body. Turned about a: the same
+        // offset from the axis point at t = 0.3, wherever that has gone.
+        let moved = Obstacle::new([0.5; 3], [0.0; 3], [1.5, 0.5, 0.5], [0.0; 3], 0.25).unwrap();
+        assert_eq!(w.start(&moved), [0.8, 0.5, 0.75]);
+        let turned = Obstacle::new([0.0; 3], [0.0; 3], [0.0, 2.0, 0.0], [0.0; 3], 0.25).unwrap();
+        assert_eq!(w.start(&turned), [0.0, 0.6, 0.25]);
+        // Without an anchor (a start given from outside) it stays put.
+        let plain = Warm {
+            point: p,
+            ..Warm::default()
+        };
+        assert_eq!(plain.start(&moved), p);
+    }
+
+    #[test]
     fn projection_lands_on_the_surface() {
         let o = Obstacle::new([0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], 0.25).unwrap();
         let f = axis_normal(&o);
