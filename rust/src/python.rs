@@ -186,7 +186,8 @@ fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
     unsafe { a.as_array() }
 }
 
-/// Where a non-finite number was found: (i,) of a vector, (i, j) of rows.
+/// Where a non-finite number was found: (i,) of a vector, (i, j) of rows,
+/// or the full index of an array of any shape.
 #[derive(Clone)]
 enum At {
     Vector(usize),

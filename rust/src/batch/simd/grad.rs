@@ -676,20 +676,43 @@ fn gradient_lanes<const N: usize>(
     }
 }
 
+// A module per instruction set: rustc gives each module its own codegen
+// unit, and these three copies of the lanes are by far LLVM's largest
+// functions; in one unit they were optimised one after another, a build's
+// longest wait (README, Installing).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn gradient_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
-    gradient_lanes::<8>(points, ks, p, out)
+mod avx512 {
+    use super::*;
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gradient(
+        points: &[[f64; 3]],
+        ks: &[K],
+        p: &Params,
+        out: &mut [(f64, [f64; 3])],
+    ) {
+        gradient_lanes::<8>(points, ks, p, out)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn gradient_avx2(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
-    gradient_lanes::<4>(points, ks, p, out)
+mod avx2 {
+    use super::*;
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn gradient(
+        points: &[[f64; 3]],
+        ks: &[K],
+        p: &Params,
+        out: &mut [(f64, [f64; 3])],
+    ) {
+        gradient_lanes::<4>(points, ks, p, out)
+    }
 }
 
-fn gradient_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
-    gradient_lanes::<4>(points, ks, p, out)
+mod generic {
+    use super::*;
+    pub(super) fn gradient(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
+        gradient_lanes::<4>(points, ks, p, out)
+    }
 }
 
 /// The field and its gradient at every point of `points` (a chunk).
@@ -705,10 +728,10 @@ pub(crate) fn gradient_chunk(
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { gradient_avx512(points, &ks, p, out) },
+        Isa::Avx512 => unsafe { avx512::gradient(points, &ks, p, out) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        Isa::Avx2 => unsafe { gradient_avx2(points, &ks, p, out) },
-        _ => gradient_generic(points, &ks, p, out),
+        Isa::Avx2 => unsafe { avx2::gradient(points, &ks, p, out) },
+        _ => generic::gradient(points, &ks, p, out),
     }
 }
