@@ -90,7 +90,7 @@ impl Dual3 {
         Dual3 { v, g }
     }
     #[inline(always)]
-    fn chain(self, v: f64, d: f64) -> Self {
+    pub(crate) fn chain(self, v: f64, d: f64) -> Self {
         Dual3 {
             v,
             g: [self.g[0] * d, self.g[1] * d, self.g[2] * d],

@@ -209,9 +209,15 @@ impl<const N: usize> M<N> {
 fn sel<const N: usize>(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
     let mut r = [0.0; N];
     for i in 0..N {
-        r[i] = f64::from_bits((a.0[i].to_bits() & m.0[i]) | (b.0[i].to_bits() & !m.0[i]));
+        r[i] = pick(m.0[i], a.0[i], b.0[i]);
     }
     V(r)
+}
+
+/// One lane of [`sel`]: a where the mask is all ones, b where it is zero.
+#[inline(always)]
+fn pick(m: u64, a: f64, b: f64) -> f64 {
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 impl<const N: usize> Lanes for V<N> {

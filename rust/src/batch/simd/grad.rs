@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{dotv, dotvv, ends, mid_unscale, sel, Group, Isa, GROUP, K, M, V};
+use super::{dotv, dotvv, ends, mid_unscale, pick, sel, Group, Isa, GROUP, K, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{
     lanes_take, link_term, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
@@ -47,12 +47,34 @@ impl<const N: usize> D<N> {
             g: [V::s(g[0]), V::s(g[1]), V::s(g[2])],
         }
     }
+    /// Lane `i`: the `Dual3` it holds.
+    #[inline(always)]
+    fn lane(&self, i: usize) -> Dual3 {
+        Dual3::new(
+            self.v.0[i],
+            [self.g[0].0[i], self.g[1].0[i], self.g[2].0[i]],
+        )
+    }
+    /// `f(i)` for every lane i, where f is a `Dual3` operation on lane i.
+    /// One loop over the lanes for the value and the three partials rather
+    /// than one per component (README, Installing: LLVM's loop passes cost
+    /// in proportion to the loops times the size of the function they are
+    /// in), and the arithmetic is `Dual3`'s own.
+    #[inline(always)]
+    fn lanes(f: impl Fn(usize) -> Dual3) -> D<N> {
+        let mut r = D::c(0.0);
+        for i in 0..N {
+            let d = f(i);
+            r.v.0[i] = d.v;
+            r.g[0].0[i] = d.g[0];
+            r.g[1].0[i] = d.g[1];
+            r.g[2].0[i] = d.g[2];
+        }
+        r
+    }
     #[inline(always)]
     fn chain(self, v: V<N>, d: V<N>) -> D<N> {
-        D {
-            v,
-            g: [self.g[0] * d, self.g[1] * d, self.g[2] * d],
-        }
+        D::lanes(|i| self.lane(i).chain(v.0[i], d.0[i]))
     }
     #[inline(always)]
     fn sqrt(self) -> D<N> {
@@ -80,15 +102,12 @@ impl<const N: usize> D<N> {
     /// `Dual3 * f64` with a factor that varies by lane.
     #[inline(always)]
     fn scale(self, c: V<N>) -> D<N> {
-        self.chain(self.v * c, c)
+        D::lanes(|i| self.lane(i) * c.0[i])
     }
     /// `Dual3 + f64` with a term that varies by lane.
     #[inline(always)]
     fn add_v(self, c: V<N>) -> D<N> {
-        D {
-            v: self.v + c,
-            g: self.g,
-        }
+        D::lanes(|i| self.lane(i) + c.0[i])
     }
     /// `Real::abs`.
     #[inline(always)]
@@ -120,108 +139,80 @@ impl<const N: usize> D<N> {
 
 #[inline(always)]
 fn dsel<const N: usize>(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
-    D {
-        v: sel(m, a.v, b.v),
-        g: [
-            sel(m, a.g[0], b.g[0]),
-            sel(m, a.g[1], b.g[1]),
-            sel(m, a.g[2], b.g[2]),
-        ],
-    }
+    D::lanes(|i| {
+        let (a, b, m) = (a.lane(i), b.lane(i), m.0[i]);
+        Dual3::new(
+            pick(m, a.v, b.v),
+            [
+                pick(m, a.g[0], b.g[0]),
+                pick(m, a.g[1], b.g[1]),
+                pick(m, a.g[2], b.g[2]),
+            ],
+        )
+    })
 }
 
 impl<const N: usize> Add for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn add(self, o: D<N>) -> D<N> {
-        D {
-            v: self.v + o.v,
-            g: [self.g[0] + o.g[0], self.g[1] + o.g[1], self.g[2] + o.g[2]],
-        }
+        D::lanes(|i| self.lane(i) + o.lane(i))
     }
 }
 impl<const N: usize> Sub for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn sub(self, o: D<N>) -> D<N> {
-        D {
-            v: self.v - o.v,
-            g: [self.g[0] - o.g[0], self.g[1] - o.g[1], self.g[2] - o.g[2]],
-        }
+        D::lanes(|i| self.lane(i) - o.lane(i))
     }
 }
 impl<const N: usize> Mul for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn mul(self, o: D<N>) -> D<N> {
-        D {
-            v: self.v * o.v,
-            g: [
-                self.g[0] * o.v + self.v * o.g[0],
-                self.g[1] * o.v + self.v * o.g[1],
-                self.g[2] * o.v + self.v * o.g[2],
-            ],
-        }
+        D::lanes(|i| self.lane(i) * o.lane(i))
     }
 }
 impl<const N: usize> Div for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn div(self, o: D<N>) -> D<N> {
-        let q = self.v / o.v;
-        let inv = V::s(1.0) / o.v;
-        D {
-            v: q,
-            g: [
-                (self.g[0] - q * o.g[0]) * inv,
-                (self.g[1] - q * o.g[1]) * inv,
-                (self.g[2] - q * o.g[2]) * inv,
-            ],
-        }
+        D::lanes(|i| self.lane(i) / o.lane(i))
     }
 }
 impl<const N: usize> Neg for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn neg(self) -> D<N> {
-        D {
-            v: -self.v,
-            g: [-self.g[0], -self.g[1], -self.g[2]],
-        }
+        D::lanes(|i| -self.lane(i))
     }
 }
 impl<const N: usize> Add<f64> for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn add(self, o: f64) -> D<N> {
-        D {
-            v: self.v + o,
-            g: self.g,
-        }
+        D::lanes(|i| self.lane(i) + o)
     }
 }
 impl<const N: usize> Sub<f64> for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn sub(self, o: f64) -> D<N> {
-        D {
-            v: self.v - o,
-            g: self.g,
-        }
+        D::lanes(|i| self.lane(i) - o)
     }
 }
 impl<const N: usize> Mul<f64> for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn mul(self, o: f64) -> D<N> {
-        self.chain(self.v * o, V::s(o))
+        D::lanes(|i| self.lane(i) * o)
     }
 }
 impl<const N: usize> Div<f64> for D<N> {
     type Output = D<N>;
     #[inline(always)]
     fn div(self, o: f64) -> D<N> {
-        self.chain(self.v / o, V::s(1.0 / o))
+        D::lanes(|i| self.lane(i) / o)
     }
 }
 
