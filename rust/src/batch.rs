@@ -10,7 +10,8 @@ use rayon::prelude::*;
 mod simd;
 pub use simd::Isa;
 
-use crate::kernel::{link_field, link_term, sum3_in_range, Link, Params};
+use crate::kernel::{link_field, link_parts, link_term, plain_parts, sum3_in_range, Link, Params};
+use crate::real::Real;
 use crate::real::{scalbn, Dual3};
 
 /// Points per task; batches smaller than a few chunks stay on the calling thread.
@@ -118,6 +119,66 @@ pub fn danger_vector_from(v: f64, g: [f64; 3]) -> [f64; 3] {
     };
     let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
     [v * (u[0] / n), v * (u[1] / n), v * (u[2] / n)]
+}
+
+/// The static and kinetic parts of the field at a sequence of points
+/// against the same links, with their gradients: the sums of
+/// `kernel::link_parts::<Dual3>` over the links in order, the links taken
+/// N at a time in vector lanes (one point against N links) where they can
+/// be, every other link by the scalar kernel, so each sum has the bits of
+/// the scalar loop (`chain::field_parts`). Set up once per sequence.
+pub(crate) struct PartsLanes<'a> {
+    links: &'a [Link],
+    consts: simd::LinkConsts<'a>,
+    lanes: Vec<Option<[Dual3; 3]>>,
+    isa: Isa,
+}
+
+impl<'a> PartsLanes<'a> {
+    pub(crate) fn new(links: &'a [Link], p: &Params) -> PartsLanes<'a> {
+        Self::with_isa(links, p, simd::best_isa()).expect("the best instruction set is available")
+    }
+
+    /// Through the lanes of one instruction set; None if this CPU lacks it.
+    /// For tests: every choice must give the bits of the scalar loop.
+    pub(crate) fn with_isa(links: &'a [Link], p: &Params, isa: Isa) -> Option<PartsLanes<'a>> {
+        isa_available(isa).then(|| PartsLanes {
+            links,
+            consts: simd::LinkConsts::new(links, p),
+            lanes: vec![None; links.len()],
+            isa,
+        })
+    }
+
+    /// How many links the lanes took at the last point (for tests).
+    #[cfg(test)]
+    pub(crate) fn lanes_taken(&self) -> usize {
+        self.lanes.iter().filter(|l| l.is_some()).count()
+    }
+
+    /// (S, K) at r; (+inf, 0) on a link.
+    pub(crate) fn at(&mut self, r: &[f64; 3], p: &Params) -> (Dual3, Dual3) {
+        simd::integrals_at(r, &self.consts, &mut self.lanes, self.isa);
+        let mut s = Dual3::cst(0.0);
+        let mut k = Dual3::cst(0.0);
+        for (link, lane) in self.links.iter().zip(&self.lanes) {
+            let parts = match lane {
+                Some(i) => {
+                    let w = if p.length_weighted { link.len } else { 1.0 };
+                    Some(plain_parts(*i, w, p))
+                }
+                None => link_parts::<Dual3>(link, r, p),
+            };
+            let Some((a, b)) = parts else {
+                return (Dual3::cst(f64::INFINITY), Dual3::cst(0.0));
+            };
+            s = s + a;
+            if p.k2 != 0.0 {
+                k = k + b;
+            }
+        }
+        (s, k)
+    }
 }
 
 fn run<O: Send>(

@@ -38,7 +38,6 @@ use crate::batch;
 use crate::geometry::{closest_on_segment, cross, lerp, segment_segment, sub, V3};
 use crate::kernel::{link_parts, Link, Params, Seed};
 use crate::obstacle::{worst_point, Obstacle, Sym3, Warm};
-use crate::real::Dual3;
 
 /// A wrong input: a message naming it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -313,6 +312,7 @@ fn danger_at(
         return out;
     }
     let links = relative_links(pts, chain.velocities, &v_o);
+    let mut lanes = batch::PartsLanes::new(&links, p);
     // The parts of the last evaluations (a ring): the worst point's are
     // among them but for a long search, and need no evaluation of their own.
     let mut seen = [([f64::NAN; 3], 0.0, 0.0); 8];
@@ -326,7 +326,8 @@ fn danger_at(
             s + k
         },
         |r| {
-            let (s, k) = field_parts::<Dual3>(r, &links, p);
+            // `field_parts::<Dual3>`'s bits, links in lanes.
+            let (s, k) = lanes.at(r, p);
             let d = s + k;
             seen[count % seen.len()] = (*r, s.v, k.v);
             count += 1;

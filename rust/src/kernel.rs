@@ -1498,19 +1498,23 @@ pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Opti
     match weighed::<T>(link, r, p) {
         (_, Weighed::Nothing) => Some((T::cst(0.0), T::cst(0.0))),
         (_, Weighed::Singular) => None,
-        (w, Weighed::Plain([i1, i2, i3])) => {
-            let s = i1 * p.k1 * w;
-            if p.k2 == 0.0 {
-                return Some((s, T::cst(0.0)));
-            }
-            let k = non_negative((i2 * (p.k2 * p.gamma) + i3 * p.k2) * w, p);
-            Some((s, k))
-        }
+        (w, Weighed::Plain(i)) => Some(plain_parts(i, w, p)),
         (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
             (s, None) => Some((s.value(), T::cst(0.0))),
             (s, Some(k)) => Some((s.value(), k.value())),
         },
     }
+}
+
+/// [`link_parts`] of integrals the closed forms took as written (`link`'s
+/// weight `w`): also those the vector lanes give (`batch::PartsLanes`).
+#[inline(always)]
+pub(crate) fn plain_parts<T: Real>([i1, i2, i3]: [T; 3], w: f64, p: &Params) -> (T, T) {
+    let s = i1 * p.k1 * w;
+    if p.k2 == 0.0 {
+        return (s, T::cst(0.0));
+    }
+    (s, non_negative((i2 * (p.k2 * p.gamma) + i3 * p.k2) * w, p))
 }
 
 /// For γ ≥ 1 a link's field is non-negative (I2 ≥ |I3|); on the line

@@ -38,7 +38,7 @@ use crate::real::{
 };
 
 mod grad;
-pub(crate) use grad::gradient_chunk;
+pub(crate) use grad::{gradient_chunk, integrals_at, LinkConsts};
 
 /// N f64 lanes.
 #[derive(Clone, Copy)]
@@ -202,6 +202,11 @@ impl<const N: usize> M<N> {
     #[inline(always)]
     fn none() -> M<N> {
         M([0; N])
+    }
+    /// Every lane `b`.
+    #[inline(always)]
+    fn splat(b: bool) -> M<N> {
+        M([0u64.wrapping_sub(b as u64); N])
     }
 }
 
@@ -989,6 +994,10 @@ struct KL<const N: usize> {
     abs_thr: V<N>,
     w: V<N>,
     sk: SpeedK<V<N>>,
+    /// The far-field series' constants (`K`'s `vm`, `c1k`, `c2`).
+    vm: [V<N>; 3],
+    c1k: V<N>,
+    c2: V<N>,
     at_rest: M<N>,
     /// Ω > 0: the vanishing-speed form of I2 may apply.
     turning: M<N>,
@@ -1020,13 +1029,14 @@ impl<const N: usize> KL<N> {
         };
         let (len, om) = (s.len, s.omega);
         let w = if p.length_weighted { len } else { V::s(1.0) };
+        let (wv, vm) = (sub(&vb, &va), half_sum(&va, &vb));
         KL {
             ra,
             rb,
             va,
             e: s.e,
             u: s.u,
-            wv: sub(&vb, &va),
+            wv,
             w_hat: s.w_hat,
             omega_vec: s.omega_vec,
             mid: half_sum(&ra, &rb),
@@ -1053,6 +1063,9 @@ impl<const N: usize> KL<N> {
                 len,
                 omega2_j0: s.omega2_j0,
             },
+            c1k: dotvv(&s.e, &vm),
+            c2: -dotvv(&s.e, &wv),
+            vm,
             at_rest: s.na.eq_(zero).and(s.nb.eq_(zero)),
             turning: om.gt(zero),
             scalar: len
@@ -1060,6 +1073,64 @@ impl<const N: usize> KL<N> {
                 .or(len.gt(V::s(LANE_MAX)))
                 .or(w.eq_(zero))
                 .or(speed_as_written(&va, &vb).not()),
+        }
+    }
+}
+
+impl<const N: usize> KL<N> {
+    /// The constants of `ks[l]` in lane l (the last one in the lanes past
+    /// `ks.len()`): one link in every lane for a slice of one, a block of
+    /// points against it. Each lane has `K::new`'s bits.
+    #[inline(always)]
+    fn gather(ks: &[K]) -> KL<N> {
+        let v = |f: fn(&K) -> f64| V(std::array::from_fn(|l| f(&ks[l.min(ks.len() - 1)])));
+        let v3 = |f: fn(&K) -> [f64; 3]| -> [V<N>; 3] {
+            std::array::from_fn(|c| V(std::array::from_fn(|l| f(&ks[l.min(ks.len() - 1)])[c])))
+        };
+        let m = |f: fn(&K) -> bool| {
+            M(std::array::from_fn(|l| {
+                M::<1>::splat(f(&ks[l.min(ks.len() - 1)])).0[0]
+            }))
+        };
+        KL {
+            ra: v3(|k| k.link.ra),
+            rb: v3(|k| k.link.rb),
+            va: v3(|k| k.link.va),
+            e: v3(|k| k.link.e),
+            u: v3(|k| k.link.u),
+            wv: v3(|k| k.wv),
+            w_hat: v3(|k| k.link.w_hat),
+            omega_vec: v3(|k| k.link.omega_vec),
+            mid: v3(|k| k.mid),
+            len: v(|k| k.link.len),
+            inv_len: v(|k| k.link.inv_len),
+            inv_l2: v(|k| k.link.inv_l2),
+            inv_omega: v(|k| k.link.inv_omega),
+            speed_thr: v(|k| k.speed_thr),
+            near_floor: v(|k| k.near_floor),
+            far2: v(|k| k.far2),
+            gam: v(|k| k.gam),
+            u_va: v(|k| k.u_va),
+            abs_thr: v(|k| k.abs_thr),
+            w: v(|k| k.w),
+            sk: SpeedK {
+                om: v(|k| k.sk.om),
+                kap2: v(|k| k.sk.kap2),
+                om2: v(|k| k.sk.om2),
+                two_om: v(|k| k.sk.two_om),
+                sp0: v(|k| k.sk.sp0),
+                sp1: v(|k| k.sk.sp1),
+                sm0: v(|k| k.sk.sm0),
+                sm1: v(|k| k.sk.sm1),
+                len: v(|k| k.sk.len),
+                omega2_j0: v(|k| k.sk.omega2_j0),
+            },
+            vm: v3(|k| k.vm),
+            c1k: v(|k| k.c1k),
+            c2: v(|k| k.c2),
+            at_rest: m(|k| k.link.at_rest),
+            turning: m(|k| k.link.omega > 0.0),
+            scalar: m(|k| k.w == 0.0 || !k.link.in_lanes()),
         }
     }
 }
@@ -1614,6 +1685,62 @@ mod tests {
             batch::field_from_rows(&pts, &rows, &p, &mut got);
             assert_eq!(bits(&got), bits(&want), "batch::field_from_rows");
         }
+    }
+
+    /// The static and kinetic parts with their gradients at one point, links
+    /// in lanes (`batch::PartsLanes`, the worst-point search's evaluation),
+    /// give the bits of the scalar loop `chain::field_parts::<Dual3>`,
+    /// whatever the lane width or a link's place in its block, in every
+    /// regime (the far field in lanes, and the lanes left to the kernel).
+    #[test]
+    fn parts_in_link_lanes_match_scalar_kernel_in_every_regime() {
+        let mut rng = Rng(0xbb67_ae85_84ca_a73b);
+        let (mut lanes_used, mut far_points) = (0, 0);
+        for scene in 0..600 {
+            let n_links = 1 + rng.pick(19);
+            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
+            let links: Vec<Link> = raw
+                .iter()
+                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+                .collect();
+            let p = Params {
+                k1: [1.0, 0.0, 0.7][scene % 3],
+                k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
+                gamma: 1.0 + (scene % 5) as f64 * 0.4,
+                length_weighted: scene % 2 == 1,
+            };
+            let pts: Vec<[f64; 3]> = (0..4).map(|_| random_point(&mut rng, &raw)).collect();
+            for r in &pts {
+                let want = crate::chain::field_parts::<real::Dual3>(r, &links, &p);
+                let wb = |(s, k): (real::Dual3, real::Dual3)| {
+                    [s.v, s.g[0], s.g[1], s.g[2], k.v, k.g[0], k.g[1], k.g[2]].map(f64::to_bits)
+                };
+                for isa in isas() {
+                    let Some(mut pl) = batch::PartsLanes::with_isa(&links, &p, isa) else {
+                        continue;
+                    };
+                    let got = pl.at(r, &p);
+                    assert_eq!(
+                        wb(got),
+                        wb(want),
+                        "{isa:?}: scene {scene}, point {r:?}: lanes {got:?}, scalar {want:?}"
+                    );
+                    lanes_used += pl.lanes_taken();
+                }
+                far_points += links
+                    .iter()
+                    .filter(|l| {
+                        let m = [0, 1, 2].map(|c| 0.5 * (l.ra[c] + l.rb[c]) - r[c]);
+                        m.iter().map(|x| x * x).sum::<f64>() > 64.0 * l.len * l.len
+                    })
+                    .count();
+            }
+        }
+        // The lanes took most links (the test is not vacuous), far ones too.
+        if batch::PartsLanes::with_isa(&[], &Params::default(), Isa::Avx2).is_some() {
+            assert!(lanes_used > 5000, "lanes took {lanes_used} links");
+        }
+        assert!(far_points > 500, "{far_points} far link-points");
     }
 
     /// Links set up in lanes (`batch::links`) have every bit of `Link::new`,

@@ -16,7 +16,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{dotv, dotvv, ends, mid_unscale, pick, sel, Group, Isa, GROUP, K, M, V};
+use super::{dotvv, ends, mid_unscale, pick, sel, Group, Isa, SpeedK, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{
     lanes_take, link_term, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
@@ -99,15 +99,13 @@ impl<const N: usize> D<N> {
             ],
         }
     }
-    /// `Dual3 * f64` with a factor that varies by lane.
+    /// A lane constant: `Dual3::cst` of each lane.
     #[inline(always)]
-    fn scale(self, c: V<N>) -> D<N> {
-        D::lanes(|i| self.lane(i) * c.0[i])
-    }
-    /// `Dual3 + f64` with a term that varies by lane.
-    #[inline(always)]
-    fn add_v(self, c: V<N>) -> D<N> {
-        D::lanes(|i| self.lane(i) + c.0[i])
+    fn cv(v: V<N>) -> D<N> {
+        D {
+            v,
+            g: [V::s(0.0); 3],
+        }
     }
     /// `Real::abs`.
     #[inline(always)]
@@ -187,6 +185,29 @@ impl<const N: usize> Neg for D<N> {
         D::lanes(|i| -self.lane(i))
     }
 }
+// `Dual3` op `f64` with an f64 that varies by lane (a link constant of a
+// block of links, or one link's broadcast).
+impl<const N: usize> Add<V<N>> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn add(self, o: V<N>) -> D<N> {
+        D::lanes(|i| self.lane(i) + o.0[i])
+    }
+}
+impl<const N: usize> Sub<V<N>> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn sub(self, o: V<N>) -> D<N> {
+        D::lanes(|i| self.lane(i) - o.0[i])
+    }
+}
+impl<const N: usize> Mul<V<N>> for D<N> {
+    type Output = D<N>;
+    #[inline(always)]
+    fn mul(self, o: V<N>) -> D<N> {
+        D::lanes(|i| self.lane(i) * o.0[i])
+    }
+}
 impl<const N: usize> Add<f64> for D<N> {
     type Output = D<N>;
     #[inline(always)]
@@ -216,9 +237,9 @@ impl<const N: usize> Div<f64> for D<N> {
     }
 }
 
-/// `kernel::dot_t`.
+/// `kernel::dot_t`, with a link constant per lane.
 #[inline(always)]
-fn dot_t<const N: usize>(a: &[D<N>; 3], b: &[f64; 3]) -> D<N> {
+fn dot_t<const N: usize>(a: &[D<N>; 3], b: &[V<N>; 3]) -> D<N> {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -243,10 +264,11 @@ fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> 
     dsel(small, ratio * series, a * inv_h)
 }
 
-/// `kernel::speed_integral`, general branch: L·I2.
+/// `kernel::speed_integral`, general branch: L·I2 (the link constants
+/// broadcast, or one link per lane).
 #[inline(always)]
 fn speed_integral<const N: usize>(
-    k: &K,
+    k: &SpeedK<V<N>>,
     h: D<N>,
     h2: D<N>,
     inv_h: D<N>,
@@ -254,12 +276,10 @@ fn speed_integral<const N: usize>(
     s1: D<N>,
     b_re: D<N>,
 ) -> D<N> {
-    let link = k.link;
-    let om = link.omega;
-    let kap2 = k.sk.kap2;
+    let (om, kap2) = (k.om, k.kap2);
     let zero = V::s(0.0);
-    let q_re = b_re * b_re - h2 * k.sk.om2 + kap2;
-    let q_imh = b_re * k.sk.two_om;
+    let q_re = b_re * b_re - h2 * k.om2 + kap2;
+    let q_imh = b_re * k.two_om;
     let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
     let qpos = q_re.v.ge(zero);
     let root = ((q_abs + dsel(qpos, q_re, -q_re)) * 0.5).sqrt();
@@ -275,22 +295,17 @@ fn speed_integral<const N: usize>(
     let si = -(ci * f);
     let (lp_r, lp_i) = (dsel(bpos, cr, sr), dsel(bpos, ci, si));
     let (lm_r, lm_i) = (dsel(bpos, sr, cr), dsel(bpos, si, ci));
-    let p = ends(link.sp0, link.sp1, lm_r, lm_i, h2);
-    let m = ends(link.sm0, link.sm1, lp_r, lp_i, h2);
-    let s = [
-        s0 * s0 + h2,
-        s1 * s1 + h2,
-        (s0 + s1) * link.len,
-        s0 * s1 + h2,
-    ];
-    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
-    D::c(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
+    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
+    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
+    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
+    D::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
 /// `kernel::log_quotient`, its branches as selects.
 #[inline(always)]
 fn log_quotient<const N: usize>(
-    len: f64,
+    len: V<N>,
     h: D<N>,
     h2: D<N>,
     inv_h: D<N>,
@@ -305,15 +320,14 @@ fn log_quotient<const N: usize>(
         .le_(p[0].v * 0.5)
         .and(m[2].v.abs_bits().le_(m[0].v * 0.5))
         .and(s[2].v.abs_bits().le_(s[0].v * 0.5));
-    let p0 = p[0].scale(c0p);
-    let m0 = m[0].scale(c0m);
-    let s0 = s[0].scale(c0s);
+    let p0 = p[0] * c0p;
+    let m0 = m[0] * c0m;
+    let s0 = s[0] * c0s;
     let pm0 = p0 * m0;
-    let (dp, dm, ds) = (p[2].scale(c0p), m[2].scale(c0m), s[2].scale(c0s));
-    let a0 = pm0 * s[1].scale(sel(near, c0s, s[1].v.unscale()));
-    let a1 = p[1].scale(sel(near, c0p, p[1].v.unscale()))
-        * m[1].scale(sel(near, c0m, m[1].v.unscale()))
-        * s0;
+    let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
+    let a0 = pm0 * (s[1] * sel(near, c0s, s[1].v.unscale()));
+    let a1 =
+        (p[1] * sel(near, c0p, p[1].v.unscale())) * (m[1] * sel(near, c0m, m[1].v.unscale())) * s0;
     let diff = dsel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
     let k = sel(
         near,
@@ -321,19 +335,16 @@ fn log_quotient<const N: usize>(
         (p[1].v.exp_f() + m[1].v.exp_f() + s[0].v.exp_f())
             - (p[0].v.exp_f() + m[0].v.exp_f() + s[1].v.exp_f()),
     );
-    let re_ln = ln_ratio(a0, a1, diff).add_v(k * std::f64::consts::LN_2) * 0.5;
+    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
 
     let sp = mid_unscale(p[0].v, p[1].v);
     let sm = mid_unscale(m[0].v, m[1].v);
     let ss = mid_unscale(s[0].v, s[1].v);
-    let (xp, yp) = (p[3].scale(sp), p[4].scale(sp));
-    let (xm, ym) = (m[3].scale(sm), m[4].scale(sm));
-    let xs = s[3].scale(ss);
+    let (xp, yp) = (p[3] * sp, p[4] * sp);
+    let (xm, ym) = (m[3] * sm, m[4] * sm);
+    let xs = s[3] * ss;
     // kernel: T::cst(len · ss), a constant.
-    let ys = D {
-        v: V::s(len) * ss,
-        g: [V::s(0.0); 3],
-    };
+    let ys = D::cv(len * ss);
     let re_pm = xp * xm - h2 * yp * ym;
     let im_pm = xp * ym + yp * xm;
     let re_w = re_pm * xs + h2 * im_pm * ys;
@@ -368,7 +379,7 @@ fn piece<const N: usize>(
 /// `kernel::abs_linear_integral`.
 #[inline(always)]
 fn abs_linear_integral<const N: usize>(
-    len: f64,
+    len: V<N>,
     s0: D<N>,
     s1: D<N>,
     h: D<N>,
@@ -382,7 +393,7 @@ fn abs_linear_integral<const N: usize>(
     let pa = piece(
         dsel(inside, sv, s0),
         s1,
-        dsel(inside, s1 - sv, D::c(len)),
+        dsel(inside, s1 - sv, D::cv(len)),
         h,
         h2,
         inv_h,
@@ -396,26 +407,27 @@ fn abs_linear_integral<const N: usize>(
     dsel(before, pa, dsel(after, -pa, pa - pb))
 }
 
-/// `kernel::far_field`.
+/// `kernel::far_field`, with `mu` the links' speed moments.
 #[inline(always)]
-fn far_field<const N: usize>(k: &K, dc: &[D<N>; 3]) -> (D<N>, D<N>) {
-    let link = k.link;
-    let mu = link.moments.get_or_init(|| speed_moments(link));
+fn far_field<const N: usize>(
+    k: &KL<N>,
+    dc: &[D<N>; 3],
+    mu: &[V<N>; FAR_TERMS + 1],
+) -> (D<N>, D<N>) {
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
     let inv = rho2.recip();
-    let p1 = dot_t(dc, &link.e) * inv * (-2.0);
-    let p2 = inv * (link.len * link.len);
+    let p1 = dot_t(dc, &k.e) * inv * (-2.0);
+    let p2 = inv * (k.len * k.len);
     let c0 = dot_t(dc, &k.vm);
     let c1 = dot_t(dc, &k.wv) - k.c1k;
-    let c2 = k.c2;
     let (mut a_prev, mut a) = (D::c(0.0), D::c(1.0));
     let (mut b_prev, mut b) = (D::c(0.0), D::c(1.0));
     let mut s2 = D::c(0.0);
     let mut s3 = D::c(0.0);
     for kk in 0..=FAR_TERMS {
         s2 = s2 + a * mu[kk];
-        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + c2 * TAU_MOMENT[kk + 2]);
+        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + k.c2 * TAU_MOMENT[kk + 2]);
         let a_next = -(a * p1 + a_prev * p2);
         let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
         a_prev = a;
@@ -426,21 +438,27 @@ fn far_field<const N: usize>(k: &K, dc: &[D<N>; 3]) -> (D<N>, D<N>) {
     (s2 * inv, s3 * inv / rho)
 }
 
-/// One link's contribution and its gradient for N points, and the lanes to
-/// redo in scalar (those of the value path, and any non-finite lane).
-/// `far`: the block lies in the link's far field, by the kernel's test
-/// (`Group::split`: every lane of a block is on the same side), so one
-/// closed form is evaluated, without masks (≈ 2 % on 20,000 × 7).
+/// The integrals (I1, I2, I3) and their gradients in N lanes, and the lanes
+/// to redo in scalar (those of the value path). `k` holds one link in every
+/// lane (a block of points `r`) or one link per lane (`r` one point in every
+/// lane); `far`: the lanes in the link's far field by the kernel's test (for
+/// a block of points every lane is on the same side, `Group::split`, and
+/// one closed form is evaluated, without masks: ≈ 2 % on 20,000 × 7).
+/// `moments` gives the links' speed moments, asked for only if a lane is far.
 #[inline(always)]
-fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D<N>, M<N>) {
-    let link = k.link;
-    let len = link.len;
+fn integrals_block<const N: usize>(
+    k: &KL<N>,
+    r: &[V<N>; 3],
+    far: M<N>,
+    moments: impl FnOnce() -> [V<N>; FAR_TERMS + 1],
+) -> ([D<N>; 3], M<N>) {
+    let len = k.len;
     let zero = V::s(0.0);
     // --- geometry (kernel::geometry) ---
     // A plain difference, as in the value lanes (`simd::link_block`).
-    let dv = [r[0] - link.ra[0], r[1] - link.ra[1], r[2] - link.ra[2]];
-    let d1v = [r[0] - link.rb[0], r[1] - link.rb[1], r[2] - link.rb[2]];
-    let e = &link.e;
+    let dv = [r[0] - k.ra[0], r[1] - k.ra[1], r[2] - k.ra[2]];
+    let d1v = [r[0] - k.rb[0], r[1] - k.rb[1], r[2] - k.rb[2]];
+    let e = &k.e;
     let c = [
         dv[1] * e[2] - dv[2] * e[1],
         dv[2] * e[0] - dv[0] * e[2],
@@ -449,13 +467,13 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
     let dd = dotvv(&dv, &dv);
     let cc = dotvv(&c, &c);
     let cross_ok = cc.gt(dd * 0.01 * len * len);
-    let il2 = link.inv_l2;
+    let il2 = k.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
         (c[0] * e[2] - c[2] * e[0]) * il2,
         (c[1] * e[0] - c[0] * e[1]) * il2,
     ];
-    let hv = cc.sqrt() * link.inv_len;
+    let hv = cc.sqrt() * k.inv_len;
     let hpos = hv.gt(zero);
     let hg = [
         sel(hpos, nvec[0] / hv, zero),
@@ -476,43 +494,61 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
         sel(p1, d1v[1] / rho1v, zero),
         sel(p1, d1v[2] / rho1v, zero),
     ];
-    let t0 = dotv(&dv, e) * il2;
+    let t0 = dotvv(&dv, e) * il2;
     let vf = [
-        t0 * k.wv[0] + link.va[0],
-        t0 * k.wv[1] + link.va[1],
-        t0 * k.wv[2] + link.va[2],
+        t0 * k.wv[0] + k.va[0],
+        t0 * k.wv[1] + k.va[1],
+        t0 * k.wv[2] + k.va[2],
     ];
-    let vf_ok = dotvv(&vf, &vf).sqrt().ge(V::s(k.speed_thr));
-    let u = &link.u;
-    let om_vec = &link.omega_vec;
-    let n_om_v = dotv(&nvec, om_vec);
+    let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
+    let u = &k.u;
+    let om_vec = &k.omega_vec;
+    let n_om_v = dotvv(&nvec, om_vec);
     let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
     let alpha_g = [
         vf[0] - uvf * u[0] + n_om_v * u[0],
         vf[1] - uvf * u[1] + n_om_v * u[1],
         vf[2] - uvf * u[2] + n_om_v * u[2],
     ];
-    let omg = link.omega;
+    let omg = k.sk.om;
     let alpha = D {
         v: dotvv(&nvec, &vf),
         g: alpha_g,
     };
-    let beta_re = D::seed(dotv(&vf, &link.w_hat), [omg * u[0], omg * u[1], omg * u[2]]);
+    let beta_re = D {
+        v: dotvv(&vf, &k.w_hat),
+        g: [omg * u[0], omg * u[1], omg * u[2]],
+    };
     let mu = [-u[0], -u[1], -u[2]];
-    let s0 = D::seed(-dotv(&dv, u), mu);
-    let s1 = D::seed(-dotv(&d1v, u), mu);
+    let s0 = D {
+        v: -dotvv(&dv, u),
+        g: mu,
+    };
+    let s1 = D {
+        v: -dotvv(&d1v, u),
+        g: mu,
+    };
     let h = D { v: hv, g: hg };
     let rho0 = D { v: rho0v, g: g0 };
     let rho1 = D { v: rho1v, g: g1 };
     let proj = |i: usize| {
         let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
-        g[i] += 1.0;
+        g[i] = g[i] + 1.0;
         g
     };
     let n = [
-        D::seed(nvec[0], proj(0)),
-        D::seed(nvec[1], proj(1)),
-        D::seed(nvec[2], proj(2)),
+        D {
+            v: nvec[0],
+            g: proj(0),
+        },
+        D {
+            v: nvec[1],
+            g: proj(1),
+        },
+        D {
+            v: nvec[2],
+            g: proj(2),
+        },
     ];
     // --- link_integrals ---
     let foot_inside = s0.v.le_(zero).and(s1.v.ge(zero));
@@ -522,7 +558,7 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
         .or(hv.eq_(zero).and(foot_inside));
     let mut redo = cross_ok
         .and(vf_ok)
-        .and(lanes_take(rho0v, V::s(k.near_floor)))
+        .and(lanes_take(rho0v, k.near_floor))
         .not()
         .or(singular);
     let h2 = h * h;
@@ -531,18 +567,17 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
     let d1 = rho1 + s1.abs();
     let mx = (s0.max0() + (-s1).max0()) * 2.0;
     let d01 = d0 * d1;
-    let pot = (d01 * (2.0 * len) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
-    let i1 = pot * link.inv_len;
-    let (i2, i3) = if link.at_rest {
-        (D::c(0.0), D::c(0.0))
-    } else if far {
+    let pot = (d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
+    let i1 = pot * k.inv_len;
+    let far_field_of = |moments: [V<N>; FAR_TERMS + 1]| {
         let dc = [
             D::seed(r[0] - k.mid[0], [1.0, 0.0, 0.0]),
             D::seed(r[1] - k.mid[1], [0.0, 1.0, 0.0]),
             D::seed(r[2] - k.mid[2], [0.0, 0.0, 1.0]),
         ];
-        far_field(k, &dc)
-    } else {
+        far_field(k, &dc, &moments)
+    };
+    let near_field = || {
         // I3
         let n_om = dot_t(&n, om_vec);
         let beta = n_om - s0 * k.gam - k.u_va;
@@ -554,20 +589,19 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
                 rho0 * rho1 * h2,
                 (s1 * rho0 + s0 * rho1) * rho0 * rho1,
             );
-        let i3n =
-            (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * link.inv_len;
+        let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
         let inv_h = h.recip();
-        // I2
+        // I2 (the vanishing-speed form only where the link turns, Ω > 0)
         let mut abs_lin = M::none();
         let mut sv = D::c(0.0);
-        if omg > 0.0 {
-            sv = -beta_re * link.inv_omega;
+        if k.turning.any() {
+            sv = dsel(k.turning, -beta_re * k.inv_omega, sv);
             let dist2 = hv * hv + sv.v * sv.v;
-            abs_lin = V::s(k.sk.kap2).le_(dist2 * k.abs_thr);
+            abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
         }
         let mut li2 = D::c(0.0);
         if !abs_lin.all() {
-            li2 = speed_integral(k, h, h2, inv_h, s0, s1, beta_re);
+            li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
         }
         if abs_lin.any() {
             li2 = dsel(
@@ -576,12 +610,46 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3], far: bool) -> (D
                 li2,
             );
         }
-        (li2 * link.inv_len, i3n)
+        (li2 * k.inv_len, i3n)
     };
-    redo = redo.or(i1.v.eq_(V::s(f64::INFINITY)));
+    let (i2, i3) = if k.at_rest.all() {
+        (D::c(0.0), D::c(0.0))
+    } else if far.all() {
+        far_field_of(moments())
+    } else if !far.any() {
+        near_field()
+    } else {
+        let (f2, f3) = far_field_of(moments());
+        let (n2, n3) = near_field();
+        (dsel(far, f2, n2), dsel(far, f3, n3))
+    };
+    let (i2, i3) = if k.at_rest.any() {
+        (
+            dsel(k.at_rest, D::c(0.0), i2),
+            dsel(k.at_rest, D::c(0.0), i3),
+        )
+    } else {
+        (i2, i3)
+    };
+    redo = redo.or(i1.v.eq_(V::s(f64::INFINITY))).or(k.scalar);
+    ([i1, i2, i3], redo)
+}
+
+/// One link's contribution and its gradient for N points (see
+/// [`integrals_block`]), and the lanes to redo in scalar (those of the value
+/// path, and any non-finite lane).
+#[inline(always)]
+fn link_block<const N: usize>(
+    k: &KL<N>,
+    p: &Params,
+    r: &[V<N>; 3],
+    far: M<N>,
+    moments: impl FnOnce() -> [V<N>; FAR_TERMS + 1],
+) -> (D<N>, M<N>) {
+    let ([i1, i2, i3], redo) = integrals_block(k, r, far, moments);
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
     // As `simd::kept`, and every partial finite.
-    let kept = val.finite().and(val.v.ge(zero));
+    let kept = val.finite().and(val.v.ge(V::s(0.0)));
     (val, redo.or(kept.not()))
 }
 
@@ -637,8 +705,13 @@ fn gradient_lanes<const N: usize>(
                 continue;
             }
             g.split(k);
+            let kl = KL::<N>::gather(std::slice::from_ref(k));
+            let moments = || {
+                let mu = link.moments.get_or_init(|| speed_moments(link));
+                mu.map(V::s)
+            };
             for (blk, far) in g.blocks::<N>() {
-                let (d, redo) = link_block(k, p, &g.lanes::<N>(blk), far);
+                let (d, redo) = link_block(&kl, p, &g.lanes::<N>(blk), M::splat(far), moments);
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     if redo.0[l] != 0 {
@@ -667,6 +740,44 @@ fn gradient_lanes<const N: usize>(
     }
 }
 
+/// The integrals (I1, I2, I3) and their gradients at one point r for each
+/// link of `ks`, N links at a time in lanes (`integrals_block` with the
+/// roles swapped): `out[l]` has the bits of the kernel's own integrals of
+/// link l where it takes the point as written, and is None where the
+/// kernel must take the link itself (a lane the lanes hand over, or a
+/// non-finite integral or partial).
+#[inline(always)]
+fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
+    let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
+    for (blk, o) in ks.chunks(N).zip(out.chunks_mut(N)) {
+        let k = KL::<N>::gather(blk);
+        let dc = [rl[0] - k.mid[0], rl[1] - k.mid[1], rl[2] - k.mid[2]];
+        // `Group::split`'s test, lane by lane.
+        let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
+        // The moments of the far lanes' links only (each computed once per
+        // link, on first need, as the kernel does).
+        let moments = || {
+            std::array::from_fn(|t| {
+                V(std::array::from_fn(|l| match blk.get(l) {
+                    Some(kl) if far.0[l] != 0 => {
+                        kl.link.moments.get_or_init(|| speed_moments(kl.link))[t]
+                    }
+                    _ => 0.0,
+                }))
+            })
+        };
+        let (i, redo) = integrals_block(&k, &rl, far, moments);
+        let ok = redo
+            .not()
+            .and(i[0].finite())
+            .and(i[1].finite())
+            .and(i[2].finite());
+        for (l, o) in o.iter_mut().enumerate() {
+            *o = (ok.0[l] != 0).then(|| [i[0].lane(l), i[1].lane(l), i[2].lane(l)]);
+        }
+    }
+}
+
 // A module per instruction set: rustc gives each module its own codegen
 // unit, and these three copies of the lanes are by far LLVM's largest
 // functions; in one unit they were optimised one after another, a build's
@@ -683,6 +794,10 @@ mod avx512 {
     ) {
         gradient_lanes::<8>(points, ks, p, out)
     }
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
+        integrals_links::<8>(r, ks, out)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -696,6 +811,10 @@ mod avx2 {
         out: &mut [(f64, [f64; 3])],
     ) {
         gradient_lanes::<4>(points, ks, p, out)
+    }
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
+        integrals_links::<4>(r, ks, out)
     }
 }
 
@@ -724,5 +843,36 @@ pub(crate) fn gradient_chunk(
         // SAFETY: as above.
         Isa::Avx2 => unsafe { avx2::gradient(points, &ks, p, out) },
         _ => generic::gradient(points, &ks, p, out),
+    }
+}
+
+/// Link constants in the form the lanes read them, set up once for a
+/// sequence of evaluations at one point each against the same links (the
+/// worst-point search of `chain`).
+pub(crate) struct LinkConsts<'a>(Vec<K<'a>>);
+
+impl<'a> LinkConsts<'a> {
+    pub(crate) fn new(links: &'a [Link], p: &Params) -> LinkConsts<'a> {
+        LinkConsts(links.iter().map(|l| K::new(l, p)).collect())
+    }
+}
+
+/// [`integrals_links`] for the links of `ks`, one entry of `out` each.
+/// Without AVX2 every entry is None: the scalar kernel takes every link.
+pub(crate) fn integrals_at(
+    r: &[f64; 3],
+    ks: &LinkConsts,
+    out: &mut [Option<[Dual3; 3]>],
+    isa: Isa,
+) {
+    assert_eq!(ks.0.len(), out.len());
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the feature was detected at run time (best_isa).
+        Isa::Avx512 => unsafe { avx512::integrals(r, &ks.0, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        Isa::Avx2 => unsafe { avx2::integrals(r, &ks.0, out) },
+        _ => out.fill(None),
     }
 }
