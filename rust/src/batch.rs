@@ -10,7 +10,9 @@ use rayon::prelude::*;
 mod simd;
 pub use simd::Isa;
 
-use crate::kernel::{link_field, link_parts, link_term, plain_parts, sum3_in_range, Link, Params};
+use crate::kernel::{
+    link_field, link_parts, link_term, plain_parts, plain_term, sum3_in_range, Link, Params, Term,
+};
 use crate::real::Real;
 use crate::real::{scalbn, Dual3};
 
@@ -42,11 +44,36 @@ fn gradient_scaled<'a>(
     links: impl IntoIterator<Item = &'a Link>,
     p: &Params,
 ) -> (f64, [f64; 3], i32) {
+    sum_terms(links.into_iter().map(|link| link_term::<Dual3>(link, r, p)))
+}
+
+/// [`gradient_scaled`] with the links in vector lanes where they can be
+/// (one point against N links), the others by the scalar kernel: the same
+/// terms in the same order, so the same bits.
+fn gradient_scaled_lanes(
+    r: &[f64; 3],
+    links: &[Link],
+    p: &Params,
+    isa: Isa,
+) -> (f64, [f64; 3], i32) {
+    let consts = simd::LinkConsts::new(links, p);
+    let mut lanes = vec![None; links.len()];
+    simd::integrals_at(r, &consts, &mut lanes, isa);
+    sum_terms(links.iter().zip(&lanes).map(|(link, lane)| match lane {
+        Some(i) => {
+            let w = if p.length_weighted { link.len } else { 1.0 };
+            Term::plain(plain_term(*i, w, p))
+        }
+        None => link_term::<Dual3>(link, r, p),
+    }))
+}
+
+/// The field and its gradient from the links' terms, as m·2^e.
+fn sum_terms(terms: impl Iterator<Item = Term<Dual3>>) -> (f64, [f64; 3], i32) {
     let mut v = 0.0;
     let mut g = [0.0; 3];
     let mut eg = 0;
-    for link in links {
-        let t = link_term::<Dual3>(link, r, p);
+    for t in terms {
         let tv = if t.e == 0 { t.m.v } else { scalbn(t.m.v, t.e) };
         let te = t.e + t.de;
         v += tv;
@@ -76,11 +103,45 @@ pub(crate) fn gradient_over<'a>(
     links: impl IntoIterator<Item = &'a Link>,
     p: &Params,
 ) -> (f64, [f64; 3]) {
-    let (v, g, e) = gradient_scaled(r, links, p);
+    scaled_back(gradient_scaled(r, links, p))
+}
+
+fn scaled_back((v, g, e): (f64, [f64; 3], i32)) -> (f64, [f64; 3]) {
     if e == 0 {
         return (v, g);
     }
     (v, g.map(|c| scalbn(c, e)))
+}
+
+/// [`field_gradient_at`]'s bits, the links in vector lanes (a single call
+/// against a chain of [`LINK_LANES_MIN`] links or more).
+fn field_gradient_lanes(r: &[f64; 3], links: &[Link], p: &Params, isa: Isa) -> (f64, [f64; 3]) {
+    scaled_back(gradient_scaled_lanes(r, links, p, isa))
+}
+
+/// [`danger_vector_at`]'s bits, the links in vector lanes.
+fn danger_vector_lanes(r: &[f64; 3], links: &[Link], p: &Params, isa: Isa) -> [f64; 3] {
+    let (v, g, _) = gradient_scaled_lanes(r, links, p, isa);
+    danger_vector_from(v, g)
+}
+
+/// The single-point paths through the link lanes of one instruction set
+/// (field and gradient, danger vector); `None` if this CPU lacks it. For
+/// tests: every choice must give the bits of [`field_gradient_at`] and
+/// [`danger_vector_at`].
+#[doc(hidden)]
+pub fn gradient_link_lanes_with_isa(
+    r: &[f64; 3],
+    links: &[Link],
+    p: &Params,
+    isa: Isa,
+) -> Option<((f64, [f64; 3]), [f64; 3])> {
+    isa_available(isa).then(|| {
+        (
+            field_gradient_lanes(r, links, p, isa),
+            danger_vector_lanes(r, links, p, isa),
+        )
+    })
 }
 
 /// Danger vector of eq. (10): CDF ∇CDF/|∇CDF|; zero where the direction is
@@ -281,7 +342,14 @@ pub fn field_gradient(
 ) {
     assert_eq!(points.len(), out.len());
     if points.len() < SIMD_MIN_POINTS {
-        run(points, links, out, |r| field_gradient_at(r, links, p));
+        if links.len() >= LINK_LANES_MIN {
+            let isa = simd::best_isa();
+            run(points, links, out, |r| {
+                field_gradient_lanes(r, links, p, isa)
+            });
+        } else {
+            run(points, links, out, |r| field_gradient_at(r, links, p));
+        }
         return;
     }
     let isa = simd::best_isa();
@@ -300,7 +368,14 @@ pub fn field_gradient(
 pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [[f64; 3]]) {
     assert_eq!(points.len(), out.len());
     if points.len() < SIMD_MIN_POINTS {
-        run(points, links, out, |r| danger_vector_at(r, links, p));
+        if links.len() >= LINK_LANES_MIN {
+            let isa = simd::best_isa();
+            run(points, links, out, |r| {
+                danger_vector_lanes(r, links, p, isa)
+            });
+        } else {
+            run(points, links, out, |r| danger_vector_at(r, links, p));
+        }
         return;
     }
     let isa = simd::best_isa();

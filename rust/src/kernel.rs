@@ -1470,17 +1470,7 @@ pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
         (_, Weighed::Nothing) => Term::plain(T::cst(0.0)),
         // I3 carries no sign at the singular point (see link_integrals).
         (_, Weighed::Singular) => Term::plain(T::cst(f64::INFINITY)),
-        (w, Weighed::Plain([i1, i2, i3])) => {
-            if p.k2 == 0.0 {
-                // No kinetic terms, rather than 0·I2: where a speed makes I2
-                // overflow 0·inf would be NaN. The same bits as the sum below
-                // where I2 and I3 are finite (x + 0 = x), so the vector lanes,
-                // which hand a non-finite value to this function, agree with it.
-                return Term::plain(i1 * p.k1 * w);
-            }
-            let v = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w;
-            Term::plain(non_negative(v, p))
-        }
+        (w, Weighed::Plain(i)) => Term::plain(plain_term(i, w, p)),
         // Scaled back once by the caller.
         (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
             (s, None) => s,
@@ -1504,6 +1494,20 @@ pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Opti
             (s, Some(k)) => Some((s.value(), k.value())),
         },
     }
+}
+
+/// [`link_term`] of integrals the closed forms took as written (`link`'s
+/// weight `w`): also those the vector lanes give (`batch::field_gradient`).
+#[inline(always)]
+pub(crate) fn plain_term<T: Real>([i1, i2, i3]: [T; 3], w: f64, p: &Params) -> T {
+    if p.k2 == 0.0 {
+        // No kinetic terms, rather than 0·I2: where a speed makes I2
+        // overflow 0·inf would be NaN. The same bits as the sum below
+        // where I2 and I3 are finite (x + 0 = x), so the vector lanes,
+        // which hand a non-finite value to this function, agree with it.
+        return i1 * p.k1 * w;
+    }
+    non_negative((i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * w, p)
 }
 
 /// [`link_parts`] of integrals the closed forms took as written (`link`'s

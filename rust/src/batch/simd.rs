@@ -1689,7 +1689,9 @@ mod tests {
 
     /// The static and kinetic parts with their gradients at one point, links
     /// in lanes (`batch::PartsLanes`, the worst-point search's evaluation),
-    /// give the bits of the scalar loop `chain::field_parts::<Dual3>`,
+    /// give the bits of the scalar loop `chain::field_parts::<Dual3>`, and the
+    /// single call's gradient and danger vector those of `field_gradient_at`
+    /// and `danger_vector_at`,
     /// whatever the lane width or a link's place in its block, in every
     /// regime (the far field in lanes, and the lanes left to the kernel).
     #[test]
@@ -1726,6 +1728,16 @@ mod tests {
                         "{isa:?}: scene {scene}, point {r:?}: lanes {got:?}, scalar {want:?}"
                     );
                     lanes_used += pl.lanes_taken();
+                    // The single call's gradient and danger vector, links in lanes.
+                    let (fg, dv) = batch::gradient_link_lanes_with_isa(r, &links, &p, isa).unwrap();
+                    let want = batch::field_gradient_at(r, &links, &p);
+                    assert_eq!(gbits(&[fg]), gbits(&[want]), "{isa:?}: gradient at {r:?}");
+                    let want = batch::danger_vector_at(r, &links, &p);
+                    assert_eq!(
+                        dv.map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "{isa:?}: {r:?}"
+                    );
                 }
                 far_points += links
                     .iter()
