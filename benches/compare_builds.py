@@ -44,6 +44,7 @@ def cases(core):
         "single call 1x7, (1, 3) point": (_single(core.cumulative_field, p1, links), 2000),
         "single call 1x7, (3,) point": (_single(core.cumulative_field, p1[0], links), 2000),
         "gradient 1x7": (_single(core.cumulative_field_gradient, p1, links), 2000),
+        "danger vector 1x7": (_single(core.danger_vector, p1, links), 2000),
         "value 20000x7": (lambda: core.cumulative_field(p20k, *links), 20),
         "value 2e6x7": (lambda: core.cumulative_field(p2m, *links), 1),
         "gradient 2e6x7": (lambda: core.cumulative_field_gradient(p2m, *links), 1),

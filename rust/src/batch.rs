@@ -125,6 +125,9 @@ fn danger_vector_lanes(r: &[f64; 3], links: &[Link], p: &Params, isa: Isa) -> [f
     danger_vector_from(v, g)
 }
 
+/// A field value and its gradient.
+type ValueGradient = (f64, [f64; 3]);
+
 /// The single-point paths through the link lanes of one instruction set
 /// (field and gradient, danger vector); `None` if this CPU lacks it. For
 /// tests: every choice must give the bits of [`field_gradient_at`] and
@@ -135,7 +138,7 @@ pub fn gradient_link_lanes_with_isa(
     links: &[Link],
     p: &Params,
     isa: Isa,
-) -> Option<((f64, [f64; 3]), [f64; 3])> {
+) -> Option<(ValueGradient, [f64; 3])> {
     isa_available(isa).then(|| {
         (
             field_gradient_lanes(r, links, p, isa),

@@ -1083,54 +1083,65 @@ impl<const N: usize> KL<N> {
     /// points against it. Each lane has `K::new`'s bits.
     #[inline(always)]
     fn gather(ks: &[K]) -> KL<N> {
-        let v = |f: fn(&K) -> f64| V(std::array::from_fn(|l| f(&ks[l.min(ks.len() - 1)])));
-        let v3 = |f: fn(&K) -> [f64; 3]| -> [V<N>; 3] {
-            std::array::from_fn(|c| V(std::array::from_fn(|l| f(&ks[l.min(ks.len() - 1)])[c])))
-        };
-        let m = |f: fn(&K) -> bool| {
-            M(std::array::from_fn(|l| {
-                M::<1>::splat(f(&ks[l.min(ks.len() - 1)])).0[0]
-            }))
-        };
+        let last = ks.len() - 1;
+        // (Field reads, not closures or function pointers: these inline.)
+        macro_rules! v {
+            ($($f:ident).+) => {
+                V(std::array::from_fn(|l| ks[l.min(last)].$($f).+))
+            };
+        }
+        macro_rules! v3 {
+            ($($f:ident).+) => {
+                std::array::from_fn(|c| V(std::array::from_fn(|l| ks[l.min(last)].$($f).+[c])))
+            };
+        }
+        macro_rules! m {
+            ($e:expr) => {
+                M(std::array::from_fn(|l| {
+                    let k = &ks[l.min(last)];
+                    M::<1>::splat($e(k)).0[0]
+                }))
+            };
+        }
         KL {
-            ra: v3(|k| k.link.ra),
-            rb: v3(|k| k.link.rb),
-            va: v3(|k| k.link.va),
-            e: v3(|k| k.link.e),
-            u: v3(|k| k.link.u),
-            wv: v3(|k| k.wv),
-            w_hat: v3(|k| k.link.w_hat),
-            omega_vec: v3(|k| k.link.omega_vec),
-            mid: v3(|k| k.mid),
-            len: v(|k| k.link.len),
-            inv_len: v(|k| k.link.inv_len),
-            inv_l2: v(|k| k.link.inv_l2),
-            inv_omega: v(|k| k.link.inv_omega),
-            speed_thr: v(|k| k.speed_thr),
-            near_floor: v(|k| k.near_floor),
-            far2: v(|k| k.far2),
-            gam: v(|k| k.gam),
-            u_va: v(|k| k.u_va),
-            abs_thr: v(|k| k.abs_thr),
-            w: v(|k| k.w),
+            ra: v3!(link.ra),
+            rb: v3!(link.rb),
+            va: v3!(link.va),
+            e: v3!(link.e),
+            u: v3!(link.u),
+            wv: v3!(wv),
+            w_hat: v3!(link.w_hat),
+            omega_vec: v3!(link.omega_vec),
+            mid: v3!(mid),
+            len: v!(link.len),
+            inv_len: v!(link.inv_len),
+            inv_l2: v!(link.inv_l2),
+            inv_omega: v!(link.inv_omega),
+            speed_thr: v!(speed_thr),
+            near_floor: v!(near_floor),
+            far2: v!(far2),
+            gam: v!(gam),
+            u_va: v!(u_va),
+            abs_thr: v!(abs_thr),
+            w: v!(w),
             sk: SpeedK {
-                om: v(|k| k.sk.om),
-                kap2: v(|k| k.sk.kap2),
-                om2: v(|k| k.sk.om2),
-                two_om: v(|k| k.sk.two_om),
-                sp0: v(|k| k.sk.sp0),
-                sp1: v(|k| k.sk.sp1),
-                sm0: v(|k| k.sk.sm0),
-                sm1: v(|k| k.sk.sm1),
-                len: v(|k| k.sk.len),
-                omega2_j0: v(|k| k.sk.omega2_j0),
+                om: v!(sk.om),
+                kap2: v!(sk.kap2),
+                om2: v!(sk.om2),
+                two_om: v!(sk.two_om),
+                sp0: v!(sk.sp0),
+                sp1: v!(sk.sp1),
+                sm0: v!(sk.sm0),
+                sm1: v!(sk.sm1),
+                len: v!(sk.len),
+                omega2_j0: v!(sk.omega2_j0),
             },
-            vm: v3(|k| k.vm),
-            c1k: v(|k| k.c1k),
-            c2: v(|k| k.c2),
-            at_rest: m(|k| k.link.at_rest),
-            turning: m(|k| k.link.omega > 0.0),
-            scalar: m(|k| k.w == 0.0 || !k.link.in_lanes()),
+            vm: v3!(vm),
+            c1k: v!(c1k),
+            c2: v!(c2),
+            at_rest: m!(|k: &K| k.link.at_rest),
+            turning: m!(|k: &K| k.link.omega > 0.0),
+            scalar: m!(|k: &K| k.w == 0.0 || !k.link.in_lanes()),
         }
     }
 }

@@ -438,6 +438,73 @@ fn far_field<const N: usize>(
     (s2 * inv, s3 * inv / rho)
 }
 
+/// What the near field's closed forms need of the point, per lane.
+struct NearPoint<const N: usize> {
+    s0: D<N>,
+    s1: D<N>,
+    rho0: D<N>,
+    rho1: D<N>,
+    h: D<N>,
+    h2: D<N>,
+    pot: D<N>,
+    alpha: D<N>,
+    beta_re: D<N>,
+    n: [D<N>; 3],
+    foot_inside: M<N>,
+}
+
+/// (I2, I3) by the closed forms (`kernel::link_integrals`).
+#[inline(always)]
+fn near_field<const N: usize>(k: &KL<N>, q: &NearPoint<N>) -> (D<N>, D<N>) {
+    let NearPoint {
+        s0,
+        s1,
+        rho0,
+        rho1,
+        h,
+        h2,
+        pot,
+        alpha,
+        beta_re,
+        ref n,
+        foot_inside,
+    } = *q;
+    let len = k.len;
+    // I3
+    let n_om = dot_t(n, &k.omega_vec);
+    let beta = n_om - s0 * k.gam - k.u_va;
+    let sum_l = (s0 + s1) * len;
+    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+    let inv_rho3 = dsel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+        / dsel(
+            foot_inside,
+            rho0 * rho1 * h2,
+            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+        );
+    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+    let inv_h = h.recip();
+    // I2 (the vanishing-speed form only where the link turns, Ω > 0)
+    let mut abs_lin = M::none();
+    let mut sv = D::c(0.0);
+    if k.turning.any() {
+        sv = dsel(k.turning, -beta_re * k.inv_omega, sv);
+        let dist2 = h.v * h.v + sv.v * sv.v;
+        abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
+    }
+    let mut li2 = D::c(0.0);
+    if !abs_lin.all() {
+        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+    }
+    if abs_lin.any() {
+        li2 = dsel(
+            abs_lin,
+            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
+            li2,
+        );
+    }
+    (li2 * k.inv_len, i3)
+}
+
 /// The integrals (I1, I2, I3) and their gradients in N lanes, and the lanes
 /// to redo in scalar (those of the value path). `k` holds one link in every
 /// lane (a block of points `r`) or one link per lane (`r` one point in every
@@ -569,59 +636,45 @@ fn integrals_block<const N: usize>(
     let d01 = d0 * d1;
     let pot = (d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
     let i1 = pot * k.inv_len;
-    let far_field_of = |moments: [V<N>; FAR_TERMS + 1]| {
-        let dc = [
-            D::seed(r[0] - k.mid[0], [1.0, 0.0, 0.0]),
-            D::seed(r[1] - k.mid[1], [0.0, 1.0, 0.0]),
-            D::seed(r[2] - k.mid[2], [0.0, 0.0, 1.0]),
-        ];
-        far_field(k, &dc, &moments)
-    };
-    let near_field = || {
-        // I3
-        let n_om = dot_t(&n, om_vec);
-        let beta = n_om - s0 * k.gam - k.u_va;
-        let sum_l = (s0 + s1) * len;
-        let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-        let inv_rho3 = dsel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-            / dsel(
-                foot_inside,
-                rho0 * rho1 * h2,
-                (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-            );
-        let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
-        let inv_h = h.recip();
-        // I2 (the vanishing-speed form only where the link turns, Ω > 0)
-        let mut abs_lin = M::none();
-        let mut sv = D::c(0.0);
-        if k.turning.any() {
-            sv = dsel(k.turning, -beta_re * k.inv_omega, sv);
-            let dist2 = hv * hv + sv.v * sv.v;
-            abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
-        }
-        let mut li2 = D::c(0.0);
-        if !abs_lin.all() {
-            li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
-        }
-        if abs_lin.any() {
-            li2 = dsel(
-                abs_lin,
-                abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * omg,
-                li2,
-            );
-        }
-        (li2 * k.inv_len, i3n)
-    };
+    // (No closures for the two closed forms: a closure is compiled without
+    // the caller's target features and, this large, not inlined: 3× slower.)
     let (i2, i3) = if k.at_rest.all() {
         (D::c(0.0), D::c(0.0))
-    } else if far.all() {
-        far_field_of(moments())
-    } else if !far.any() {
-        near_field()
     } else {
-        let (f2, f3) = far_field_of(moments());
-        let (n2, n3) = near_field();
-        (dsel(far, f2, n2), dsel(far, f3, n3))
+        let far_part = if far.any() {
+            let dc = [
+                D::seed(r[0] - k.mid[0], [1.0, 0.0, 0.0]),
+                D::seed(r[1] - k.mid[1], [0.0, 1.0, 0.0]),
+                D::seed(r[2] - k.mid[2], [0.0, 0.0, 1.0]),
+            ];
+            Some(far_field(k, &dc, &moments()))
+        } else {
+            None
+        };
+        let near_part = if far.all() {
+            None
+        } else {
+            let pts = NearPoint {
+                s0,
+                s1,
+                rho0,
+                rho1,
+                h,
+                h2,
+                pot,
+                alpha,
+                beta_re,
+                n,
+                foot_inside,
+            };
+            Some(near_field(k, &pts))
+        };
+        match (far_part, near_part) {
+            (Some(f), None) => f,
+            (None, Some(n)) => n,
+            (Some((f2, f3)), Some((n2, n3))) => (dsel(far, f2, n2), dsel(far, f3, n3)),
+            (None, None) => unreachable!("a lane is far or near"),
+        }
     };
     let (i2, i3) = if k.at_rest.any() {
         (
