@@ -807,8 +807,9 @@ def test_danger_vector_rel_1e_10(family, index, weighting):
 def test_vector_paths_against_the_reference(family, index, weighting):
     """Each vector path against mpmath itself, not only bit for bit against the
     scalar path: five copies of the point (the value and gradient lanes over
-    points) and the links twice over, 4 to 6 of them (the lanes over links,
-    one point), whose field is twice the reference."""
+    points) and the links twice over, 4 to 6 of them (the value and gradient
+    lanes over links, one point), whose field and gradient are twice the
+    reference and whose danger vector is twice the reference's."""
     p, r_a, v_a, r_b, v_b, kw = field_instance(family, index)
     rv, rg = field_reference(p, r_a, v_a, r_b, v_b, weighting=weighting, **kw)
     pts = np.repeat(p[None, :], 5, axis=0)
@@ -820,3 +821,11 @@ def test_vector_paths_against_the_reference(family, index, weighting):
     assert len(twice[0]) >= 4
     v2 = df.cumulative_field(p[None, :], *twice, weighting=weighting, **kw)[0]
     assert rel_err(v2, 2 * rv) <= TOL_VALUE
+    gv2, g2 = df.cumulative_field_gradient(p[None, :], *twice, weighting=weighting, **kw)
+    assert rel_err(gv2[0], 2 * rv) <= TOL_VALUE
+    assert vec_rel_err(g2[0], [2 * c for c in rg]) <= TOL_GRAD
+    d2 = df.danger_vector(p, *twice, weighting=weighting, **kw)
+    with mp.workdps(40):
+        n = mpmath.sqrt(mpmath.fsum(c * c for c in rg))
+        ref_d2 = [2 * rv * c / n for c in rg]
+    assert vec_rel_err(d2, ref_d2) <= TOL_GRAD

@@ -60,6 +60,72 @@ def test_the_scaling_law_holds_at_every_scale(k, seed):
         assert _close(S, np.ldexp(S0, -k)) and _close(K, np.ldexp(K0, -k))
 
 
+def _single_calls(pts, *links):
+    """Each point alone (the single call's lanes over links when there are 4
+    links or more), stacked: value, (value, gradient), danger vector, (S, K)."""
+    calls = [
+        (
+            df.cumulative_field(p[None, :], *links, **KW),
+            *df.cumulative_field_gradient(p[None, :], *links, **KW),
+            df.danger_vector(p[None, :], *links, **KW),
+            *df.field_parts(p[None, :], *links, **KW),
+        )
+        for p in pts
+    ]
+    return [np.concatenate(c) for c in zip(*calls)]
+
+
+def _batch_call(pts, *links):
+    return [
+        df.cumulative_field(pts, *links, **KW),
+        *df.cumulative_field_gradient(pts, *links, **KW),
+        df.danger_vector(pts, *links, **KW),
+        *df.field_parts(pts, *links, **KW),
+    ]
+
+
+@pytest.mark.parametrize("k", [-996, -100, -13, 13, 100, 996])
+def test_one_point_against_seven_links_at_every_scale(k):
+    """One point at a time against 7 links: at each scale the scaling law
+    against the batch (lanes over points) at physical scale, and each single
+    call bit for bit its row of the batch at the same scale."""
+    pts, r_a, v_a, r_b, v_b = _problem(16, n=40, links=7)
+    s = 2.0**k
+    scaled = (pts * s, r_a * s, v_a * s, r_b * s, v_b * s)
+    with np.errstate(over="ignore", under="ignore"):
+        single = _single_calls(*scaled)
+        batch = _batch_call(*scaled)
+        v0, gv0, g0, d0, S0, K0 = _batch_call(pts, r_a, v_a, r_b, v_b)
+        for got, want in zip(single, batch):
+            assert np.array_equal(got, want)
+        v, gv, g, d, S, K = single
+        assert _close(v, np.ldexp(v0, -k)) and np.array_equal(v, gv)
+        assert _close(g, np.ldexp(g0, -2 * k))
+        assert _close(d, np.ldexp(d0, -k))
+        assert _close(S, np.ldexp(S0, -k)) and _close(K, np.ldexp(K0, -k))
+
+
+def test_one_point_against_seven_wild_links_gives_a_number():
+    """Coordinates and speeds log-uniform over 1e±300 with random signs, one
+    point at a time against 7 links: never NaN, the value ≥ 0 or +inf, and each
+    single call bit for bit its row of the batch."""
+    rng = np.random.default_rng(1602)
+
+    def wild(*shape):
+        return rng.choice([-1.0, 1.0], size=shape) * 10.0 ** rng.uniform(-300, 300, size=shape)
+
+    for _ in range(10):
+        pts, links = wild(20, 3), [wild(7, 3) for _ in range(4)]
+        with np.errstate(all="ignore"):
+            single, batch = _single_calls(pts, *links), _batch_call(pts, *links)
+        for got, want in zip(single, batch):
+            assert np.array_equal(got, want)
+        v, _, g, d, S, K = single
+        assert not np.isnan(v).any() and (v >= 0).all()
+        assert not np.isnan(g[np.isfinite(v)]).any() and not np.isnan(d[np.isfinite(v)]).any()
+        assert not np.isnan(S).any() and not np.isnan(K).any() and (K >= 0).all()
+
+
 @pytest.mark.parametrize("j", [-1000, -300, -120, 120, 300, 1000])
 def test_speeds_far_outside_physical_scales_scale_the_kinetic_part(j):
     pts, r_a, v_a, r_b, v_b = _problem(7)

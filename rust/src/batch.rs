@@ -60,10 +60,7 @@ fn gradient_scaled_lanes(
     let mut lanes = vec![None; links.len()];
     simd::integrals_at(r, &consts, &mut lanes, isa);
     sum_terms(links.iter().zip(&lanes).map(|(link, lane)| match lane {
-        Some(i) => {
-            let w = if p.length_weighted { link.len } else { 1.0 };
-            Term::plain(plain_term(*i, w, p))
-        }
+        Some(i) => Term::plain(plain_term(*i, p.weight(link), p)),
         None => link_term::<Dual3>(link, r, p),
     }))
 }
@@ -156,14 +153,6 @@ pub fn danger_vector_at(r: &[f64; 3], links: &[Link], p: &Params) -> [f64; 3] {
     danger_vector_from(v, g)
 }
 
-/// Whether [`danger_vector_from`] of this gradient may differ from
-/// [`danger_vector_at`]'s (an over- or underflowed gradient, which only
-/// the kernel's rescaled terms give): those points are recomputed so.
-fn out_of_range(g: &[f64; 3]) -> bool {
-    let m = g[0].abs().max(g[1].abs()).max(g[2].abs());
-    !(m >= f64::MIN_POSITIVE * 2f64.powi(53) && m < f64::INFINITY)
-}
-
 /// CDF ∇CDF/|∇CDF| from the field and its gradient (see
 /// [`danger_vector_at`]); zero where the field is not finite or the gradient
 /// vanishes. The gradient is divided by its largest component before its norm
@@ -214,10 +203,10 @@ impl<'a> PartsLanes<'a> {
         })
     }
 
-    /// How many links the lanes took at the last point (for tests).
+    /// Which links the lanes took at the last point (for tests).
     #[cfg(test)]
-    pub(crate) fn lanes_taken(&self) -> usize {
-        self.lanes.iter().filter(|l| l.is_some()).count()
+    pub(crate) fn lanes_taken(&self) -> Vec<bool> {
+        self.lanes.iter().map(|l| l.is_some()).collect()
     }
 
     /// (S, K) at r; (+inf, 0) on a link.
@@ -227,10 +216,7 @@ impl<'a> PartsLanes<'a> {
         let mut k = Dual3::cst(0.0);
         for (link, lane) in self.links.iter().zip(&self.lanes) {
             let parts = match lane {
-                Some(i) => {
-                    let w = if p.length_weighted { link.len } else { 1.0 };
-                    Some(plain_parts(*i, w, p))
-                }
+                Some(i) => Some(plain_parts(*i, p.weight(link), p)),
                 None => link_parts::<Dual3>(link, r, p),
             };
             let Some((a, b)) = parts else {
@@ -311,6 +297,25 @@ pub fn field_from_rows_with_isa(
     isa_available(isa).then(|| simd::field_rows(points, rows, p, out, isa))
 }
 
+/// Fewer than [`SIMD_MIN_POINTS`] points, one at a time: against
+/// [`LINK_LANES_MIN`] links or more with the links in vector lanes (`lanes`),
+/// else by the scalar kernel (`scalar`). Both give the same bits.
+fn few_points<O: Send>(
+    points: &[[f64; 3]],
+    links: &[Link],
+    p: &Params,
+    out: &mut [O],
+    lanes: impl Fn(&[f64; 3], &[Link], &Params, Isa) -> O + Sync,
+    scalar: impl Fn(&[f64; 3], &[Link], &Params) -> O + Sync,
+) {
+    if links.len() >= LINK_LANES_MIN {
+        let isa = simd::best_isa();
+        run(points, links, out, |r| lanes(r, links, p, isa));
+    } else {
+        run(points, links, out, |r| scalar(r, links, p));
+    }
+}
+
 /// Below this many points a batch is evaluated point by point by the scalar
 /// kernel; from it on in vector lanes (`simd`). Both give the same bits.
 const SIMD_MIN_POINTS: usize = 4;
@@ -345,24 +350,24 @@ pub fn field_gradient(
 ) {
     assert_eq!(points.len(), out.len());
     if points.len() < SIMD_MIN_POINTS {
-        if links.len() >= LINK_LANES_MIN {
-            let isa = simd::best_isa();
-            run(points, links, out, |r| {
-                field_gradient_lanes(r, links, p, isa)
-            });
-        } else {
-            run(points, links, out, |r| field_gradient_at(r, links, p));
-        }
+        few_points(
+            points,
+            links,
+            p,
+            out,
+            field_gradient_lanes,
+            field_gradient_at,
+        );
         return;
     }
     let isa = simd::best_isa();
     let work = points.len().saturating_mul(links.len().max(1));
     if work < PARALLEL_WORK {
-        simd::gradient_chunk(points, links, p, out, isa);
+        simd::gradient_chunk(points, links, p, out, None, isa);
     } else {
         out.par_chunks_mut(CHUNK)
             .zip(points.par_chunks(CHUNK))
-            .for_each(|(oc, pc)| simd::gradient_chunk(pc, links, p, oc, isa));
+            .for_each(|(oc, pc)| simd::gradient_chunk(pc, links, p, oc, None, isa));
     }
 }
 
@@ -371,24 +376,25 @@ pub fn field_gradient(
 pub fn danger_vector(points: &[[f64; 3]], links: &[Link], p: &Params, out: &mut [[f64; 3]]) {
     assert_eq!(points.len(), out.len());
     if points.len() < SIMD_MIN_POINTS {
-        if links.len() >= LINK_LANES_MIN {
-            let isa = simd::best_isa();
-            run(points, links, out, |r| {
-                danger_vector_lanes(r, links, p, isa)
-            });
-        } else {
-            run(points, links, out, |r| danger_vector_at(r, links, p));
-        }
+        few_points(points, links, p, out, danger_vector_lanes, danger_vector_at);
         return;
     }
     let isa = simd::best_isa();
+    // A point with a term the kernel rescaled has its gradient scaled back
+    // from m·2^e, which can lose a small component to the range (or
+    // overflow) where the danger vector, from m, keeps it: those points are
+    // recomputed as `danger_vector_at` computes them; every other point's
+    // gradient is the very g that `danger_vector_at` would take.
     let chunk = |pc: &[[f64; 3]], oc: &mut [[f64; 3]]| {
         let mut fg = [(0.0, [0.0; 3]); CHUNK];
+        let mut rescaled = [false; CHUNK];
         for (pp, oo) in pc.chunks(CHUNK).zip(oc.chunks_mut(CHUNK)) {
-            let fg = &mut fg[..pp.len()];
-            simd::gradient_chunk(pp, links, p, fg, isa);
-            for ((o, &(v, g)), r) in oo.iter_mut().zip(fg.iter()).zip(pp) {
-                *o = if v.is_finite() && out_of_range(&g) {
+            let (fg, rescaled) = (&mut fg[..pp.len()], &mut rescaled[..pp.len()]);
+            simd::gradient_chunk(pp, links, p, fg, Some(rescaled), isa);
+            for (((o, &(v, g)), &whole), r) in
+                oo.iter_mut().zip(fg.iter()).zip(rescaled.iter()).zip(pp)
+            {
+                *o = if whole {
                     danger_vector_at(r, links, p)
                 } else {
                     danger_vector_from(v, g)
@@ -430,7 +436,7 @@ pub fn field_gradient_with_isa(
     out: &mut [(f64, [f64; 3])],
     isa: Isa,
 ) -> Option<()> {
-    isa_available(isa).then(|| simd::gradient_chunk(points, links, p, out, isa))
+    isa_available(isa).then(|| simd::gradient_chunk(points, links, p, out, None, isa))
 }
 
 /// [`field`] through the vector lanes of one instruction set, whatever the

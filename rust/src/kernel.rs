@@ -1354,6 +1354,19 @@ pub struct Params {
     pub length_weighted: bool,
 }
 
+impl Params {
+    /// A link's weight in the sum of eq. (9): its length where the field is
+    /// length-weighted (eq. 2), else 1.
+    #[inline(always)]
+    pub fn weight(&self, link: &Link) -> f64 {
+        if self.length_weighted {
+            link.len
+        } else {
+            1.0
+        }
+    }
+}
+
 impl Default for Params {
     fn default() -> Self {
         Params {
@@ -1430,7 +1443,7 @@ enum Weighed<T: Seed> {
 /// its integrals at r.
 #[inline(always)]
 fn weighed<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> (f64, Weighed<T>) {
-    let w = if p.length_weighted { link.len } else { 1.0 };
+    let w = p.weight(link);
     if w == 0.0 {
         return (w, Weighed::Nothing);
     }

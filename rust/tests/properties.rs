@@ -696,3 +696,31 @@ fn batches_agree_with_single_points_at_every_scale() {
         }
     }
 }
+
+/// A point 1e145 from a unit link at rest, 1e-25 rad off the link's normal
+/// plane: the kernel rescales its term, and the gradient (-1e-290, -1e-315
+/// in y, z) is subnormal in z once scaled back, where the danger vector's z
+/// (-1e-170) is not. The batch must not take the scaled-back gradient's
+/// direction: it has `danger_vector_at`'s bits (which scales from m·2^e),
+/// here -v times the unit vector from the link's middle to the point.
+#[test]
+fn batch_danger_vector_keeps_a_component_the_scaled_back_gradient_loses() {
+    let links = [Link::new([0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0; 3])];
+    let p = Params::default();
+    let r = [0.5, 1e145, 1e120];
+    let pts = [r; 5];
+    let mut d = [[0.0; 3]; 5];
+    batch::danger_vector(&pts, &links, &p, &mut d);
+    let want = batch::danger_vector_at(&r, &links, &p);
+    for di in &d {
+        assert_eq!(
+            di.map(f64::to_bits),
+            want.map(f64::to_bits),
+            "{di:?} {want:?}"
+        );
+    }
+    let v = batch::field_at(&r, &links, &p);
+    assert!((want[1] / -v - 1.0).abs() < 1e-15, "{want:?}");
+    assert!((want[2] / (-v * 1e-25) - 1.0).abs() < 1e-15, "{want:?}");
+    assert_eq!(want[0], 0.0);
+}

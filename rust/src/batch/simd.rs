@@ -354,7 +354,7 @@ impl<'a> K<'a> {
         let vm = mid(&link.va, &link.vb);
         K {
             link,
-            w: if p.length_weighted { len } else { 1.0 },
+            w: p.weight(link),
             wv,
             speed_thr: 1e-3 * link.speed_scale,
             near_floor: LANE_NEAR * len,
@@ -1738,7 +1738,7 @@ mod tests {
                         wb(want),
                         "{isa:?}: scene {scene}, point {r:?}: lanes {got:?}, scalar {want:?}"
                     );
-                    lanes_used += pl.lanes_taken();
+                    lanes_used += pl.lanes_taken().iter().filter(|&&t| t).count();
                     // The single call's gradient and danger vector, links in lanes.
                     let (fg, dv) = batch::gradient_link_lanes_with_isa(r, &links, &p, isa).unwrap();
                     let want = batch::field_gradient_at(r, &links, &p);
@@ -1764,6 +1764,78 @@ mod tests {
             assert!(lanes_used > 5000, "lanes took {lanes_used} links");
         }
         assert!(far_points > 500, "{far_points} far link-points");
+    }
+
+    /// A block of links that holds near and far links at once: long links
+    /// passing near the point alternate with short links far from it (over
+    /// 8 link lengths), so every block of 4 or 8 evaluates both closed forms
+    /// and selects lane by lane, with the bits of the scalar loop.
+    #[test]
+    fn link_lanes_mix_near_and_far_links_in_one_block() {
+        let mut rng = Rng(0x3c6e_f372_fe94_f82b);
+        let (mut lanes_used, mut offered) = (0, 0);
+        for scene in 0..200 {
+            let r = rng.v3(0.2);
+            let links: Vec<Link> = (0..16)
+                .map(|i| {
+                    let (a, b) = if i % 2 == 0 {
+                        // Length 0.6 or more, the midpoint within 0.52.
+                        let c = add(r, rng.v3(0.3));
+                        let d = [0.5 + 0.2 * rng.sym(), 0.3 * rng.sym(), 0.3 * rng.sym()];
+                        (add(c, d), add(c, scale(d, -1.0)))
+                    } else {
+                        // Length under 0.035, the midpoint 1.5 away.
+                        let u = rng.v3(1.0);
+                        let n = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+                        let c = add(r, scale(u, 1.5 / n));
+                        (c, add(c, rng.v3(0.02)))
+                    };
+                    Link::new(a, rng.v3(1.0), b, rng.v3(1.0))
+                })
+                .collect();
+            let far = |l: &Link| {
+                let m = [0, 1, 2].map(|c| 0.5 * (l.ra[c] + l.rb[c]) - r[c]);
+                m.iter().map(|x| x * x).sum::<f64>() > 64.0 * l.len * l.len
+            };
+            assert!(links.iter().step_by(2).all(|l| !far(l)));
+            assert!(links.iter().skip(1).step_by(2).all(far));
+            let p = Params {
+                k2: [1.0, 0.0][scene % 2],
+                length_weighted: scene % 3 == 0,
+                ..Params::default()
+            };
+            let want = crate::chain::field_parts::<real::Dual3>(&r, &links, &p);
+            let wb = |(s, k): (real::Dual3, real::Dual3)| {
+                [s.v, s.g[0], s.g[1], s.g[2], k.v, k.g[0], k.g[1], k.g[2]].map(f64::to_bits)
+            };
+            for isa in [Isa::Avx2, Isa::Avx512] {
+                let Some(mut pl) = batch::PartsLanes::with_isa(&links, &p, isa) else {
+                    continue;
+                };
+                assert_eq!(wb(pl.at(&r, &p)), wb(want), "{isa:?}: scene {scene}");
+                // Each block of lanes took a near and a far link, so it
+                // selected between the two forms (the lanes hand a link over
+                // where its foot's speed nearly vanishes, about 1 %).
+                let taken = pl.lanes_taken();
+                let width = if isa == Isa::Avx512 { 8 } else { 4 };
+                for (b, blk) in taken.chunks(width).enumerate() {
+                    let near = blk.iter().step_by(2).any(|&t| t);
+                    let far = blk.iter().skip(1).step_by(2).any(|&t| t);
+                    assert!(near && far, "{isa:?}: scene {scene}, block {b}: {blk:?}");
+                }
+                lanes_used += taken.iter().filter(|&&t| t).count();
+                offered += taken.len();
+                let (fg, dv) = batch::gradient_link_lanes_with_isa(&r, &links, &p, isa).unwrap();
+                let want = batch::field_gradient_at(&r, &links, &p);
+                assert_eq!(gbits(&[fg]), gbits(&[want]), "{isa:?}: scene {scene}");
+                let want = batch::danger_vector_at(&r, &links, &p);
+                assert_eq!(dv.map(f64::to_bits), want.map(f64::to_bits));
+            }
+        }
+        assert!(
+            lanes_used * 100 >= offered * 97,
+            "{lanes_used} of {offered}"
+        );
     }
 
     /// Links set up in lanes (`batch::links`) have every bit of `Link::new`,

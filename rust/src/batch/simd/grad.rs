@@ -719,13 +719,16 @@ fn accumulate(v: &mut f64, g: &mut [f64; 3], d: Dual3) {
 }
 
 /// The field and its gradient at `points`: per point, the same sums in the
-/// same order as `batch::field_gradient_at`.
+/// same order as `batch::field_gradient_at`. `rescaled[i]`, where given, is
+/// whether point i had a term the kernel rescaled (its gradient then came
+/// back from m·2^e and may have lost bits to the range).
 #[inline(always)]
 fn gradient_lanes<const N: usize>(
     points: &[[f64; 3]],
     ks: &[K],
     p: &Params,
     out: &mut [(f64, [f64; 3])],
+    mut rescaled: Option<&mut [bool]>,
 ) {
     let mut acc = [0.0f64; GROUP];
     let mut accg = [[0.0f64; 3]; GROUP];
@@ -743,7 +746,7 @@ fn gradient_lanes<const N: usize>(
             *whole = true;
         }
     };
-    for (pts, out) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
+    for (c, (pts, out)) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)).enumerate() {
         let n = pts.len();
         acc[..n].fill(0.0);
         accg[..n].fill([0.0; 3]);
@@ -789,6 +792,9 @@ fn gradient_lanes<const N: usize>(
             } else {
                 (acc[i], g)
             };
+        }
+        if let Some(r) = rescaled.as_deref_mut() {
+            r[c * GROUP..c * GROUP + n].copy_from_slice(&whole[..n]);
         }
     }
 }
@@ -844,8 +850,9 @@ mod avx512 {
         ks: &[K],
         p: &Params,
         out: &mut [(f64, [f64; 3])],
+        rescaled: Option<&mut [bool]>,
     ) {
-        gradient_lanes::<8>(points, ks, p, out)
+        gradient_lanes::<8>(points, ks, p, out, rescaled)
     }
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
@@ -862,8 +869,9 @@ mod avx2 {
         ks: &[K],
         p: &Params,
         out: &mut [(f64, [f64; 3])],
+        rescaled: Option<&mut [bool]>,
     ) {
-        gradient_lanes::<4>(points, ks, p, out)
+        gradient_lanes::<4>(points, ks, p, out, rescaled)
     }
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
@@ -873,8 +881,14 @@ mod avx2 {
 
 mod generic {
     use super::*;
-    pub(super) fn gradient(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [(f64, [f64; 3])]) {
-        gradient_lanes::<4>(points, ks, p, out)
+    pub(super) fn gradient(
+        points: &[[f64; 3]],
+        ks: &[K],
+        p: &Params,
+        out: &mut [(f64, [f64; 3])],
+        rescaled: Option<&mut [bool]>,
+    ) {
+        gradient_lanes::<4>(points, ks, p, out, rescaled)
     }
 }
 
@@ -884,18 +898,22 @@ pub(crate) fn gradient_chunk(
     links: &[Link],
     p: &Params,
     out: &mut [(f64, [f64; 3])],
+    rescaled: Option<&mut [bool]>,
     isa: Isa,
 ) {
     assert_eq!(points.len(), out.len());
+    if let Some(r) = &rescaled {
+        assert_eq!(r.len(), out.len());
+    }
     let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { avx512::gradient(points, &ks, p, out) },
+        Isa::Avx512 => unsafe { avx512::gradient(points, &ks, p, out, rescaled) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        Isa::Avx2 => unsafe { avx2::gradient(points, &ks, p, out) },
-        _ => generic::gradient(points, &ks, p, out),
+        Isa::Avx2 => unsafe { avx2::gradient(points, &ks, p, out, rescaled) },
+        _ => generic::gradient(points, &ks, p, out, rescaled),
     }
 }
 
