@@ -182,22 +182,25 @@ pub fn danger_vector_from(v: f64, g: [f64; 3]) -> [f64; 3] {
 /// the scalar loop (`chain::field_parts`). Set up once per sequence.
 pub(crate) struct PartsLanes<'a> {
     links: &'a [Link],
-    consts: simd::LinkConsts<'a>,
+    /// None where the CPU has no link lanes (`lanes` then stays all None).
+    consts: Option<simd::LinkConsts<'a>>,
     lanes: Vec<Option<[Dual3; 3]>>,
     isa: Isa,
 }
 
 impl<'a> PartsLanes<'a> {
     pub(crate) fn new(links: &'a [Link], p: &Params) -> PartsLanes<'a> {
-        Self::with_isa(links, p, simd::best_isa()).expect("the best instruction set is available")
+        let isa = link_lanes_isa().unwrap_or(Isa::Generic);
+        Self::with_isa(links, p, isa).expect("the instruction set is available")
     }
 
     /// Through the lanes of one instruction set; None if this CPU lacks it.
-    /// For tests: every choice must give the bits of the scalar loop.
+    /// For tests: every choice must give the bits of the scalar loop. With
+    /// no link lanes for `isa` the scalar kernel takes every link.
     pub(crate) fn with_isa(links: &'a [Link], p: &Params, isa: Isa) -> Option<PartsLanes<'a>> {
         isa_available(isa).then(|| PartsLanes {
             links,
-            consts: simd::LinkConsts::new(links, p),
+            consts: (isa == Isa::Avx512).then(|| simd::LinkConsts::new(links, p)),
             lanes: vec![None; links.len()],
             isa,
         })
@@ -211,7 +214,9 @@ impl<'a> PartsLanes<'a> {
 
     /// (S, K) at r; (+inf, 0) on a link.
     pub(crate) fn at(&mut self, r: &[f64; 3], p: &Params) -> (Dual3, Dual3) {
-        simd::integrals_at(r, &self.consts, &mut self.lanes, self.isa);
+        if let Some(consts) = &self.consts {
+            simd::integrals_at(r, consts, &mut self.lanes, self.isa);
+        }
         let mut s = Dual3::cst(0.0);
         let mut k = Dual3::cst(0.0);
         for (link, lane) in self.links.iter().zip(&self.lanes) {
@@ -298,8 +303,9 @@ pub fn field_from_rows_with_isa(
 }
 
 /// Fewer than [`SIMD_MIN_POINTS`] points, one at a time: against
-/// [`LINK_LANES_MIN`] links or more with the links in vector lanes (`lanes`),
-/// else by the scalar kernel (`scalar`). Both give the same bits.
+/// [`LINK_LANES_MIN`] links or more with the links in vector lanes (`lanes`)
+/// where the CPU has the lanes for it, else by the scalar kernel (`scalar`).
+/// Both give the same bits.
 fn few_points<O: Send>(
     points: &[[f64; 3]],
     links: &[Link],
@@ -308,12 +314,18 @@ fn few_points<O: Send>(
     lanes: impl Fn(&[f64; 3], &[Link], &Params, Isa) -> O + Sync,
     scalar: impl Fn(&[f64; 3], &[Link], &Params) -> O + Sync,
 ) {
-    if links.len() >= LINK_LANES_MIN {
-        let isa = simd::best_isa();
-        run(points, links, out, |r| lanes(r, links, p, isa));
-    } else {
-        run(points, links, out, |r| scalar(r, links, p));
+    match link_lanes_isa() {
+        Some(isa) if links.len() >= LINK_LANES_MIN => {
+            run(points, links, out, |r| lanes(r, links, p, isa))
+        }
+        _ => run(points, links, out, |r| scalar(r, links, p)),
     }
+}
+
+/// The instruction set whose lanes take one point against several links:
+/// AVX-512's 8 lanes, where the CPU has them (`simd::integrals_at`).
+fn link_lanes_isa() -> Option<Isa> {
+    (simd::best_isa() == Isa::Avx512).then_some(Isa::Avx512)
 }
 
 /// Below this many points a batch is evaluated point by point by the scalar

@@ -1760,7 +1760,7 @@ mod tests {
             }
         }
         // The lanes took most links (the test is not vacuous), far ones too.
-        if batch::PartsLanes::with_isa(&[], &Params::default(), Isa::Avx2).is_some() {
+        if batch::PartsLanes::with_isa(&[], &Params::default(), Isa::Avx512).is_some() {
             assert!(lanes_used > 5000, "lanes took {lanes_used} links");
         }
         assert!(far_points > 500, "{far_points} far link-points");
@@ -1808,7 +1808,8 @@ mod tests {
             let wb = |(s, k): (real::Dual3, real::Dual3)| {
                 [s.v, s.g[0], s.g[1], s.g[2], k.v, k.g[0], k.g[1], k.g[2]].map(f64::to_bits)
             };
-            for isa in [Isa::Avx2, Isa::Avx512] {
+            // (Only AVX-512 has link lanes: `simd::integrals_at`.)
+            for isa in [Isa::Avx512] {
                 let Some(mut pl) = batch::PartsLanes::with_isa(&links, &p, isa) else {
                     continue;
                 };
@@ -1817,8 +1818,7 @@ mod tests {
                 // selected between the two forms (the lanes hand a link over
                 // where its foot's speed nearly vanishes, about 1 %).
                 let taken = pl.lanes_taken();
-                let width = if isa == Isa::Avx512 { 8 } else { 4 };
-                for (b, blk) in taken.chunks(width).enumerate() {
+                for (b, blk) in taken.chunks(8).enumerate() {
                     let near = blk.iter().step_by(2).any(|&t| t);
                     let far = blk.iter().skip(1).step_by(2).any(|&t| t);
                     assert!(near && far, "{isa:?}: scene {scene}, block {b}: {blk:?}");

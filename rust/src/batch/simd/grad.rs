@@ -873,10 +873,6 @@ mod avx2 {
     ) {
         gradient_lanes::<4>(points, ks, p, out, rescaled)
     }
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
-        integrals_links::<4>(r, ks, out)
-    }
 }
 
 mod generic {
@@ -929,7 +925,9 @@ impl<'a> LinkConsts<'a> {
 }
 
 /// [`integrals_links`] for the links of `ks`, one entry of `out` each.
-/// Without AVX2 every entry is None: the scalar kernel takes every link.
+/// Only AVX-512's 8 lanes take links; for any other `isa` every entry is
+/// None and the scalar kernel takes every link: with AVX2's 4 lanes the
+/// link lanes cost more than the scalar kernel they replace (README, Speed).
 pub(crate) fn integrals_at(
     r: &[f64; 3],
     ks: &LinkConsts,
@@ -941,9 +939,6 @@ pub(crate) fn integrals_at(
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the feature was detected at run time (best_isa).
         Isa::Avx512 => unsafe { avx512::integrals(r, &ks.0, out) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 => unsafe { avx2::integrals(r, &ks.0, out) },
         _ => out.fill(None),
     }
 }
