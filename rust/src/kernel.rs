@@ -693,22 +693,30 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
 /// them (the closed forms' bits), else as `rescaled` left them.
 #[inline(always)]
 fn integrals_scaled<T: Seed>(link: &Link, r: &[f64; 3]) -> [Term<T>; 3] {
+    match integrals_as_written::<T>(link, r) {
+        Some(i) => i.map(Term::plain),
+        None => rescaled(link, r, link.len != 0.0),
+    }
+}
+
+/// The integrals where [`as_written`] takes the point (a zero-length link
+/// in range is a point source); None where `rescaled` must.
+#[inline(always)]
+fn integrals_as_written<T: Seed>(link: &Link, r: &[f64; 3]) -> Option<[T; 3]> {
+    if !link.speed_as_written {
+        return None;
+    }
     if link.len == 0.0 {
         let d = sub(r, &link.ra);
         let far = d[0].abs().max(d[1].abs()).max(d[2].abs());
-        if link.speed_as_written && (far == 0.0 || (SCALE_MIN..=SCALE_MAX).contains(&far)) {
-            return point_source(link, r).map(Term::plain);
-        }
-        return rescaled(link, r, false);
-    }
-    if !link.speed_as_written {
-        return rescaled(link, r, true);
+        return (far == 0.0 || (SCALE_MIN..=SCALE_MAX).contains(&far))
+            .then(|| point_source(link, r));
     }
     let g = geometry::<T>(link, r);
     if !as_written(link.len, g.rho0.val(), g.rho1.val(), g.near()) {
-        return rescaled(link, r, true);
+        return None;
     }
-    segment_integrals(link, r, g).map(Term::plain)
+    Some(segment_integrals(link, r, g))
 }
 
 /// [`link_integrals`] outside the range of [`as_written`]: the same
@@ -1427,34 +1435,32 @@ impl<T: Seed> Term<T> {
     }
 }
 
-/// A link's integrals at r as [`link_term`] and [`link_parts`] weigh them.
-enum Weighed<T: Seed> {
-    /// A zero weight (a zero-length link, length-weighted).
-    Nothing,
-    /// The singular point.
-    Singular,
-    /// As written: the closed forms' own numbers (the lanes' bits).
+/// A link's integrals as `rescaled` left them: its own numbers where it
+/// scaled nothing (or at the singular point, I1 = +inf), else terms to be
+/// scaled back.
+enum Rescaled<T: Seed> {
     Plain([T; 3]),
-    /// Rescaled (docs/derivation.md §13).
     Scaled([Term<T>; 3]),
 }
 
-/// The link's weight (its length where the field is length-weighted) and
-/// its integrals at r.
+/// The integrals at r where [`as_written`] does not take it, for the
+/// rescaled paths of [`link_term`] and [`link_parts`]. Those are out of
+/// line: merged with the closed forms' numbers in one result, the fast
+/// path's went through memory to the callers' sums (README, Speed).
 #[inline(always)]
-fn weighed<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> (f64, Weighed<T>) {
-    let w = p.weight(link);
-    if w == 0.0 {
-        return (w, Weighed::Nothing);
+fn rescaled_weighed<T: Seed>(link: &Link, r: &[f64; 3]) -> Rescaled<T> {
+    let i = rescaled::<T>(link, r, link.len != 0.0);
+    if i[0].m.val() == f64::INFINITY || i.iter().all(|t| t.e == 0 && t.de == 0) {
+        Rescaled::Plain(i.map(|t| t.m))
+    } else {
+        Rescaled::Scaled(i)
     }
-    let i = integrals_scaled::<T>(link, r);
-    if i[0].m.val() == f64::INFINITY {
-        return (w, Weighed::Singular);
-    }
-    if i.iter().all(|t| t.e == 0 && t.de == 0) {
-        return (w, Weighed::Plain(i.map(|t| t.m)));
-    }
-    (w, Weighed::Scaled(i))
+}
+
+/// Whether integrals taken as written are those of the singular point.
+#[inline(always)]
+fn singular<T: Real>(i: &[T; 3]) -> bool {
+    i[0].val() == f64::INFINITY
 }
 
 /// The static and kinetic terms of rescaled integrals, each summed in
@@ -1477,18 +1483,40 @@ fn scaled_parts<T: Seed>(i: [Term<T>; 3], w: f64, p: &Params) -> (Term<T>, Optio
 
 /// [`link_field`] before it is scaled back (e = de = 0 where the closed
 /// forms take the point as written: the lanes' bits).
-#[inline]
+#[inline(always)]
 pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
-    match weighed::<T>(link, r, p) {
-        (_, Weighed::Nothing) => Term::plain(T::cst(0.0)),
-        // I3 carries no sign at the singular point (see link_integrals).
-        (_, Weighed::Singular) => Term::plain(T::cst(f64::INFINITY)),
-        (w, Weighed::Plain(i)) => Term::plain(plain_term(i, w, p)),
+    let w = p.weight(link);
+    if w == 0.0 {
+        // A zero-length link, length-weighted.
+        return Term::plain(T::cst(0.0));
+    }
+    match integrals_as_written::<T>(link, r) {
+        Some(i) => Term::plain(term_as_written(i, w, p)),
+        None => rescaled_term(link, r, w, p),
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn rescaled_term<T: Seed>(link: &Link, r: &[f64; 3], w: f64, p: &Params) -> Term<T> {
+    match rescaled_weighed::<T>(link, r) {
+        Rescaled::Plain(i) => Term::plain(term_as_written(i, w, p)),
         // Scaled back once by the caller.
-        (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
+        Rescaled::Scaled(i) => match scaled_parts(i, w, p) {
             (s, None) => s,
             (s, Some(k)) => T::sum_scaled(s, k),
         },
+    }
+}
+
+/// [`plain_term`], +inf at the singular point (where I3 carries no sign:
+/// see [`link_integrals`]).
+#[inline(always)]
+fn term_as_written<T: Seed>(i: [T; 3], w: f64, p: &Params) -> T {
+    if singular(&i) {
+        T::cst(f64::INFINITY)
+    } else {
+        plain_term(i, w, p)
     }
 }
 
@@ -1498,11 +1526,22 @@ pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
 /// the kinetic integrals are not used.
 #[inline]
 pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Option<(T, T)> {
-    match weighed::<T>(link, r, p) {
-        (_, Weighed::Nothing) => Some((T::cst(0.0), T::cst(0.0))),
-        (_, Weighed::Singular) => None,
-        (w, Weighed::Plain(i)) => Some(plain_parts(i, w, p)),
-        (w, Weighed::Scaled(i)) => match scaled_parts(i, w, p) {
+    let w = p.weight(link);
+    if w == 0.0 {
+        return Some((T::cst(0.0), T::cst(0.0)));
+    }
+    match integrals_as_written::<T>(link, r) {
+        Some(i) => (!singular(&i)).then(|| plain_parts(i, w, p)),
+        None => rescaled_link_parts(link, r, w, p),
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn rescaled_link_parts<T: Seed>(link: &Link, r: &[f64; 3], w: f64, p: &Params) -> Option<(T, T)> {
+    match rescaled_weighed::<T>(link, r) {
+        Rescaled::Plain(i) => (!singular(&i)).then(|| plain_parts(i, w, p)),
+        Rescaled::Scaled(i) => match scaled_parts(i, w, p) {
             (s, None) => Some((s.value(), T::cst(0.0))),
             (s, Some(k)) => Some((s.value(), k.value())),
         },
