@@ -49,13 +49,17 @@ fn gradient_scaled<'a>(
 
 /// [`gradient_scaled`] with the links in vector lanes where they can be
 /// (one point against N links), the others by the scalar kernel: the same
-/// terms in the same order, so the same bits.
+/// terms in the same order, so the same bits (an `isa` without link lanes:
+/// the scalar kernel alone).
 fn gradient_scaled_lanes(
     r: &[f64; 3],
     links: &[Link],
     p: &Params,
     isa: Isa,
 ) -> (f64, [f64; 3], i32) {
+    if !simd::has_link_lanes(isa) {
+        return gradient_scaled(r, links, p);
+    }
     let consts = simd::LinkConsts::new(links, p);
     let mut lanes = vec![None; links.len()];
     simd::integrals_at(r, &consts, &mut lanes, isa);
@@ -200,7 +204,7 @@ impl<'a> PartsLanes<'a> {
     pub(crate) fn with_isa(links: &'a [Link], p: &Params, isa: Isa) -> Option<PartsLanes<'a>> {
         isa_available(isa).then(|| PartsLanes {
             links,
-            consts: (isa == Isa::Avx512).then(|| simd::LinkConsts::new(links, p)),
+            consts: simd::has_link_lanes(isa).then(|| simd::LinkConsts::new(links, p)),
             lanes: vec![None; links.len()],
             isa,
         })
@@ -322,10 +326,11 @@ fn few_points<O: Send>(
     }
 }
 
-/// The instruction set whose lanes take one point against several links:
-/// AVX-512's 8 lanes, where the CPU has them (`simd::integrals_at`).
+/// The instruction set whose lanes take one point against several links,
+/// if this CPU's best one has link lanes (`simd::has_link_lanes`).
 fn link_lanes_isa() -> Option<Isa> {
-    (simd::best_isa() == Isa::Avx512).then_some(Isa::Avx512)
+    let isa = simd::best_isa();
+    simd::has_link_lanes(isa).then_some(isa)
 }
 
 /// Below this many points a batch is evaluated point by point by the scalar

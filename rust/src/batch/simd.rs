@@ -38,7 +38,7 @@ use crate::real::{
 };
 
 mod grad;
-pub(crate) use grad::{gradient_chunk, integrals_at, LinkConsts};
+pub(crate) use grad::{gradient_chunk, has_link_lanes, integrals_at, LinkConsts};
 
 /// N f64 lanes.
 #[derive(Clone, Copy)]

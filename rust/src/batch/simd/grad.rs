@@ -924,10 +924,16 @@ impl<'a> LinkConsts<'a> {
     }
 }
 
-/// [`integrals_links`] for the links of `ks`, one entry of `out` each.
-/// Only AVX-512's 8 lanes take links; for any other `isa` every entry is
-/// None and the scalar kernel takes every link: with AVX2's 4 lanes the
-/// link lanes cost more than the scalar kernel they replace (README, Speed).
+/// Whether `isa` takes links in lanes ([`integrals_at`]): only AVX-512's 8
+/// lanes do; with AVX2's 4 the link lanes cost more than the scalar kernel
+/// they replace (README, Speed).
+pub(crate) fn has_link_lanes(isa: Isa) -> bool {
+    isa == Isa::Avx512
+}
+
+/// [`integrals_links`] for the links of `ks`, one entry of `out` each; for
+/// an `isa` without link lanes ([`has_link_lanes`]) every entry is None and
+/// the scalar kernel takes every link.
 pub(crate) fn integrals_at(
     r: &[f64; 3],
     ks: &LinkConsts,
