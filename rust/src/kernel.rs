@@ -695,7 +695,7 @@ pub fn link_integrals<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
 fn integrals_scaled<T: Seed>(link: &Link, r: &[f64; 3]) -> [Term<T>; 3] {
     match integrals_as_written::<T>(link, r) {
         Some(i) => i.map(Term::plain),
-        None => rescaled(link, r, link.len != 0.0),
+        None => rescaled(link, r),
     }
 }
 
@@ -728,7 +728,9 @@ fn integrals_as_written<T: Seed>(link: &Link, r: &[f64; 3]) -> Option<[T; 3]> {
 /// Every scaling is by a power of two: exact until it is scaled back, which
 /// rounds once (docs/derivation.md §13).
 #[cold]
-fn rescaled<T: Seed>(link: &Link, r: &[f64; 3], may_split: bool) -> [Term<T>; 3] {
+fn rescaled<T: Seed>(link: &Link, r: &[f64; 3]) -> [Term<T>; 3] {
+    // Only a link with a length is cut into pieces (`split`).
+    let may_split = link.len != 0.0;
     let p = position_exponent(r, &link.ra, &link.rb);
     let q = exponent(
         link.va
@@ -1449,7 +1451,7 @@ enum Rescaled<T: Seed> {
 /// path's went through memory to the callers' sums (README, Speed).
 #[inline(always)]
 fn rescaled_weighed<T: Seed>(link: &Link, r: &[f64; 3]) -> Rescaled<T> {
-    let i = rescaled::<T>(link, r, link.len != 0.0);
+    let i = rescaled::<T>(link, r);
     if i[0].m.val() == f64::INFINITY || i.iter().all(|t| t.e == 0 && t.de == 0) {
         Rescaled::Plain(i.map(|t| t.m))
     } else {

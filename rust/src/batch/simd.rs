@@ -1421,7 +1421,7 @@ pub(crate) fn field_chunk(
 #[cfg(test)]
 mod tests {
 
-    use super::links_chunk;
+    use super::{best_isa, has_link_lanes, links_chunk};
     use crate::batch::{self, Isa};
     use crate::kernel::{Link, Params};
     use crate::real;
@@ -1760,7 +1760,7 @@ mod tests {
             }
         }
         // The lanes took most links (the test is not vacuous), far ones too.
-        if batch::PartsLanes::with_isa(&[], &Params::default(), Isa::Avx512).is_some() {
+        if has_link_lanes(best_isa()) {
             assert!(lanes_used > 5000, "lanes took {lanes_used} links");
         }
         assert!(far_points > 500, "{far_points} far link-points");
@@ -1808,8 +1808,7 @@ mod tests {
             let wb = |(s, k): (real::Dual3, real::Dual3)| {
                 [s.v, s.g[0], s.g[1], s.g[2], k.v, k.g[0], k.g[1], k.g[2]].map(f64::to_bits)
             };
-            // (Only AVX-512 has link lanes: `simd::integrals_at`.)
-            for isa in [Isa::Avx512] {
+            for isa in isas().into_iter().filter(|&isa| has_link_lanes(isa)) {
                 let Some(mut pl) = batch::PartsLanes::with_isa(&links, &p, isa) else {
                     continue;
                 };
