@@ -241,7 +241,7 @@ impl Real for Dual3 {
 // written here, branch-free, generic over [`Lanes`]: `f64` (the scalar
 // kernel) and the vector type of `batch::simd` run the very same sequence of
 // IEEE operations. Both are accurate to about one ulp (tests below and in
-// rust/tests/simd.rs compare them to libm).
+// the tests of batch/simd.rs compare them to libm).
 // ---------------------------------------------------------------------------
 
 /// A number type of one or more f64 lanes with lane-wise selects: the

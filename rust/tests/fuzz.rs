@@ -23,21 +23,13 @@ use dangerfield::batch;
 use dangerfield::kernel::{link_field, link_integrals, Link, Params};
 use dangerfield::real::Dual3;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 
-/// `default` cases from a fixed seed, so that `cargo test` is reproducible;
-/// PROPTEST_CASES and PROPTEST_RNG_SEED override both.
-fn cases(default: u32) -> Config {
-    let mut c = Config::default();
-    c.cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default);
-    c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
-    if std::env::var("PROPTEST_RNG_SEED").is_err() {
-        c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D0);
-    }
-    c
+mod common;
+use common::{add, lerp, scale};
+
+/// The proptest configuration of this file's properties.
+fn cases(default: u32) -> proptest::test_runner::Config {
+    common::cases(default, 0x0DA6_E4F1_E1D0)
 }
 
 // ---------------------------------------------------------------------------
@@ -175,20 +167,6 @@ fn coord() -> BoxedStrategy<f64> {
 
 fn vec3() -> BoxedStrategy<[f64; 3]> {
     prop::array::uniform3(coord()).boxed()
-}
-
-fn add(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn scale(a: &[f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-fn lerp(a: &[f64; 3], b: &[f64; 3], t: f64) -> [f64; 3] {
-    [
-        a[0] + t * (b[0] - a[0]),
-        a[1] + t * (b[1] - a[1]),
-        a[2] + t * (b[2] - a[2]),
-    ]
 }
 
 /// (ra, rb): general, zero-length, tiny, or axis-aligned.

@@ -30,51 +30,13 @@ use dangerfield::batch;
 use dangerfield::kernel::{link_field, link_integrals, Link, Params};
 use dangerfield::real::{scalbn, Dual3};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 
-fn cases(default: u32) -> Config {
-    let mut c = Config::default();
-    c.cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default);
-    c.max_global_rejects = c.max_global_rejects.max(c.cases / 4);
-    if std::env::var("PROPTEST_RNG_SEED").is_err() {
-        c.rng_seed = RngSeed::Fixed(0x0DA6_E4F1_E1D1);
-    }
-    c
-}
+mod common;
+use common::{add, cross, dot, lerp, norm, scale, sub, V};
 
-type V = [f64; 3];
-
-fn add(a: &V, b: &V) -> V {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-fn sub(a: &V, b: &V) -> V {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn scale(a: &V, s: f64) -> V {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-fn dot(a: &V, b: &V) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn norm(a: &V) -> f64 {
-    dot(a, a).sqrt()
-}
-fn lerp(a: &V, b: &V, t: f64) -> V {
-    [
-        a[0] + t * (b[0] - a[0]),
-        a[1] + t * (b[1] - a[1]),
-        a[2] + t * (b[2] - a[2]),
-    ]
-}
-fn cross(a: &V, b: &V) -> V {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+/// The proptest configuration of this file's properties.
+fn cases(default: u32) -> proptest::test_runner::Config {
+    common::cases(default, 0x0DA6_E4F1_E1D1)
 }
 
 /// Distance from r to the segment [ra, rb].
