@@ -27,6 +27,39 @@ pub(crate) const FAR_RATIO: f64 = 8.0;
 /// Terms of the far-field series: at FAR_RATIO each term is ≤ 16⁻ᵏ of the first.
 pub const FAR_TERMS: usize = 16;
 
+// The thresholds between regimes. Each is named once, here, with its
+// reason; the scalar kernel and the vector lanes (batch/simd.rs,
+// batch/simd/grad.rs) all read it from here, so that a change reaches
+// every path.
+
+/// The plain cross product d × e (d = r − r_a) is taken for h·L where
+/// |d × e|² > CROSS_TRUSTED·|d|²L², i.e. h > |d|/10: its rounding error,
+/// about eps·|d|·L, is then at most 10 eps of h·L. Nearer to the line the
+/// compensated product is used (dd.rs).
+pub(crate) const CROSS_TRUSTED: f64 = 0.01;
+/// Where the velocity at the foot is below FOOT_SPEED·(|v_a| + |v_b|) it is
+/// the small difference of large numbers, and I2 and I3 divide it by h: it
+/// is recomputed from the exact differences in double-double.
+pub(crate) const FOOT_SPEED: f64 = 1e-3;
+/// Where κ² ≤ KAPPA_NEGLIGIBLE·Ω²(h² + s_v²) the least speed κ changes the
+/// speed σ = √(Ω²(s − s_v)² + κ²) at the point's distance from where it
+/// vanishes by at most 5e-18 relative, below half an ulp: σ = Ω|s − s_v|
+/// is then taken exactly (`abs_linear_integral`).
+pub(crate) const KAPPA_NEGLIGIBLE: f64 = 1e-17;
+/// κ is at least KAPPA_FLOOR·|v_b − v_a|: an exactly vanishing κ makes σ
+/// not analytic, while one this far below every scale of the problem
+/// leaves the integrals unchanged to double precision and keeps one closed
+/// form valid.
+pub(crate) const KAPPA_FLOOR: f64 = 1e-20;
+/// atan(u)/u is summed as 1 − u²/3 + u⁴/5 − u⁶/7 where |u| < ATAN_SERIES:
+/// the first term left out, u⁸/9, is below 1.2e-25, and dividing atan(u) by
+/// h there would lose digits (and, in the gradient, cancel like 1/u²).
+pub(crate) const ATAN_SERIES: f64 = 1e-3;
+/// The recurrence of the speed moments stops once two terms in a row
+/// contribute less than MOMENT_QUIET of the first on |τ| ≤ ½: below an ulp
+/// of the sum.
+const MOMENT_QUIET: f64 = 1e-18;
+
 /// The magnitudes at which the closed forms are evaluated as written: a
 /// point's larger distance from a link's ends and a link's largest velocity
 /// component in [2⁻¹⁰⁰, 2¹⁰⁰] (m, m/s). Their squares, cubes and the products
@@ -343,7 +376,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
         va[0] * wh[1] - va[1] * wh[0],
     ];
     let least = dot_l(&c, &c).sqrt();
-    let floor = wn * L::splat(1e-20);
+    let floor = wn * L::splat(KAPPA_FLOOR);
     // max(least, floor) as f64::max gives it (least may be NaN on overflow).
     let kappa = L::select(moving, L::select(floor.lt(least), least, floor), na);
     let omega = L::select(moving, wn * inv_len, zero);
@@ -597,7 +630,7 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // h ≪ |d|; there the compensated product is needed (see dd.rs).
     let c = {
         let plain = cross(&dv, &link.e);
-        if dot(&plain, &plain) > 0.01 * dot(&dv, &dv) * link.len * link.len {
+        if dot(&plain, &plain) > CROSS_TRUSTED * dot(&dv, &dv) * link.len * link.len {
             plain
         } else {
             dd::cross(&d, &link.e_dd)
@@ -643,7 +676,7 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         link.va[1] + t0 * w[1],
         link.va[2] + t0 * w[2],
     ];
-    if norm(&vf) < 1e-3 * link.speed_scale {
+    if norm(&vf) < FOOT_SPEED * link.speed_scale {
         let t0dd = dd::dot3(&d, &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
         for ((v, w), a) in vf.iter_mut().zip(&link.w_dd).zip(&link.va) {
             *v = t0dd.mul(*w).add(dd::DD::from(*a)).to_f64();
@@ -1062,7 +1095,7 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
             let q = INV_INT[j + 1];
             t[used] = (bc * ((1.0 - 2.0 * jf) * q)) * t[j] + (ac * ((2.0 - jf) * q)) * t[j - 1];
             scale *= 0.5;
-            quiet = if (t[used] * scale).abs() <= 1e-18 * t[0] {
+            quiet = if (t[used] * scale).abs() <= MOMENT_QUIET * t[0] {
                 quiet + 1
             } else {
                 0
@@ -1126,7 +1159,7 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
         // distance from where the speed vanishes, σ = Ω|s − s_v| exactly.
         let sv = -g.beta_re * link.inv_omega;
         let dist2 = h.val() * h.val() + sv.val() * sv.val();
-        if kap * kap <= 1e-17 * om * om * dist2 {
+        if kap * kap <= KAPPA_NEGLIGIBLE * om * om * dist2 {
             return abs_linear_integral(link.len, s0, s1, h, inv_h, sv) * om;
         }
     }
@@ -1291,7 +1324,7 @@ fn atan2_over_h<T: Real>(y: T, x: T, h: T, inv_h: T) -> T {
         // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where
         // dividing by h would lose digits (and, for the gradient, cancel
         // like 1/u²).
-        if u.val().abs() < 1e-3 {
+        if u.val().abs() < ATAN_SERIES {
             let u2 = u * u;
             return ratio
                 * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))));

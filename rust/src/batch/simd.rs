@@ -29,8 +29,9 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    lanes_take, link_field, setup, speed_as_written, speed_moments, Link, Params, FAR_B1, FAR_B2,
-    FAR_RATIO, FAR_TERMS, LANE_MAX, LANE_MIN_LEN, LANE_NEAR, TAU_MOMENT,
+    lanes_take, link_field, setup, speed_as_written, speed_moments, Link, Params, ATAN_SERIES,
+    CROSS_TRUSTED, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX,
+    LANE_MIN_LEN, LANE_NEAR, TAU_MOMENT,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -310,7 +311,7 @@ fn atan2_over_h<const N: usize>(y: V<N>, x: V<N>, h: V<N>, inv_h: V<N>) -> V<N> 
     let pos = x.gt(V::s(0.0));
     let ratio = y / x;
     let u = h * ratio;
-    let small = pos.and(u.abs_bits().lt_(V::s(1e-3)));
+    let small = pos.and(u.abs_bits().lt_(V::s(ATAN_SERIES)));
     let u2 = u * u;
     let series = V::s(1.0) - u2 * (V::s(1.0 / 3.0) - u2 * (V::s(0.2) - u2 * (1.0 / 7.0)));
     let a = atan2_lanes(h * y, x);
@@ -330,7 +331,7 @@ struct K<'a> {
     mid: [f64; 3],
     gam: f64,
     u_va: f64,
-    /// 1e-17 Ω² (as the kernel multiplies it).
+    /// KAPPA_NEGLIGIBLE Ω² (as the kernel multiplies it).
     abs_thr: f64,
     sk: SpeedK<f64>,
     vm: [f64; 3],
@@ -356,13 +357,13 @@ impl<'a> K<'a> {
             link,
             w: p.weight(link),
             wv,
-            speed_thr: 1e-3 * link.speed_scale,
+            speed_thr: FOOT_SPEED * link.speed_scale,
             near_floor: LANE_NEAR * len,
             far2: (FAR_RATIO * len) * (FAR_RATIO * len),
             mid: mid(&link.ra, &link.rb),
             gam: -dot3(&link.u, &link.omega_vec),
             u_va: dot3(&link.u, &link.va),
-            abs_thr: 1e-17 * om * om,
+            abs_thr: KAPPA_NEGLIGIBLE * om * om,
             sk: SpeedK {
                 om,
                 kap2: link.kappa * link.kappa,
@@ -437,7 +438,7 @@ fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) 
         dv[0] * e[1] - dv[1] * e[0],
     ];
     let dd = dotvv(&dv, &dv);
-    let cross_ok = dotvv(&c, &c).gt(dd * 0.01 * len * len);
+    let cross_ok = dotvv(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
     let il2 = link.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
@@ -1044,12 +1045,12 @@ impl<const N: usize> KL<N> {
             inv_len: s.inv_len,
             inv_l2: s.inv_len * s.inv_len,
             inv_omega: s.inv_omega,
-            speed_thr: V::s(1e-3) * (s.na + s.nb),
+            speed_thr: V::s(FOOT_SPEED) * (s.na + s.nb),
             near_floor: V::s(LANE_NEAR) * len,
             far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
             gam: -dotvv(&s.u, &s.omega_vec),
             u_va: dotvv(&s.u, &va),
-            abs_thr: V::s(1e-17) * om * om,
+            abs_thr: V::s(KAPPA_NEGLIGIBLE) * om * om,
             w,
             sk: SpeedK {
                 om,
@@ -1170,7 +1171,7 @@ fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<
         dv[0] * e[1] - dv[1] * e[0],
     ];
     let dd = dotvv(&dv, &dv);
-    let cross_ok = dotvv(&c, &c).gt(dd * 0.01 * len * len);
+    let cross_ok = dotvv(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,

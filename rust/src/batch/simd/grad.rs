@@ -19,7 +19,8 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use super::{dotvv, ends, mid_unscale, pick, sel, Group, Isa, SpeedK, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{
-    lanes_take, link_term, speed_moments, Link, Params, FAR_B1, FAR_B2, FAR_TERMS, TAU_MOMENT,
+    lanes_take, link_term, speed_moments, Link, Params, ATAN_SERIES, CROSS_TRUSTED, FAR_B1, FAR_B2,
+    FAR_TERMS, TAU_MOMENT,
 };
 use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes};
 
@@ -257,7 +258,7 @@ fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> 
     let pos = x.v.gt(V::s(0.0));
     let ratio = y / x;
     let u = h * ratio;
-    let small = pos.and(u.v.abs_bits().lt_(V::s(1e-3)));
+    let small = pos.and(u.v.abs_bits().lt_(V::s(ATAN_SERIES)));
     let u2 = u * u;
     let series = D::c(1.0) - u2 * (D::c(1.0 / 3.0) - u2 * (D::c(0.2) - u2 * (1.0 / 7.0)));
     let a = (h * y).atan2(x);
@@ -533,7 +534,7 @@ fn integrals_block<const N: usize>(
     ];
     let dd = dotvv(&dv, &dv);
     let cc = dotvv(&c, &c);
-    let cross_ok = cc.gt(dd * 0.01 * len * len);
+    let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
