@@ -304,11 +304,14 @@ impl Lanes for f64 {
     }
     #[inline(always)]
     fn abs_bits(self) -> Self {
-        f64::from_bits(self.to_bits() & !SIGN_BIT)
+        // f64::abs clears the sign bit (the same bits), without the round
+        // trip through an integer register.
+        self.abs()
     }
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
-        f64::from_bits((self.to_bits() & !SIGN_BIT) | (sign.to_bits() & SIGN_BIT))
+        // The magnitude's bits with the sign bit of `sign`, as below.
+        f64::copysign(self, sign)
     }
     #[inline(always)]
     fn log_split(self) -> (Self, Self, Self) {
