@@ -38,6 +38,70 @@ use crate::real::{
     SIGN_BIT,
 };
 
+/// The one instruction-set dispatch of the lanes: calls the lane function
+/// `f::<N>(args)` compiled for `isa`, with N the lane count given for it
+/// (`avx512`, `avx2`, and `generic` for the baseline code every x86-64 and
+/// every other target runs). Each set's call sits in a `#[target_feature]`
+/// wrapper, so that the generic lane code inlined into it is compiled for
+/// that set, and each wrapper in a module of its own, which rustc gives a
+/// codegen unit of its own: the copies compile in parallel (README,
+/// Installing). The caller vouches that `isa` runs on this CPU (`best_isa`,
+/// `batch::isa_available`). With `generic: else { … }` only AVX-512 has
+/// lanes, and every other set runs the block.
+macro_rules! on_isa {
+    ($isa:expr, $f:ident::<avx512: $n8:literal, avx2: $n4:literal, generic: $n:literal>
+        ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        mod avx512 {
+            use super::*;
+            #[target_feature(enable = "avx512f")]
+            pub(super) unsafe fn run($($a: $t),*) {
+                $f::<$n8>($($a),*)
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        mod avx2 {
+            use super::*;
+            #[target_feature(enable = "avx2")]
+            pub(super) unsafe fn run($($a: $t),*) {
+                $f::<$n4>($($a),*)
+            }
+        }
+        mod generic {
+            use super::*;
+            pub(super) fn run($($a: $t),*) {
+                $f::<$n>($($a),*)
+            }
+        }
+        match $isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the caller's isa runs on this CPU (see the macro).
+            Isa::Avx512 => unsafe { avx512::run($($v),*) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Isa::Avx2 => unsafe { avx2::run($($v),*) },
+            _ => generic::run($($v),*),
+        }
+    }};
+    ($isa:expr, $f:ident::<avx512: $n8:literal, generic: else $other:block>
+        ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        mod avx512 {
+            use super::*;
+            #[target_feature(enable = "avx512f")]
+            pub(super) unsafe fn run($($a: $t),*) {
+                $f::<$n8>($($a),*)
+            }
+        }
+        match $isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the caller's isa runs on this CPU (see the macro).
+            Isa::Avx512 => unsafe { avx512::run($($v),*) },
+            _ => $other,
+        }
+    }};
+}
+
 mod grad;
 pub(crate) use grad::{gradient_chunk, has_link_lanes, integrals_at, LinkConsts};
 
@@ -934,28 +998,6 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
     }
 }
 
-// 16 lanes, two zmm registers per value: a block's closed form is one long
-// dependency chain (square roots, divisions, a logarithm, an arctangent),
-// and a single block of 8 leaves the core waiting on it; two independent
-// halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 24
-// or 32 lanes spill registers, and 24 ran 40 % slower). The gradient
-// lanes, four times wider already, gain nothing from it and stay at 8.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn field_avx512(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_lanes::<16>(points, ks, p, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn field_avx2(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_lanes::<4>(points, ks, p, out)
-}
-
-fn field_generic(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64]) {
-    field_lanes::<4>(points, ks, p, out)
-}
-
 /// Row j (0 r_a, 1 v_a, 2 r_b, 3 v_b) of a block of at most N links, one
 /// link per lane; a partial block is padded with copies of its last link.
 #[inline(always)]
@@ -1285,28 +1327,6 @@ fn field_rows_lanes<const N: usize>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn field_rows_avx512(
-    points: &[[f64; 3]],
-    rows: &[[[f64; 3]; 4]],
-    p: &Params,
-    out: &mut [f64],
-) {
-    field_rows_lanes::<8>(points, rows, p, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn field_rows_avx2(
-    points: &[[f64; 3]],
-    rows: &[[[f64; 3]; 4]],
-    p: &Params,
-    out: &mut [f64],
-) {
-    field_rows_lanes::<4>(points, rows, p, out)
-}
-
 /// The field at `points` against the links of `rows`, links in lanes (see
 /// `field_rows_lanes`).
 pub(crate) fn field_rows(
@@ -1317,15 +1337,12 @@ pub(crate) fn field_rows(
     isa: Isa,
 ) {
     assert_eq!(points.len(), out.len());
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { field_rows_avx512(points, rows, p, out) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 => unsafe { field_rows_avx2(points, rows, p, out) },
-        _ => field_rows_lanes::<4>(points, rows, p, out),
-    }
+    on_isa!(isa, field_rows_lanes::<avx512: 8, avx2: 4, generic: 4>(
+        points: &[[f64; 3]] = points,
+        rows: &[[[f64; 3]; 4]] = rows,
+        p: &Params = p,
+        out: &mut [f64] = out,
+    ))
 }
 
 /// `Link::new` for each (r_a, v_a, r_b, v_b), N links at a time: the set-up
@@ -1345,31 +1362,14 @@ fn links_lanes<const N: usize>(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn links_avx512(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
-    links_lanes::<8>(rows, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn links_avx2(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
-    links_lanes::<4>(rows, out)
-}
-
 /// The links of `rows` (r_a, v_a, r_b, v_b each), bit-identical to
 /// `Link::new` of each row.
 pub(crate) fn links_chunk(rows: &[[[f64; 3]; 4]], isa: Isa) -> Vec<Link> {
     let mut out = Vec::with_capacity(rows.len());
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { links_avx512(rows, &mut out) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 => unsafe { links_avx2(rows, &mut out) },
-        _ => links_lanes::<4>(rows, &mut out),
-    }
+    on_isa!(isa, links_lanes::<avx512: 8, avx2: 4, generic: 4>(
+        rows: &[[[f64; 3]; 4]] = rows,
+        out: &mut Vec<Link> = &mut out,
+    ));
     out
 }
 
@@ -1405,15 +1405,18 @@ pub(crate) fn field_chunk(
 ) {
     assert_eq!(points.len(), out.len());
     let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { field_avx512(points, &ks, p, out) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 => unsafe { field_avx2(points, &ks, p, out) },
-        _ => field_generic(points, &ks, p, out),
-    }
+    // 16 lanes, two zmm registers per value: a block's closed form is one long
+    // dependency chain (square roots, divisions, a logarithm, an arctangent),
+    // and a single block of 8 leaves the core waiting on it; two independent
+    // halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 24
+    // or 32 lanes spill registers, and 24 ran 40 % slower). The gradient
+    // lanes, four times wider already, gain nothing from it and stay at 8.
+    on_isa!(isa, field_lanes::<avx512: 16, avx2: 4, generic: 4>(
+        points: &[[f64; 3]] = points,
+        ks: &[K] = &ks,
+        p: &Params = p,
+        out: &mut [f64] = out,
+    ))
 }
 
 /// The lanes against the scalar kernel: every point's value must be

@@ -838,57 +838,6 @@ fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Du
     }
 }
 
-// A module per instruction set: rustc gives each module its own codegen
-// unit, and these three copies of the lanes are by far LLVM's largest
-// functions; in one unit they were optimised one after another, a build's
-// longest wait (README, Installing).
-#[cfg(target_arch = "x86_64")]
-mod avx512 {
-    use super::*;
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gradient(
-        points: &[[f64; 3]],
-        ks: &[K],
-        p: &Params,
-        out: &mut [(f64, [f64; 3])],
-        rescaled: Option<&mut [bool]>,
-    ) {
-        gradient_lanes::<8>(points, ks, p, out, rescaled)
-    }
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn integrals(r: &[f64; 3], ks: &[K], out: &mut [Option<[Dual3; 3]>]) {
-        integrals_links::<8>(r, ks, out)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use super::*;
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn gradient(
-        points: &[[f64; 3]],
-        ks: &[K],
-        p: &Params,
-        out: &mut [(f64, [f64; 3])],
-        rescaled: Option<&mut [bool]>,
-    ) {
-        gradient_lanes::<4>(points, ks, p, out, rescaled)
-    }
-}
-
-mod generic {
-    use super::*;
-    pub(super) fn gradient(
-        points: &[[f64; 3]],
-        ks: &[K],
-        p: &Params,
-        out: &mut [(f64, [f64; 3])],
-        rescaled: Option<&mut [bool]>,
-    ) {
-        gradient_lanes::<4>(points, ks, p, out, rescaled)
-    }
-}
-
 /// The field and its gradient at every point of `points` (a chunk).
 pub(crate) fn gradient_chunk(
     points: &[[f64; 3]],
@@ -903,15 +852,13 @@ pub(crate) fn gradient_chunk(
         assert_eq!(r.len(), out.len());
     }
     let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { avx512::gradient(points, &ks, p, out, rescaled) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx2 => unsafe { avx2::gradient(points, &ks, p, out, rescaled) },
-        _ => generic::gradient(points, &ks, p, out, rescaled),
-    }
+    on_isa!(isa, gradient_lanes::<avx512: 8, avx2: 4, generic: 4>(
+        points: &[[f64; 3]] = points,
+        ks: &[K] = &ks,
+        p: &Params = p,
+        out: &mut [(f64, [f64; 3])] = out,
+        rescaled: Option<&mut [bool]> = rescaled,
+    ))
 }
 
 /// Link constants in the form the lanes read them, set up once for a
@@ -942,10 +889,9 @@ pub(crate) fn integrals_at(
     isa: Isa,
 ) {
     assert_eq!(ks.0.len(), out.len());
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the feature was detected at run time (best_isa).
-        Isa::Avx512 => unsafe { avx512::integrals(r, &ks.0, out) },
-        _ => out.fill(None),
-    }
+    on_isa!(isa, integrals_links::<avx512: 8, generic: else { out.fill(None) }>(
+        r: &[f64; 3] = r,
+        ks: &[K] = &ks.0,
+        out: &mut [Option<[Dual3; 3]>] = out,
+    ))
 }
