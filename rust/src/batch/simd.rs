@@ -52,27 +52,10 @@ macro_rules! on_isa {
     ($isa:expr, $f:ident::<avx512: $n8:literal, avx2: $n4:literal, generic: $n:literal>
         ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
         #[cfg(target_arch = "x86_64")]
-        mod avx512 {
-            use super::*;
-            #[target_feature(enable = "avx512f")]
-            pub(super) unsafe fn run($($a: $t),*) {
-                $f::<$n8>($($a),*)
-            }
-        }
+        on_isa!(@wrapper avx512 #[target_feature(enable = "avx512f")]: $f::<$n8>($($a: $t),*));
         #[cfg(target_arch = "x86_64")]
-        mod avx2 {
-            use super::*;
-            #[target_feature(enable = "avx2")]
-            pub(super) unsafe fn run($($a: $t),*) {
-                $f::<$n4>($($a),*)
-            }
-        }
-        mod generic {
-            use super::*;
-            pub(super) fn run($($a: $t),*) {
-                $f::<$n>($($a),*)
-            }
-        }
+        on_isa!(@wrapper avx2 #[target_feature(enable = "avx2")]: $f::<$n4>($($a: $t),*));
+        on_isa!(@wrapper generic: $f::<$n>($($a: $t),*));
         match $isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the caller's isa runs on this CPU (see the macro).
@@ -80,19 +63,14 @@ macro_rules! on_isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Isa::Avx2 => unsafe { avx2::run($($v),*) },
-            _ => generic::run($($v),*),
+            // SAFETY: baseline code, which every CPU of the target runs.
+            _ => unsafe { generic::run($($v),*) },
         }
     }};
     ($isa:expr, $f:ident::<avx512: $n8:literal, generic: else $other:block>
         ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
         #[cfg(target_arch = "x86_64")]
-        mod avx512 {
-            use super::*;
-            #[target_feature(enable = "avx512f")]
-            pub(super) unsafe fn run($($a: $t),*) {
-                $f::<$n8>($($a),*)
-            }
-        }
+        on_isa!(@wrapper avx512 #[target_feature(enable = "avx512f")]: $f::<$n8>($($a: $t),*));
         match $isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the caller's isa runs on this CPU (see the macro).
@@ -100,6 +78,16 @@ macro_rules! on_isa {
             _ => $other,
         }
     }};
+    // One instruction set's wrapper, in a module of its own.
+    (@wrapper $set:ident $(#[$attr:meta])*: $f:ident::<$n:literal>($($a:ident: $t:ty),*)) => {
+        mod $set {
+            use super::*;
+            $(#[$attr])*
+            pub(super) unsafe fn run($($a: $t),*) {
+                $f::<$n>($($a),*)
+            }
+        }
+    };
 }
 
 mod grad;
