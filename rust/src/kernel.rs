@@ -1483,7 +1483,7 @@ enum Rescaled<T: Seed> {
 /// line: merged with the closed forms' numbers in one result, the fast
 /// path's went through memory to the callers' sums (README, Speed).
 #[inline(always)]
-fn rescaled_weighed<T: Seed>(link: &Link, r: &[f64; 3]) -> Rescaled<T> {
+fn rescaled_sorted<T: Seed>(link: &Link, r: &[f64; 3]) -> Rescaled<T> {
     let i = rescaled::<T>(link, r);
     if i[0].m.val() == f64::INFINITY || i.iter().all(|t| t.e == 0 && t.de == 0) {
         Rescaled::Plain(i.map(|t| t.m))
@@ -1534,7 +1534,7 @@ pub fn link_term<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Term<T> {
 #[cold]
 #[inline(never)]
 fn rescaled_term<T: Seed>(link: &Link, r: &[f64; 3], w: f64, p: &Params) -> Term<T> {
-    match rescaled_weighed::<T>(link, r) {
+    match rescaled_sorted::<T>(link, r) {
         Rescaled::Plain(i) => Term::plain(term_as_written(i, w, p)),
         // Scaled back once by the caller.
         Rescaled::Scaled(i) => match scaled_parts(i, w, p) {
@@ -1574,7 +1574,7 @@ pub(crate) fn link_parts<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> Opti
 #[cold]
 #[inline(never)]
 fn rescaled_link_parts<T: Seed>(link: &Link, r: &[f64; 3], w: f64, p: &Params) -> Option<(T, T)> {
-    match rescaled_weighed::<T>(link, r) {
+    match rescaled_sorted::<T>(link, r) {
         Rescaled::Plain(i) => (!singular(&i)).then(|| plain_parts(i, w, p)),
         Rescaled::Scaled(i) => match scaled_parts(i, w, p) {
             (s, None) => Some((s.value(), T::cst(0.0))),

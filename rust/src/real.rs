@@ -310,7 +310,8 @@ impl Lanes for f64 {
     }
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
-        // The magnitude's bits with the sign bit of `sign`, as below.
+        // f64::copysign takes the magnitude's bits and the sign bit of
+        // `sign` (NaN included): the same bits as masking them.
         f64::copysign(self, sign)
     }
     #[inline(always)]
