@@ -341,10 +341,6 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 #[inline(always)]
-fn dotv<const N: usize>(a: &[V<N>; 3], b: &[f64; 3]) -> V<N> {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline(always)]
 fn dotvv<const N: usize>(a: &[V<N>; 3], b: &[V<N>; 3]) -> V<N> {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -451,143 +447,6 @@ struct SpeedK<C> {
     omega2_j0: C,
 }
 
-impl SpeedK<f64> {
-    /// Every constant broadcast to N lanes.
-    #[inline(always)]
-    fn lanes<const N: usize>(&self) -> SpeedK<V<N>> {
-        let v = V::s;
-        SpeedK {
-            om: v(self.om),
-            kap2: v(self.kap2),
-            om2: v(self.om2),
-            two_om: v(self.two_om),
-            sp0: v(self.sp0),
-            sp1: v(self.sp1),
-            sm0: v(self.sm0),
-            sm1: v(self.sm1),
-            len: v(self.len),
-            omega2_j0: v(self.omega2_j0),
-        }
-    }
-}
-
-/// One link's contribution for N points, and the lanes to redo in scalar.
-#[inline(always)]
-fn link_block<const N: usize>(k: &K, p: &Params, r: &[V<N>; 3]) -> (V<N>, M<N>) {
-    let link = k.link;
-    let len = link.len;
-    // --- geometry (kernel::geometry) ---
-    // The kernel's hi + lo of dd::two_diff rounds back to hi = r − r_a (lo
-    // is hi's exact rounding error), so a plain difference has its bits.
-    // Only where r − r_a overflows do they differ (NaN there, ±inf here),
-    // and either makes the lane non-finite and so redone in scalar.
-    let dv = [r[0] - link.ra[0], r[1] - link.ra[1], r[2] - link.ra[2]];
-    let d1v = [r[0] - link.rb[0], r[1] - link.rb[1], r[2] - link.rb[2]];
-    let e = &link.e;
-    let c = [
-        dv[1] * e[2] - dv[2] * e[1],
-        dv[2] * e[0] - dv[0] * e[2],
-        dv[0] * e[1] - dv[1] * e[0],
-    ];
-    let dd = dotvv(&dv, &dv);
-    let cross_ok = dotvv(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
-    let il2 = link.inv_l2;
-    let nvec = [
-        (c[2] * e[1] - c[1] * e[2]) * il2,
-        (c[0] * e[2] - c[2] * e[0]) * il2,
-        (c[1] * e[0] - c[0] * e[1]) * il2,
-    ];
-    let h = dotvv(&c, &c).sqrt() * link.inv_len;
-    let rho0 = dd.sqrt();
-    let rho1 = dotvv(&d1v, &d1v).sqrt();
-    let t0 = dotv(&dv, e) * il2;
-    let vf = [
-        t0 * k.wv[0] + link.va[0],
-        t0 * k.wv[1] + link.va[1],
-        t0 * k.wv[2] + link.va[2],
-    ];
-    let vf_ok = dotvv(&vf, &vf).sqrt().ge(V::s(k.speed_thr));
-    let s0 = -dotv(&dv, &link.u);
-    let s1 = -dotv(&d1v, &link.u);
-    // --- link_integrals ---
-    let zero = V::s(0.0);
-    let foot_inside = s0.le_(zero).and(s1.ge(zero));
-    let singular = rho0
-        .eq_(zero)
-        .or(rho1.eq_(zero))
-        .or(h.eq_(zero).and(foot_inside));
-    let mut redo = cross_ok
-        .and(vf_ok)
-        .and(lanes_take(rho0, V::s(k.near_floor)))
-        .not()
-        .or(singular);
-    let h2 = h * h;
-    // kernel::point_potential
-    let d0 = rho0 + s0.rabs();
-    let d1 = rho1 + s1.rabs();
-    let mx = (s0.max0() + (-s1).max0()) * 2.0;
-    let d01 = d0 * d1;
-    let pot = ln1p_lanes(d01 * (2.0 * len) / (h2 * (d0 + d1) + mx * d01));
-    let i1 = pot * link.inv_len;
-    let (i2, i3) = if link.at_rest {
-        (zero, zero)
-    } else {
-        let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-        let far = dotvv(&dc, &dc).ge(V::s(k.far2));
-        let (mut i2, mut i3) = (zero, zero);
-        if far.any() {
-            (i2, i3) = far_field(k, &dc);
-        }
-        let near = far.not();
-        if near.any() {
-            let alpha = dotvv(&nvec, &vf);
-            let beta_re = dotv(&vf, &link.w_hat);
-            // I3
-            let om = &link.omega_vec;
-            let n_om = dotv(&nvec, om);
-            let beta = n_om - s0 * k.gam - k.u_va;
-            let sum_l = (s0 + s1) * len;
-            let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-            let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-                / sel(
-                    foot_inside,
-                    rho0 * rho1 * h2,
-                    (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-                );
-            let i3n = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3)
-                * link.inv_len;
-            let inv_h = V::s(1.0) / h;
-            // I2
-            let mut abs_lin = M::none();
-            let mut sv = zero;
-            let omg = link.omega;
-            if omg > 0.0 {
-                sv = -beta_re * link.inv_omega;
-                let dist2 = h2 + sv * sv;
-                abs_lin = V::s(k.sk.kap2).le_(dist2 * k.abs_thr).and(near);
-            }
-            let general = near.and(abs_lin.not());
-            let mut li2 = zero;
-            if general.any() {
-                li2 = speed_integral(&k.sk.lanes(), h, h2, inv_h, s0, s1, beta_re);
-            }
-            if abs_lin.any() {
-                li2 = sel(
-                    abs_lin,
-                    abs_linear_integral(V::s(len), s0, s1, h, h2, inv_h, sv) * omg,
-                    li2,
-                );
-            }
-            i2 = sel(near, li2 * link.inv_len, i2);
-            i3 = sel(near, i3n, i3);
-        }
-        (i2, i3)
-    };
-    redo = redo.or(i1.eq_(V::s(f64::INFINITY)));
-    let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    (val, redo.or(kept(val).not()))
-}
-
 /// `kernel::link_field` for a lane the vector code hands over, out of line
 /// (the lane loops stay small).
 #[inline(never)]
@@ -611,7 +470,7 @@ fn kept<const N: usize>(val: V<N>) -> M<N> {
 }
 
 /// `kernel::speed_integral` (general branch): L·I2, for a block of points
-/// (the link's constants broadcast, `SpeedK::lanes`) or of links.
+/// (one link's constants in every lane) or of links.
 #[inline(always)]
 fn speed_integral<const N: usize>(
     k: &SpeedK<V<N>>,
@@ -806,19 +665,22 @@ fn abs_linear_integral<const N: usize>(
     sel(before, pa, sel(after, -pa, pa - pb))
 }
 
-/// `kernel::far_field`: (I2, I3) by the series about the link's midpoint.
+/// `kernel::far_field`: (I2, I3) by the series about the links' midpoints,
+/// with `mu` their speed moments.
 #[inline(always)]
-fn far_field<const N: usize>(k: &K, dc: &[V<N>; 3]) -> (V<N>, V<N>) {
-    let link = k.link;
-    let mu = link.moments.get_or_init(|| speed_moments(link));
+fn far_field<const N: usize>(
+    k: &KL<N>,
+    dc: &[V<N>; 3],
+    mu: &[V<N>; FAR_TERMS + 1],
+) -> (V<N>, V<N>) {
     let rho2 = dotvv(dc, dc);
     let rho = rho2.sqrt();
     let inv = V::s(1.0) / rho2;
-    let p1 = dotv(dc, &link.e) * inv * (-2.0);
-    let p2 = inv * (link.len * link.len);
-    let c0 = dotv(dc, &k.vm);
-    let c1 = dotv(dc, &k.wv) - k.c1k;
-    let c2 = V::s(k.c2);
+    let p1 = dotvv(dc, &k.e) * inv * (-2.0);
+    let p2 = inv * (k.len * k.len);
+    let c0 = dotvv(dc, &k.vm);
+    let c1 = dotvv(dc, &k.wv) - k.c1k;
+    let c2 = k.c2;
     let (mut a_prev, mut a) = (V::s(0.0), V::s(1.0));
     let (mut b_prev, mut b) = (V::s(0.0), V::s(1.0));
     let mut s2 = V::s(0.0);
@@ -969,8 +831,10 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
             // The lanes test the far field themselves: passing each block's
             // side instead, and so evaluating one closed form without the
             // masks, made this path 8 % slower (it did not for the gradient).
+            let kl = KL::<N>::gather(std::slice::from_ref(k));
+            let moments = || link.moments.get_or_init(|| speed_moments(link)).map(V::s);
             for (blk, _) in g.blocks::<N>() {
-                let (v, redo) = link_block(k, p, &g.lanes::<N>(blk));
+                let (v, redo) = field_block(&kl, p, &g.lanes::<N>(blk), Some(moments));
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     let val = if redo.0[l] != 0 {
@@ -1177,23 +1041,28 @@ impl<const N: usize> KL<N> {
     }
 }
 
-/// `link_block` with the roles swapped: one point against N links, one per
-/// lane. The far field (which needs each link's speed moments) is left to
-/// the scalar kernel with the other regimes `link_block` leaves to it.
+/// The contribution of the links of `k` at the points `r` in N lanes, and
+/// the lanes to redo in scalar: one link in every lane against a block of
+/// points (`KL::gather` of one), or one link per lane against one point in
+/// every lane (the single call), as `grad::integrals_block` does for the
+/// gradient. `moments` gives the links' speed moments for the far field
+/// (asked for only if a lane is far); without them a far lane is left to
+/// the scalar kernel with the other regimes these lanes leave to it.
 #[inline(always)]
-fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<N>) {
+fn field_block<const N: usize>(
+    k: &KL<N>,
+    p: &Params,
+    r: &[V<N>; 3],
+    moments: Option<impl FnOnce() -> [V<N>; FAR_TERMS + 1]>,
+) -> (V<N>, M<N>) {
     let len = k.len;
-    // A plain difference, as in `link_block`.
-    let dv = [
-        V::s(r[0]) - k.ra[0],
-        V::s(r[1]) - k.ra[1],
-        V::s(r[2]) - k.ra[2],
-    ];
-    let d1v = [
-        V::s(r[0]) - k.rb[0],
-        V::s(r[1]) - k.rb[1],
-        V::s(r[2]) - k.rb[2],
-    ];
+    // --- geometry (kernel::geometry) ---
+    // The kernel's hi + lo of dd::two_diff rounds back to hi = r − r_a (lo
+    // is hi's exact rounding error), so a plain difference has its bits.
+    // Only where r − r_a overflows do they differ (NaN there, ±inf here),
+    // and either makes the lane non-finite and so redone in scalar.
+    let dv = [r[0] - k.ra[0], r[1] - k.ra[1], r[2] - k.ra[2]];
+    let d1v = [r[0] - k.rb[0], r[1] - k.rb[1], r[2] - k.rb[2]];
     let e = &k.e;
     let c = [
         dv[1] * e[2] - dv[2] * e[1],
@@ -1220,74 +1089,94 @@ fn links_block<const N: usize>(k: &KL<N>, p: &Params, r: &[f64; 3]) -> (V<N>, M<
     let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
     let s0 = -dotvv(&dv, &k.u);
     let s1 = -dotvv(&d1v, &k.u);
+    // --- link_integrals ---
     let zero = V::s(0.0);
     let foot_inside = s0.le_(zero).and(s1.ge(zero));
     let singular = rho0
         .eq_(zero)
         .or(rho1.eq_(zero))
         .or(h.eq_(zero).and(foot_inside));
+    let mut redo = cross_ok
+        .and(vf_ok)
+        .and(lanes_take(rho0, k.near_floor))
+        .not()
+        .or(singular)
+        .or(k.scalar);
     let h2 = h * h;
+    // kernel::point_potential
     let d0 = rho0 + s0.rabs();
     let d1 = rho1 + s1.rabs();
     let mx = (s0.max0() + (-s1).max0()) * 2.0;
     let d01 = d0 * d1;
     let pot = ln1p_lanes(d01 * (V::s(2.0) * len) / (h2 * (d0 + d1) + mx * d01));
     let i1 = pot * k.inv_len;
-    let dc = [
-        V::s(r[0]) - k.mid[0],
-        V::s(r[1]) - k.mid[1],
-        V::s(r[2]) - k.mid[2],
-    ];
-    let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
-    // I3
-    let alpha = dotvv(&nvec, &vf);
-    let beta_re = dotvv(&vf, &k.w_hat);
-    let n_om = dotvv(&nvec, &k.omega_vec);
-    let beta = n_om - s0 * k.gam - k.u_va;
-    let sum_l = (s0 + s1) * len;
-    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-    let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-        / sel(
-            foot_inside,
-            rho0 * rho1 * h2,
-            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-        );
-    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
-    let inv_h = V::s(1.0) / h;
-    // I2
-    let sv = sel(k.turning, -beta_re * k.inv_omega, zero);
-    let dist2 = h2 + sv * sv;
-    let abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
-    let mut li2 = zero;
-    if abs_lin.not().any() {
-        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
-    }
-    if abs_lin.any() {
-        li2 = sel(
-            abs_lin,
-            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
-            li2,
-        );
-    }
-    let i2 = sel(k.at_rest, zero, li2 * k.inv_len);
-    let i3 = sel(k.at_rest, zero, i3);
+    let (i2, i3) = if k.at_rest.all() {
+        (zero, zero)
+    } else {
+        let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+        let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
+        let (mut i2, mut i3) = (zero, zero);
+        match moments {
+            Some(mu) if far.any() => (i2, i3) = far_field(k, &dc, &mu()),
+            Some(_) => {}
+            None => redo = redo.or(far),
+        }
+        let near = far.not();
+        if near.any() {
+            let alpha = dotvv(&nvec, &vf);
+            let beta_re = dotvv(&vf, &k.w_hat);
+            // I3
+            let n_om = dotvv(&nvec, &k.omega_vec);
+            let beta = n_om - s0 * k.gam - k.u_va;
+            let sum_l = (s0 + s1) * len;
+            let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+            let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+                / sel(
+                    foot_inside,
+                    rho0 * rho1 * h2,
+                    (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+                );
+            let i3n =
+                (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+            let inv_h = V::s(1.0) / h;
+            // I2 (the vanishing-speed form only where the link turns, Ω > 0)
+            let mut abs_lin = M::none();
+            let mut sv = zero;
+            if k.turning.any() {
+                sv = sel(k.turning, -beta_re * k.inv_omega, zero);
+                let dist2 = h2 + sv * sv;
+                abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
+            }
+            let general = near.and(abs_lin.not());
+            let mut li2 = zero;
+            if general.any() {
+                li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+            }
+            if abs_lin.any() {
+                li2 = sel(
+                    abs_lin,
+                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
+                    li2,
+                );
+            }
+            i2 = sel(near, li2 * k.inv_len, i2);
+            i3 = sel(near, i3n, i3);
+        }
+        if k.at_rest.any() {
+            (sel(k.at_rest, zero, i2), sel(k.at_rest, zero, i3))
+        } else {
+            (i2, i3)
+        }
+    };
+    redo = redo.or(i1.eq_(V::s(f64::INFINITY)));
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    let redo = cross_ok
-        .and(vf_ok)
-        .and(lanes_take(rho0, k.near_floor))
-        .and(kept(val))
-        .not()
-        .or(singular)
-        .or(far)
-        .or(i1.eq_(V::s(f64::INFINITY)))
-        .or(k.scalar);
-    (val, redo)
+    (val, redo.or(kept(val).not()))
 }
 
 /// The field at a few points against links given as rows (r_a, v_a, r_b,
 /// v_b), N links at a time in lanes, without building the `Link`s: a
 /// control loop's single call. Each point's sum runs over the links in
-/// order, and a lane `links_block` cannot take goes to the scalar kernel
+/// order, and a lane `field_block` cannot take goes to the scalar kernel
 /// (its link built once, on first need), so every value has the bits of
 /// `batch::field_at`.
 #[inline(always)]
@@ -1302,7 +1191,8 @@ fn field_rows_lanes<const N: usize>(
         let k = KL::<N>::new(blk, p);
         let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
         for (o, r) in out.iter_mut().zip(points) {
-            let (v, redo) = links_block(&k, p, r);
+            let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
+            let (v, redo) = field_block(&k, p, &rl, None::<fn() -> _>);
             for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
                     let link = scalar[l].get_or_insert_with(|| Link::new(*ra, *va, *rb, *vb));

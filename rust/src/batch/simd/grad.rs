@@ -523,7 +523,7 @@ fn integrals_block<const N: usize>(
     let len = k.len;
     let zero = V::s(0.0);
     // --- geometry (kernel::geometry) ---
-    // A plain difference, as in the value lanes (`simd::link_block`).
+    // A plain difference, as in the value lanes (`simd::field_block`).
     let dv = [r[0] - k.ra[0], r[1] - k.ra[1], r[2] - k.ra[2]];
     let d1v = [r[0] - k.rb[0], r[1] - k.rb[1], r[2] - k.rb[2]];
     let e = &k.e;
