@@ -901,6 +901,13 @@ struct KL<const N: usize> {
     /// source), of zero weight, or with speeds out of range (as
     /// `Link::in_lanes`).
     scalar: M<N>,
+    /// Whether all or any lanes are at rest, turn, or are the scalar
+    /// kernel's: tested once for the links, not once per block of points
+    /// against them.
+    all_at_rest: bool,
+    any_at_rest: bool,
+    any_turning: bool,
+    any_scalar: bool,
 }
 
 impl<const N: usize> KL<N> {
@@ -925,6 +932,13 @@ impl<const N: usize> KL<N> {
         let (len, om) = (s.len, s.omega);
         let w = if p.length_weighted { len } else { V::s(1.0) };
         let (wv, vm) = (sub(&vb, &va), half_sum(&va, &vb));
+        let at_rest = s.na.eq_(zero).and(s.nb.eq_(zero));
+        let turning = om.gt(zero);
+        let scalar = len
+            .lt_(V::s(LANE_MIN_LEN))
+            .or(len.gt(V::s(LANE_MAX)))
+            .or(w.eq_(zero))
+            .or(speed_as_written(&va, &vb).not());
         KL {
             ra,
             rb,
@@ -961,13 +975,13 @@ impl<const N: usize> KL<N> {
             c1k: dotvv(&s.e, &vm),
             c2: -dotvv(&s.e, &wv),
             vm,
-            at_rest: s.na.eq_(zero).and(s.nb.eq_(zero)),
-            turning: om.gt(zero),
-            scalar: len
-                .lt_(V::s(LANE_MIN_LEN))
-                .or(len.gt(V::s(LANE_MAX)))
-                .or(w.eq_(zero))
-                .or(speed_as_written(&va, &vb).not()),
+            all_at_rest: at_rest.all(),
+            any_at_rest: at_rest.any(),
+            any_turning: turning.any(),
+            any_scalar: scalar.any(),
+            at_rest,
+            turning,
+            scalar,
         }
     }
 }
@@ -998,6 +1012,9 @@ impl<const N: usize> KL<N> {
                 }))
             };
         }
+        let at_rest = m!(|k: &K| k.link.at_rest);
+        let turning = m!(|k: &K| k.link.omega > 0.0);
+        let scalar = m!(|k: &K| k.w == 0.0 || !k.link.in_lanes());
         KL {
             ra: v3!(link.ra),
             rb: v3!(link.rb),
@@ -1034,9 +1051,13 @@ impl<const N: usize> KL<N> {
             vm: v3!(vm),
             c1k: v!(c1k),
             c2: v!(c2),
-            at_rest: m!(|k: &K| k.link.at_rest),
-            turning: m!(|k: &K| k.link.omega > 0.0),
-            scalar: m!(|k: &K| k.w == 0.0 || !k.link.in_lanes()),
+            all_at_rest: at_rest.all(),
+            any_at_rest: at_rest.any(),
+            any_turning: turning.any(),
+            any_scalar: scalar.any(),
+            at_rest,
+            turning,
+            scalar,
         }
     }
 }
@@ -1100,8 +1121,10 @@ fn field_block<const N: usize>(
         .and(vf_ok)
         .and(lanes_take(rho0, k.near_floor))
         .not()
-        .or(singular)
-        .or(k.scalar);
+        .or(singular);
+    if k.any_scalar {
+        redo = redo.or(k.scalar);
+    }
     let h2 = h * h;
     // kernel::point_potential
     let d0 = rho0 + s0.rabs();
@@ -1110,11 +1133,14 @@ fn field_block<const N: usize>(
     let d01 = d0 * d1;
     let pot = ln1p_lanes(d01 * (V::s(2.0) * len) / (h2 * (d0 + d1) + mx * d01));
     let i1 = pot * k.inv_len;
-    let (i2, i3) = if k.at_rest.all() {
+    let (i2, i3) = if k.all_at_rest {
         (zero, zero)
     } else {
         let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-        let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
+        let mut far = dotvv(&dc, &dc).ge(k.far2);
+        if k.any_at_rest {
+            far = far.and(k.at_rest.not());
+        }
         let (mut i2, mut i3) = (zero, zero);
         match moments {
             Some(mu) if far.any() => (i2, i3) = far_field(k, &dc, &mu()),
@@ -1142,7 +1168,7 @@ fn field_block<const N: usize>(
             // I2 (the vanishing-speed form only where the link turns, Ω > 0)
             let mut abs_lin = M::none();
             let mut sv = zero;
-            if k.turning.any() {
+            if k.any_turning {
                 sv = sel(k.turning, -beta_re * k.inv_omega, zero);
                 let dist2 = h2 + sv * sv;
                 abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
@@ -1162,7 +1188,7 @@ fn field_block<const N: usize>(
             i2 = sel(near, li2 * k.inv_len, i2);
             i3 = sel(near, i3n, i3);
         }
-        if k.at_rest.any() {
+        if k.any_at_rest {
             (sel(k.at_rest, zero, i2), sel(k.at_rest, zero, i3))
         } else {
             (i2, i3)

@@ -487,7 +487,7 @@ fn near_field<const N: usize>(k: &KL<N>, q: &NearPoint<N>) -> (D<N>, D<N>) {
     // I2 (the vanishing-speed form only where the link turns, Ω > 0)
     let mut abs_lin = M::none();
     let mut sv = D::c(0.0);
-    if k.turning.any() {
+    if k.any_turning {
         sv = dsel(k.turning, -beta_re * k.inv_omega, sv);
         let dist2 = h.v * h.v + sv.v * sv.v;
         abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
@@ -639,7 +639,7 @@ fn integrals_block<const N: usize>(
     let i1 = pot * k.inv_len;
     // (No closures for the two closed forms: a closure is compiled without
     // the caller's target features and, this large, not inlined: 3× slower.)
-    let (i2, i3) = if k.at_rest.all() {
+    let (i2, i3) = if k.all_at_rest {
         (D::c(0.0), D::c(0.0))
     } else {
         let far_part = if far.any() {
@@ -677,7 +677,7 @@ fn integrals_block<const N: usize>(
             (None, None) => unreachable!("a lane is far or near"),
         }
     };
-    let (i2, i3) = if k.at_rest.any() {
+    let (i2, i3) = if k.any_at_rest {
         (
             dsel(k.at_rest, D::c(0.0), i2),
             dsel(k.at_rest, D::c(0.0), i3),
