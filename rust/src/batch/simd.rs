@@ -345,25 +345,99 @@ fn dotvv<const N: usize>(a: &[V<N>; 3], b: &[V<N>; 3]) -> V<N> {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// A number in N lanes: `V<N>`, values, or `grad::D<N>`, values with
+/// their three partials. The closed forms' lane helpers below are written
+/// once over it; each of its operations is, lane by lane, the one the
+/// scalar kernel runs on `f64` or on `Dual3`, so either gives the kernel's
+/// bits. Masks and branches read the values (`val`).
+pub(crate) trait Lane<const N: usize>:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<V<N>, Output = Self>
+    + Sub<V<N>, Output = Self>
+    + Mul<V<N>, Output = Self>
+    + Mul<f64, Output = Self>
+{
+    /// A constant (`Real::cst`).
+    fn c(x: f64) -> Self;
+    /// A constant that differs by lane (a link constant of a block of links).
+    fn cv(v: V<N>) -> Self;
+    /// The values.
+    fn val(self) -> V<N>;
+    /// `a` where `m`, else `b`.
+    fn sel(m: M<N>, a: Self, b: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn ln_1p(self) -> Self;
+    /// atan2(self, x).
+    fn atan2(self, x: Self) -> Self;
+    /// `Real::recip`: 1 / self.
+    fn recip(self) -> Self;
+}
+
+impl<const N: usize> Lane<N> for V<N> {
+    #[inline(always)]
+    fn c(x: f64) -> V<N> {
+        V::s(x)
+    }
+    #[inline(always)]
+    fn cv(v: V<N>) -> V<N> {
+        v
+    }
+    #[inline(always)]
+    fn val(self) -> V<N> {
+        self
+    }
+    #[inline(always)]
+    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
+        sel(m, a, b)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> V<N> {
+        V::sqrt(self)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> V<N> {
+        ln1p_lanes(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: V<N>) -> V<N> {
+        atan2_lanes(self, x)
+    }
+    #[inline(always)]
+    fn recip(self) -> V<N> {
+        V::s(1.0) / self
+    }
+}
+
+/// `kernel::dot_t`, with a link constant per lane.
+#[inline(always)]
+fn dot_t<const N: usize, T: Lane<N>>(a: &[T; 3], b: &[V<N>; 3]) -> T {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
 /// `kernel::ln_ratio`: ln(m1/m0) given m1 − m0.
 #[inline(always)]
-fn ln_ratio<const N: usize>(m0: V<N>, m1: V<N>, diff: V<N>) -> V<N> {
-    let up = m1.ge(m0);
-    let y = ln1p_lanes(sel(up, diff, -diff) / sel(up, m0, m1));
-    sel(up, y, -y)
+fn ln_ratio<const N: usize, T: Lane<N>>(m0: T, m1: T, diff: T) -> T {
+    let up = m1.val().ge(m0.val());
+    let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
+    T::sel(up, y, -y)
 }
 
 /// `kernel::atan2_over_h`: atan2(h·y, x)/h, one atan2 per lane.
 #[inline(always)]
-fn atan2_over_h<const N: usize>(y: V<N>, x: V<N>, h: V<N>, inv_h: V<N>) -> V<N> {
-    let pos = x.gt(V::s(0.0));
+fn atan2_over_h<const N: usize, T: Lane<N>>(y: T, x: T, h: T, inv_h: T) -> T {
+    let pos = x.val().gt(V::s(0.0));
     let ratio = y / x;
     let u = h * ratio;
-    let small = pos.and(u.abs_bits().lt_(V::s(ATAN_SERIES)));
+    let small = pos.and(u.val().abs_bits().lt_(V::s(ATAN_SERIES)));
     let u2 = u * u;
-    let series = V::s(1.0) - u2 * (V::s(1.0 / 3.0) - u2 * (V::s(0.2) - u2 * (1.0 / 7.0)));
-    let a = atan2_lanes(h * y, x);
-    sel(small, ratio * series, a * inv_h)
+    let series = T::c(1.0) - u2 * (T::c(1.0 / 3.0) - u2 * (T::c(0.2) - u2 * (1.0 / 7.0)));
+    let a = (h * y).atan2(x);
+    T::sel(small, ratio * series, a * inv_h)
 }
 
 /// Per-link constants, in the form the scalar kernel computes them.
@@ -472,42 +546,42 @@ fn kept<const N: usize>(val: V<N>) -> M<N> {
 /// `kernel::speed_integral` (general branch): L·I2, for a block of points
 /// (one link's constants in every lane) or of links.
 #[inline(always)]
-fn speed_integral<const N: usize>(
+fn speed_integral<const N: usize, T: Lane<N>>(
     k: &SpeedK<V<N>>,
-    h: V<N>,
-    h2: V<N>,
-    inv_h: V<N>,
-    s0: V<N>,
-    s1: V<N>,
-    b_re: V<N>,
-) -> V<N> {
-    let om = k.om;
-    let kap2 = k.kap2;
+    h: T,
+    h2: T,
+    inv_h: T,
+    s0: T,
+    s1: T,
+    b_re: T,
+) -> T {
+    let (om, kap2) = (k.om, k.kap2);
+    let zero = V::s(0.0);
     let q_re = b_re * b_re - h2 * k.om2 + kap2;
     let q_imh = b_re * k.two_om;
     let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
-    let qpos = q_re.ge(V::s(0.0));
-    let root = ((q_abs + sel(qpos, q_re, -q_re)) * 0.5).sqrt();
+    let qpos = q_re.val().ge(zero);
+    let root = ((q_abs + T::sel(qpos, q_re, -q_re)) * 0.5).sqrt();
     // q_re ≥ 0: λ = (root, q_imh/(2 root)) (0 if root = 0);
     // q_re < 0: Im λ = ±root, Re λ = h q_imh/(2 Im λ).
-    let im = sel(q_imh.lt_(V::s(0.0)), -root, root);
-    let qd = sel(qpos, q_imh, h * q_imh) / (sel(qpos, root, im) * 2.0);
-    let l_re = sel(qpos, root, qd);
-    let l_imh = sel(qpos, sel(root.gt(V::s(0.0)), qd, V::s(0.0)), im * inv_h);
+    let im = T::sel(q_imh.val().lt_(zero), -root, root);
+    let qd = T::sel(qpos, q_imh, h * q_imh) / (T::sel(qpos, root, im) * 2.0);
+    let l_re = T::sel(qpos, root, qd);
+    let l_imh = T::sel(qpos, T::sel(root.val().gt(zero), qd, T::c(0.0)), im * inv_h);
     // λ ± β
-    let bpos = b_re.ge(V::s(0.0));
-    let cr = sel(bpos, l_re + b_re, l_re - b_re);
-    let ci = sel(bpos, l_imh + om, l_imh - om);
-    let f = V::s(1.0) / (cr * cr + h2 * ci * ci) * kap2;
+    let bpos = b_re.val().ge(zero);
+    let cr = T::sel(bpos, l_re + b_re, l_re - b_re);
+    let ci = T::sel(bpos, l_imh + om, l_imh - om);
+    let f = (cr * cr + h2 * ci * ci).recip() * kap2;
     let sr = cr * f;
     let si = -(ci * f);
-    let (lp_r, lp_i) = (sel(bpos, cr, sr), sel(bpos, ci, si));
-    let (lm_r, lm_i) = (sel(bpos, sr, cr), sel(bpos, si, ci));
+    let (lp_r, lp_i) = (T::sel(bpos, cr, sr), T::sel(bpos, ci, si));
+    let (lm_r, lm_i) = (T::sel(bpos, sr, cr), T::sel(bpos, si, ci));
     let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
     let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
     let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
     let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
-    k.omega2_j0 - (l_re * im_ln_h + l_imh * re_ln)
+    T::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
 /// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
@@ -536,21 +610,23 @@ where
 /// `kernel::log_quotient`: one ln_ratio and one atan2_over_h per lane, its
 /// two branches (expanded or plain difference; winding) as selects.
 #[inline(always)]
-fn log_quotient<const N: usize>(
+fn log_quotient<const N: usize, T: Lane<N>>(
     len: V<N>,
-    h: V<N>,
-    h2: V<N>,
-    inv_h: V<N>,
-    p: &[V<N>; 5],
-    m: &[V<N>; 5],
-    s: &[V<N>; 4],
-) -> (V<N>, V<N>) {
-    let (c0p, c0m, c0s) = (p[0].unscale(), m[0].unscale(), s[0].unscale());
+    h: T,
+    h2: T,
+    inv_h: T,
+    p: &[T; 5],
+    m: &[T; 5],
+    s: &[T; 4],
+) -> (T, T) {
+    let (p0v, m0v, s0v) = (p[0].val(), m[0].val(), s[0].val());
+    let (c0p, c0m, c0s) = (p0v.unscale(), m0v.unscale(), s0v.unscale());
     let near = p[2]
+        .val()
         .abs_bits()
-        .le_(p[0] * 0.5)
-        .and(m[2].abs_bits().le_(m[0] * 0.5))
-        .and(s[2].abs_bits().le_(s[0] * 0.5));
+        .le_(p0v * 0.5)
+        .and(m[2].val().abs_bits().le_(m0v * 0.5))
+        .and(s[2].val().abs_bits().le_(s0v * 0.5));
     let p0 = p[0] * c0p;
     let m0 = m[0] * c0m;
     let s0 = s[0] * c0s;
@@ -558,8 +634,8 @@ fn log_quotient<const N: usize>(
     let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
     // The all-near and no-wrap shortcuts give the selects' bits; they also
     // split the basic block, without which LLVM's SLP vectoriser split much
-    // of speed_integral into half-width and scalar code (the value path ran
-    // ~30% slower than with three separate logarithms).
+    // of the value lanes' speed_integral into half-width and scalar code
+    // (the value path ran ~30% slower than with three separate logarithms).
     let (a0, a1, diff, k) = if near.all() {
         let a0 = pm0 * (s[1] * c0s);
         let a1 = (p[1] * c0p) * (m[1] * c0m) * s0;
@@ -570,26 +646,27 @@ fn log_quotient<const N: usize>(
             V::s(0.0),
         )
     } else {
-        let a0 = pm0 * (s[1] * sel(near, c0s, s[1].unscale()));
+        let (p1v, m1v, s1v) = (p[1].val(), m[1].val(), s[1].val());
+        let a0 = pm0 * (s[1] * sel(near, c0s, s1v.unscale()));
         let a1 =
-            (p[1] * sel(near, c0p, p[1].unscale())) * (m[1] * sel(near, c0m, m[1].unscale())) * s0;
-        let diff = sel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
+            (p[1] * sel(near, c0p, p1v.unscale())) * (m[1] * sel(near, c0m, m1v.unscale())) * s0;
+        let diff = T::sel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
         let k = sel(
             near,
             V::s(0.0),
-            (p[1].exp_f() + m[1].exp_f() + s[0].exp_f())
-                - (p[0].exp_f() + m[0].exp_f() + s[1].exp_f()),
+            (p1v.exp_f() + m1v.exp_f() + s0v.exp_f()) - (p0v.exp_f() + m0v.exp_f() + s1v.exp_f()),
         );
         (a0, a1, diff, k)
     };
     let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
 
-    let sp = mid_unscale(p[0], p[1]);
-    let sm = mid_unscale(m[0], m[1]);
-    let ss = mid_unscale(s[0], s[1]);
+    let sp = mid_unscale(p0v, p[1].val());
+    let sm = mid_unscale(m0v, m[1].val());
+    let ss = mid_unscale(s0v, s[1].val());
     let (xp, yp) = (p[3] * sp, p[4] * sp);
     let (xm, ym) = (m[3] * sm, m[4] * sm);
-    let (xs, ys) = (s[3] * ss, len * ss);
+    // kernel: T::cst(len · ss), a constant.
+    let (xs, ys) = (s[3] * ss, T::cv(len * ss));
     let re_pm = xp * xm - h2 * yp * ym;
     let im_pm = xp * ym + yp * xm;
     let re_w = re_pm * xs + h2 * im_pm * ys;
@@ -597,11 +674,12 @@ fn log_quotient<const N: usize>(
     let a = atan2_over_h(im_w, re_w, h, inv_h);
     let zero = V::s(0.0);
     let wrap = im_pm
+        .val()
         .lt_(zero)
-        .and(a.gt(zero))
-        .and(re_w.le_(zero).or(re_pm.le_(zero)));
+        .and(a.val().gt(zero))
+        .and(re_w.val().le_(zero).or(re_pm.val().le_(zero)));
     let im_ln_h = if wrap.any() {
-        sel(wrap, a - inv_h * std::f64::consts::TAU, a)
+        T::sel(wrap, a - inv_h * std::f64::consts::TAU, a)
     } else {
         a
     };
@@ -620,15 +698,7 @@ fn mid_unscale<const N: usize>(a: V<N>, b: V<N>) -> V<N> {
 
 /// One piece of `kernel::abs_linear_integral`: ∫_a^b (s − s_v)/(s² + h²) ds.
 #[inline(always)]
-fn piece<const N: usize>(
-    a: V<N>,
-    b: V<N>,
-    width: V<N>,
-    h: V<N>,
-    h2: V<N>,
-    inv_h: V<N>,
-    sv: V<N>,
-) -> V<N> {
+fn piece<const N: usize, T: Lane<N>>(a: T, b: T, width: T, h: T, h2: T, inv_h: T, sv: T) -> T {
     let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
     let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
     half_ln - sv * theta_over_h
@@ -636,22 +706,22 @@ fn piece<const N: usize>(
 
 /// `kernel::abs_linear_integral`: ∫ |s − s_v|/(s² + h²) ds over [s0, s1].
 #[inline(always)]
-fn abs_linear_integral<const N: usize>(
+fn abs_linear_integral<const N: usize, T: Lane<N>>(
     len: V<N>,
-    s0: V<N>,
-    s1: V<N>,
-    h: V<N>,
-    h2: V<N>,
-    inv_h: V<N>,
-    sv: V<N>,
-) -> V<N> {
-    let before = sv.le_(s0);
-    let after = sv.ge(s1);
+    s0: T,
+    s1: T,
+    h: T,
+    h2: T,
+    inv_h: T,
+    sv: T,
+) -> T {
+    let before = sv.val().le_(s0.val());
+    let after = sv.val().ge(s1.val());
     let inside = before.or(after).not();
     let pa = piece(
-        sel(inside, sv, s0),
+        T::sel(inside, sv, s0),
         s1,
-        sel(inside, s1 - sv, len),
+        T::sel(inside, s1 - sv, T::cv(len)),
         h,
         h2,
         inv_h,
@@ -660,34 +730,33 @@ fn abs_linear_integral<const N: usize>(
     let pb = if inside.any() {
         piece(s0, sv, sv - s0, h, h2, inv_h, sv)
     } else {
-        V::s(0.0)
+        T::c(0.0)
     };
-    sel(before, pa, sel(after, -pa, pa - pb))
+    T::sel(before, pa, T::sel(after, -pa, pa - pb))
 }
 
 /// `kernel::far_field`: (I2, I3) by the series about the links' midpoints,
 /// with `mu` their speed moments.
 #[inline(always)]
-fn far_field<const N: usize>(
+fn far_field<const N: usize, T: Lane<N>>(
     k: &KL<N>,
-    dc: &[V<N>; 3],
+    dc: &[T; 3],
     mu: &[V<N>; FAR_TERMS + 1],
-) -> (V<N>, V<N>) {
-    let rho2 = dotvv(dc, dc);
+) -> (T, T) {
+    let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
-    let inv = V::s(1.0) / rho2;
-    let p1 = dotvv(dc, &k.e) * inv * (-2.0);
+    let inv = rho2.recip();
+    let p1 = dot_t(dc, &k.e) * inv * (-2.0);
     let p2 = inv * (k.len * k.len);
-    let c0 = dotvv(dc, &k.vm);
-    let c1 = dotvv(dc, &k.wv) - k.c1k;
-    let c2 = k.c2;
-    let (mut a_prev, mut a) = (V::s(0.0), V::s(1.0));
-    let (mut b_prev, mut b) = (V::s(0.0), V::s(1.0));
-    let mut s2 = V::s(0.0);
-    let mut s3 = V::s(0.0);
+    let c0 = dot_t(dc, &k.vm);
+    let c1 = dot_t(dc, &k.wv) - k.c1k;
+    let (mut a_prev, mut a) = (T::c(0.0), T::c(1.0));
+    let (mut b_prev, mut b) = (T::c(0.0), T::c(1.0));
+    let mut s2 = T::c(0.0);
+    let mut s3 = T::c(0.0);
     for kk in 0..=FAR_TERMS {
         s2 = s2 + a * mu[kk];
-        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + c2 * TAU_MOMENT[kk + 2]);
+        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + k.c2 * TAU_MOMENT[kk + 2]);
         let a_next = -(a * p1 + a_prev * p2);
         let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
         a_prev = a;

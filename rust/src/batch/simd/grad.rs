@@ -16,13 +16,13 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{dotvv, ends, mid_unscale, pick, sel, Group, Isa, SpeedK, GROUP, K, KL, M, V};
-use crate::batch::gradient_over;
-use crate::kernel::{
-    lanes_take, link_term, speed_moments, Link, Params, ATAN_SERIES, CROSS_TRUSTED, FAR_B1, FAR_B2,
-    FAR_TERMS, TAU_MOMENT,
+use super::{
+    abs_linear_integral, dot_t, dotvv, far_field, pick, sel, speed_integral, Group, Isa, Lane,
+    GROUP, K, KL, M, V,
 };
-use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes};
+use crate::batch::gradient_over;
+use crate::kernel::{lanes_take, link_term, speed_moments, Link, Params, CROSS_TRUSTED, FAR_TERMS};
+use crate::real::{atan2_lanes, ln1p_lanes, Dual3};
 
 /// N lanes of [`Dual3`]: values and the three partials.
 #[derive(Clone, Copy)]
@@ -238,205 +238,39 @@ impl<const N: usize> Div<f64> for D<N> {
     }
 }
 
-/// `kernel::dot_t`, with a link constant per lane.
-#[inline(always)]
-fn dot_t<const N: usize>(a: &[D<N>; 3], b: &[V<N>; 3]) -> D<N> {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-/// `kernel::ln_ratio`.
-#[inline(always)]
-fn ln_ratio<const N: usize>(m0: D<N>, m1: D<N>, diff: D<N>) -> D<N> {
-    let up = m1.v.ge(m0.v);
-    let y = (dsel(up, diff, -diff) / dsel(up, m0, m1)).ln_1p();
-    dsel(up, y, -y)
-}
-
-/// `kernel::atan2_over_h`.
-#[inline(always)]
-fn atan2_over_h<const N: usize>(y: D<N>, x: D<N>, h: D<N>, inv_h: D<N>) -> D<N> {
-    let pos = x.v.gt(V::s(0.0));
-    let ratio = y / x;
-    let u = h * ratio;
-    let small = pos.and(u.v.abs_bits().lt_(V::s(ATAN_SERIES)));
-    let u2 = u * u;
-    let series = D::c(1.0) - u2 * (D::c(1.0 / 3.0) - u2 * (D::c(0.2) - u2 * (1.0 / 7.0)));
-    let a = (h * y).atan2(x);
-    dsel(small, ratio * series, a * inv_h)
-}
-
-/// `kernel::speed_integral`, general branch: L·I2 (the link constants
-/// broadcast, or one link per lane).
-#[inline(always)]
-fn speed_integral<const N: usize>(
-    k: &SpeedK<V<N>>,
-    h: D<N>,
-    h2: D<N>,
-    inv_h: D<N>,
-    s0: D<N>,
-    s1: D<N>,
-    b_re: D<N>,
-) -> D<N> {
-    let (om, kap2) = (k.om, k.kap2);
-    let zero = V::s(0.0);
-    let q_re = b_re * b_re - h2 * k.om2 + kap2;
-    let q_imh = b_re * k.two_om;
-    let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
-    let qpos = q_re.v.ge(zero);
-    let root = ((q_abs + dsel(qpos, q_re, -q_re)) * 0.5).sqrt();
-    let im = dsel(q_imh.v.lt_(zero), -root, root);
-    let qd = dsel(qpos, q_imh, h * q_imh) / (dsel(qpos, root, im) * 2.0);
-    let l_re = dsel(qpos, root, qd);
-    let l_imh = dsel(qpos, dsel(root.v.gt(zero), qd, D::c(0.0)), im * inv_h);
-    let bpos = b_re.v.ge(zero);
-    let cr = dsel(bpos, l_re + b_re, l_re - b_re);
-    let ci = dsel(bpos, l_imh + om, l_imh - om);
-    let f = (cr * cr + h2 * ci * ci).recip() * kap2;
-    let sr = cr * f;
-    let si = -(ci * f);
-    let (lp_r, lp_i) = (dsel(bpos, cr, sr), dsel(bpos, ci, si));
-    let (lm_r, lm_i) = (dsel(bpos, sr, cr), dsel(bpos, si, ci));
-    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
-    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
-    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
-    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
-    D::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
-}
-
-/// `kernel::log_quotient`, its branches as selects.
-#[inline(always)]
-fn log_quotient<const N: usize>(
-    len: V<N>,
-    h: D<N>,
-    h2: D<N>,
-    inv_h: D<N>,
-    p: &[D<N>; 5],
-    m: &[D<N>; 5],
-    s: &[D<N>; 4],
-) -> (D<N>, D<N>) {
-    let (c0p, c0m, c0s) = (p[0].v.unscale(), m[0].v.unscale(), s[0].v.unscale());
-    let near = p[2]
-        .v
-        .abs_bits()
-        .le_(p[0].v * 0.5)
-        .and(m[2].v.abs_bits().le_(m[0].v * 0.5))
-        .and(s[2].v.abs_bits().le_(s[0].v * 0.5));
-    let p0 = p[0] * c0p;
-    let m0 = m[0] * c0m;
-    let s0 = s[0] * c0s;
-    let pm0 = p0 * m0;
-    let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
-    let a0 = pm0 * (s[1] * sel(near, c0s, s[1].v.unscale()));
-    let a1 =
-        (p[1] * sel(near, c0p, p[1].v.unscale())) * (m[1] * sel(near, c0m, m[1].v.unscale())) * s0;
-    let diff = dsel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
-    let k = sel(
-        near,
-        V::s(0.0),
-        (p[1].v.exp_f() + m[1].v.exp_f() + s[0].v.exp_f())
-            - (p[0].v.exp_f() + m[0].v.exp_f() + s[1].v.exp_f()),
-    );
-    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
-
-    let sp = mid_unscale(p[0].v, p[1].v);
-    let sm = mid_unscale(m[0].v, m[1].v);
-    let ss = mid_unscale(s[0].v, s[1].v);
-    let (xp, yp) = (p[3] * sp, p[4] * sp);
-    let (xm, ym) = (m[3] * sm, m[4] * sm);
-    let xs = s[3] * ss;
-    // kernel: T::cst(len · ss), a constant.
-    let ys = D::cv(len * ss);
-    let re_pm = xp * xm - h2 * yp * ym;
-    let im_pm = xp * ym + yp * xm;
-    let re_w = re_pm * xs + h2 * im_pm * ys;
-    let im_w = im_pm * xs - re_pm * ys;
-    let a = atan2_over_h(im_w, re_w, h, inv_h);
-    let zero = V::s(0.0);
-    let wrap = im_pm
-        .v
-        .lt_(zero)
-        .and(a.v.gt(zero))
-        .and(re_w.v.le_(zero).or(re_pm.v.le_(zero)));
-    let im_ln_h = dsel(wrap, a - inv_h * std::f64::consts::TAU, a);
-    (re_ln, im_ln_h)
-}
-
-/// One piece of `kernel::abs_linear_integral`.
-#[inline(always)]
-fn piece<const N: usize>(
-    a: D<N>,
-    b: D<N>,
-    width: D<N>,
-    h: D<N>,
-    h2: D<N>,
-    inv_h: D<N>,
-    sv: D<N>,
-) -> D<N> {
-    let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
-    let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
-    half_ln - sv * theta_over_h
-}
-
-/// `kernel::abs_linear_integral`.
-#[inline(always)]
-fn abs_linear_integral<const N: usize>(
-    len: V<N>,
-    s0: D<N>,
-    s1: D<N>,
-    h: D<N>,
-    h2: D<N>,
-    inv_h: D<N>,
-    sv: D<N>,
-) -> D<N> {
-    let before = sv.v.le_(s0.v);
-    let after = sv.v.ge(s1.v);
-    let inside = before.or(after).not();
-    let pa = piece(
-        dsel(inside, sv, s0),
-        s1,
-        dsel(inside, s1 - sv, D::cv(len)),
-        h,
-        h2,
-        inv_h,
-        sv,
-    );
-    let pb = if inside.any() {
-        piece(s0, sv, sv - s0, h, h2, inv_h, sv)
-    } else {
-        D::c(0.0)
-    };
-    dsel(before, pa, dsel(after, -pa, pa - pb))
-}
-
-/// `kernel::far_field`, with `mu` the links' speed moments.
-#[inline(always)]
-fn far_field<const N: usize>(
-    k: &KL<N>,
-    dc: &[D<N>; 3],
-    mu: &[V<N>; FAR_TERMS + 1],
-) -> (D<N>, D<N>) {
-    let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
-    let rho = rho2.sqrt();
-    let inv = rho2.recip();
-    let p1 = dot_t(dc, &k.e) * inv * (-2.0);
-    let p2 = inv * (k.len * k.len);
-    let c0 = dot_t(dc, &k.vm);
-    let c1 = dot_t(dc, &k.wv) - k.c1k;
-    let (mut a_prev, mut a) = (D::c(0.0), D::c(1.0));
-    let (mut b_prev, mut b) = (D::c(0.0), D::c(1.0));
-    let mut s2 = D::c(0.0);
-    let mut s3 = D::c(0.0);
-    for kk in 0..=FAR_TERMS {
-        s2 = s2 + a * mu[kk];
-        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + k.c2 * TAU_MOMENT[kk + 2]);
-        let a_next = -(a * p1 + a_prev * p2);
-        let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
-        a_prev = a;
-        a = a_next;
-        b_prev = b;
-        b = b_next;
+impl<const N: usize> Lane<N> for D<N> {
+    #[inline(always)]
+    fn c(x: f64) -> D<N> {
+        D::c(x)
     }
-    (s2 * inv, s3 * inv / rho)
+    #[inline(always)]
+    fn cv(v: V<N>) -> D<N> {
+        D::cv(v)
+    }
+    #[inline(always)]
+    fn val(self) -> V<N> {
+        self.v
+    }
+    #[inline(always)]
+    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
+        dsel(m, a, b)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> D<N> {
+        D::sqrt(self)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> D<N> {
+        D::ln_1p(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: D<N>) -> D<N> {
+        D::atan2(self, x)
+    }
+    #[inline(always)]
+    fn recip(self) -> D<N> {
+        D::recip(self)
+    }
 }
 
 /// What the near field's closed forms need of the point, per lane.
