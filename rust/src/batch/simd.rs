@@ -1398,7 +1398,7 @@ pub(crate) fn field_chunk(
 #[cfg(test)]
 mod tests {
 
-    use super::{best_isa, has_link_lanes, links_chunk};
+    use super::{best_isa, grad, has_link_lanes, links_chunk};
     use crate::batch::{self, Isa};
     use crate::kernel::{Link, Params};
     use crate::real;
@@ -1741,6 +1741,62 @@ mod tests {
             assert!(lanes_used > 5000, "lanes took {lanes_used} links");
         }
         assert!(far_points > 500, "{far_points} far link-points");
+    }
+
+    /// The gradient's link lanes (`grad::integrals_at`, which only AVX-512
+    /// runs) at 4 and 8 links a pass, as baseline code on any CPU: every
+    /// link they take has the bits of the kernel's own integrals and their
+    /// partials, in every regime (the far field in lanes, and the lanes left
+    /// to the kernel), whatever its place in its block.
+    #[test]
+    fn gradient_link_lanes_of_any_width_match_scalar_kernel() {
+        let mut rng = Rng(0x510e_527f_ade6_82d1);
+        let (mut taken, mut far_taken) = (0, 0);
+        for scene in 0..600 {
+            let n_links = 1 + rng.pick(19);
+            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
+            let links: Vec<Link> = raw
+                .iter()
+                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+                .collect();
+            let p = Params {
+                k1: 1.0,
+                k2: 1.0,
+                gamma: 1.0,
+                length_weighted: scene % 2 == 1,
+            };
+            let consts = grad::LinkConsts::new(&links, &p);
+            for _ in 0..4 {
+                let r = random_point(&mut rng, &raw);
+                for width in [4, 8] {
+                    let mut got = vec![None; links.len()];
+                    match width {
+                        4 => grad::integrals_at_lanes::<4>(&r, &consts, &mut got),
+                        _ => grad::integrals_at_lanes::<8>(&r, &consts, &mut got),
+                    }
+                    for (l, (link, lane)) in links.iter().zip(&got).enumerate() {
+                        let Some(i) = lane else { continue };
+                        let want = crate::kernel::link_integrals::<real::Dual3>(link, &r);
+                        let b = |d: &[real::Dual3; 3]| {
+                            d.map(|x| [x.v, x.g[0], x.g[1], x.g[2]].map(f64::to_bits))
+                        };
+                        assert_eq!(
+                            b(i),
+                            b(&want),
+                            "{width} lanes: scene {scene}, link {l}, point {r:?}"
+                        );
+                        taken += 1;
+                        let m = [0, 1, 2].map(|c| 0.5 * (link.ra[c] + link.rb[c]) - r[c]);
+                        far_taken += (m.iter().map(|x| x * x).sum::<f64>()
+                            > 64.0 * link.len * link.len)
+                            as usize;
+                    }
+                }
+            }
+        }
+        // Not vacuous: the lanes took most links, far ones among them.
+        assert!(taken > 20_000, "the lanes took {taken} links");
+        assert!(far_taken > 500, "{far_taken} far links taken");
     }
 
     /// A block of links that holds near and far links at once: long links

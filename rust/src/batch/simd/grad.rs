@@ -706,6 +706,17 @@ impl<'a> LinkConsts<'a> {
     }
 }
 
+/// [`integrals_at`] with N links a pass whatever the CPU (as baseline
+/// code): the link lanes' tests on machines without AVX-512.
+#[cfg(test)]
+pub(crate) fn integrals_at_lanes<const N: usize>(
+    r: &[f64; 3],
+    ks: &LinkConsts,
+    out: &mut [Option<[Dual3; 3]>],
+) {
+    integrals_links::<N>(r, &ks.0, out)
+}
+
 /// Whether `isa` takes links in lanes ([`integrals_at`]): only AVX-512's 8
 /// lanes do; with AVX2's 4 the link lanes cost more than the scalar kernel
 /// they replace (README, Speed).
