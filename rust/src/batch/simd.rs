@@ -1489,6 +1489,24 @@ mod tests {
         (ra, va, rb, vb)
     }
 
+    /// 1 to `most` random links: their rows and their `Link`s.
+    fn random_links(rng: &mut Rng, most: usize) -> (Vec<LinkRow>, Vec<Link>) {
+        let n_links = 1 + rng.pick(most);
+        let raw: Vec<LinkRow> = (0..n_links).map(|_| random_link(rng)).collect();
+        let links = raw
+            .iter()
+            .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+            .collect();
+        (raw, links)
+    }
+
+    /// Whether `r` is beyond 8 link lengths of the link's midpoint (the
+    /// kernel's far field, up to the rounding of its own test).
+    fn far_from(l: &Link, r: &[f64; 3]) -> bool {
+        let m = [0, 1, 2].map(|c| 0.5 * (l.ra[c] + l.rb[c]) - r[c]);
+        m.iter().map(|x| x * x).sum::<f64>() > 64.0 * l.len * l.len
+    }
+
     fn random_point(rng: &mut Rng, links: &[LinkRow]) -> [f64; 3] {
         let (ra, _, rb, _) = links[rng.pick(links.len())];
         let e = add(rb, scale(ra, -1.0));
@@ -1612,12 +1630,7 @@ mod tests {
     fn lanes_match_scalar_kernel_in_every_regime() {
         let mut rng = Rng(0x2545_f491_4f6c_dd1d);
         for scene in 0..300 {
-            let n_links = 1 + rng.pick(7);
-            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
-            let links: Vec<Link> = raw
-                .iter()
-                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
-                .collect();
+            let (raw, links) = random_links(&mut rng, 7);
             let n = 1 + rng.pick(70);
             let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
             let p = Params {
@@ -1638,14 +1651,9 @@ mod tests {
     fn link_lanes_match_scalar_kernel_in_every_regime() {
         let mut rng = Rng(0x6a09_e667_f3bc_c908);
         for scene in 0..600 {
-            let n_links = 1 + rng.pick(19);
-            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
+            let (raw, links) = random_links(&mut rng, 19);
             let rows: Vec<[[f64; 3]; 4]> =
                 raw.iter().map(|&(a, va, b, vb)| [a, va, b, vb]).collect();
-            let links: Vec<Link> = raw
-                .iter()
-                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
-                .collect();
             let n = 1 + rng.pick(3);
             let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
             let p = Params {
@@ -1687,12 +1695,7 @@ mod tests {
         let mut rng = Rng(0xbb67_ae85_84ca_a73b);
         let (mut lanes_used, mut far_points) = (0, 0);
         for scene in 0..600 {
-            let n_links = 1 + rng.pick(19);
-            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
-            let links: Vec<Link> = raw
-                .iter()
-                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
-                .collect();
+            let (raw, links) = random_links(&mut rng, 19);
             let p = Params {
                 k1: [1.0, 0.0, 0.7][scene % 3],
                 k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
@@ -1727,13 +1730,7 @@ mod tests {
                         "{isa:?}: {r:?}"
                     );
                 }
-                far_points += links
-                    .iter()
-                    .filter(|l| {
-                        let m = [0, 1, 2].map(|c| 0.5 * (l.ra[c] + l.rb[c]) - r[c]);
-                        m.iter().map(|x| x * x).sum::<f64>() > 64.0 * l.len * l.len
-                    })
-                    .count();
+                far_points += links.iter().filter(|l| far_from(l, r)).count();
             }
         }
         // The lanes took most links (the test is not vacuous), far ones too.
@@ -1753,12 +1750,7 @@ mod tests {
         let mut rng = Rng(0x510e_527f_ade6_82d1);
         let (mut taken, mut far_taken) = (0, 0);
         for scene in 0..600 {
-            let n_links = 1 + rng.pick(19);
-            let raw: Vec<_> = (0..n_links).map(|_| random_link(&mut rng)).collect();
-            let links: Vec<Link> = raw
-                .iter()
-                .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
-                .collect();
+            let (raw, links) = random_links(&mut rng, 19);
             let p = Params {
                 k1: 1.0,
                 k2: 1.0,
@@ -1786,10 +1778,7 @@ mod tests {
                             "{width} lanes: scene {scene}, link {l}, point {r:?}"
                         );
                         taken += 1;
-                        let m = [0, 1, 2].map(|c| 0.5 * (link.ra[c] + link.rb[c]) - r[c]);
-                        far_taken += (m.iter().map(|x| x * x).sum::<f64>()
-                            > 64.0 * link.len * link.len)
-                            as usize;
+                        far_taken += far_from(link, &r) as usize;
                     }
                 }
             }
@@ -1826,10 +1815,7 @@ mod tests {
                     Link::new(a, rng.v3(1.0), b, rng.v3(1.0))
                 })
                 .collect();
-            let far = |l: &Link| {
-                let m = [0, 1, 2].map(|c| 0.5 * (l.ra[c] + l.rb[c]) - r[c]);
-                m.iter().map(|x| x * x).sum::<f64>() > 64.0 * l.len * l.len
-            };
+            let far = |l: &Link| far_from(l, &r);
             assert!(links.iter().step_by(2).all(|l| !far(l)));
             assert!(links.iter().skip(1).step_by(2).all(far));
             let p = Params {
