@@ -6,6 +6,7 @@ not depend on how the points are cut into blocks."""
 from __future__ import annotations
 
 import os
+import random
 import re
 import subprocess
 import sys
@@ -49,7 +50,14 @@ def _bits(result):
 
 class _Toggler:
     """A thread that rewrites ``arr[rows]`` between its finite values and NaN
-    (np.copyto releases the GIL), as long as the context is open."""
+    (np.copyto releases the GIL), as long as the context is open.
+
+    After each write it either goes straight on (a writer hammering the rows,
+    so that a call's read often lands mid-copy) or holds the state for up to
+    0.2 ms, half and half. The holds are what let a call see each state
+    whole: with only hammering, whether a read of 1000 rows ever lands in the
+    few nanoseconds between two copies depends on the machine's memory and
+    scheduler, and on one CI machine 734 calls in a row saw a NaN."""
 
     def __init__(self, arr, rows):
         self.view = arr[rows]
@@ -60,9 +68,12 @@ class _Toggler:
         self.toggles = 0
 
     def _run(self):
+        rng = random.Random(16)
         while not self.stop.is_set():
-            np.copyto(self.view, self.bad)
-            np.copyto(self.view, self.good)
+            for state in (self.bad, self.good):
+                np.copyto(self.view, state)
+                if rng.random() < 0.5:
+                    time.sleep(rng.uniform(0.0, 2e-4))
             self.toggles += 1
 
     def __enter__(self):
