@@ -368,6 +368,8 @@ def test_time_typed_vectors_and_parameters_rejected():
         (dict(k1=-1e16), "k1 must be >= 0, got -1e+16"),
         (dict(k1=-9007199254740993), "k1 must be >= 0, got -9007199254740992.0"),
         (dict(k1=-3), "k1 must be >= 0, got -3.0"),
+        # 2^49 + 0.25: ….2 and ….3 are equally near; Python's repr takes ….2.
+        (dict(k1=-562949953421312.2), "k1 must be >= 0, got -562949953421312.2"),
         (dict(k1=np.nan), "k1 must be finite, got nan"),
         (dict(k2=-np.inf), "k2 must be finite, got -inf"),
         (

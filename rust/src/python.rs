@@ -70,40 +70,14 @@ fn internal_error(func: &str, payload: &(dyn Any + Send)) -> PyErr {
     ))
 }
 
-/// Python's repr of a float: the shortest digits that round-trip, in fixed
-/// notation for decimal exponents -4 to 15 and with an exponent of at least
-/// two digits otherwise (`0.1`, `1e-05`, `1e+16`, `-1e-300`, `nan`, `inf`).
+/// Python's repr of a float (`0.1`, `1e-05`, `-562949953421312.2`, `nan`),
+/// from Python itself: Rust's shortest round-trip digits break a tie
+/// between two equally near candidates the other way (…312.3 there).
 fn py_repr(x: f64) -> String {
-    if x.is_nan() {
-        return "nan".into();
-    }
-    if x.is_infinite() {
-        return if x > 0.0 { "inf" } else { "-inf" }.into();
-    }
-    if x == 0.0 {
-        return if x.is_sign_negative() { "-0.0" } else { "0.0" }.into();
-    }
-    // Rust's `{:e}` gives the shortest round-trip digits: "-1.2345e3".
-    let sci = format!("{:e}", x.abs());
-    let (mantissa, exp) = sci.split_once('e').unwrap_or((sci.as_str(), "0"));
-    let exp: i32 = exp.parse().unwrap_or(0);
-    let digits: String = mantissa.chars().filter(|c| *c != '.').collect();
-    let sign = if x < 0.0 { "-" } else { "" };
-    if !(-4..16).contains(&exp) {
-        let e_sign = if exp < 0 { '-' } else { '+' };
-        return format!("{sign}{mantissa}e{e_sign}{:02}", exp.abs());
-    }
-    if exp < 0 {
-        let zeros = "0".repeat((-exp - 1) as usize);
-        return format!("{sign}0.{zeros}{digits}");
-    }
-    let int_len = exp as usize + 1;
-    if digits.len() <= int_len {
-        let zeros = "0".repeat(int_len - digits.len());
-        format!("{sign}{digits}{zeros}.0")
-    } else {
-        format!("{sign}{}.{}", &digits[..int_len], &digits[int_len..])
-    }
+    Python::attach(|py| match PyFloat::new(py, x).repr() {
+        Ok(s) => s.to_string(),
+        Err(_) => x.to_string(),
+    })
 }
 
 /// Python's repr of a shape tuple: (), (4,), (3, 2).
