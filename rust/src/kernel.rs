@@ -87,14 +87,13 @@ pub(crate) const NEAR_LINK: f64 = SCALE_MIN;
 /// it. NaN is rejected. The vector lanes make the cheaper [`lanes_take`],
 /// which implies it, and hand the lanes it rejects to the scalar kernel.
 #[inline(always)]
-pub(crate) fn as_written(len: f64, rho0: f64, rho1: f64, near: f64) -> bool {
-    let far = rho0.max(rho1);
-    let in_range = SCALE_MIN <= far && rho0 <= SCALE_MAX && rho1 <= SCALE_MAX;
-    let not_short = far * SHORT_LINK <= len;
+pub(crate) fn as_written(link: &Link, rho0: f64, rho1: f64, near: f64) -> bool {
+    // In range, and not short: max ρ · SHORT_LINK ≤ L is max ρ ≤ L / SHORT_LINK
+    // exactly (powers of two, max ρ ≥ SCALE_MIN), folded into `far_max`.
+    let in_range = rho0 <= link.far_max && rho1 <= link.far_max && SCALE_MIN <= rho0.max(rho1);
     // On the link (near = 0) the closed forms report the singular point.
-    let near = if near == 0.0 { len } else { near };
-    let not_near = len * NEAR_LINK <= near;
-    in_range && not_short && not_near
+    let not_near = near == 0.0 || link.near_floor <= near;
+    in_range && not_near
 }
 
 /// The `near` of [`as_written`]: h where the foot is inside, else min(ρ0, ρ1).
@@ -179,6 +178,14 @@ pub struct Link {
     pub(crate) inv_len: f64,
     pub(crate) inv_l2: f64,
     pub(crate) inv_omega: f64,
+    /// The midpoint, and the squared distance from it at which a point is
+    /// in the far field, (FAR_RATIO L)².
+    pub(crate) mid: [f64; 3],
+    pub(crate) far2: f64,
+    /// The bounds of [`as_written`]: min(SCALE_MAX, L / SHORT_LINK) on the
+    /// distances from the ends, L · NEAR_LINK on the distance from the link.
+    pub(crate) far_max: f64,
+    pub(crate) near_floor: f64,
     /// Speed moments for the far-field series, computed on first use.
     pub(crate) moments: OnceLock<[f64; FAR_TERMS + 1]>,
 }
@@ -492,6 +499,10 @@ impl Link {
             inv_len,
             inv_l2: inv_len * inv_len,
             inv_omega: lane(&s.inv_omega),
+            mid: mid(&ra, &rb),
+            far2: (FAR_RATIO * len) * (FAR_RATIO * len),
+            far_max: SCALE_MAX.min(len / SHORT_LINK),
+            near_floor: len * NEAR_LINK,
             moments: OnceLock::new(),
         }
     }
@@ -617,14 +628,10 @@ pub(crate) fn sum3_in_range(a: [f64; 3], ea: i32, b: [f64; 3], eb: i32) -> ([f64
 
 #[inline(always)]
 fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
-    let d = dd::diff3(r, &link.ra);
-    let d1 = dd::diff3(r, &link.rb);
-    let dv = [d[0].hi + d[0].lo, d[1].hi + d[1].lo, d[2].hi + d[2].lo];
-    let d1v = [
-        d1[0].hi + d1[0].lo,
-        d1[1].hi + d1[1].lo,
-        d1[2].hi + d1[2].lo,
-    ];
+    // The rounded differences: the exact ones (`dd::diff3`, whose hi + lo
+    // rounds to them) only where the two rare paths below need them.
+    let dv = sub(r, &link.ra);
+    let d1v = sub(r, &link.rb);
     let u = link.u;
     // |d × e| = h L. Its rounding error is eps·|d|·L, negligible unless
     // h ≪ |d|; there the compensated product is needed (see dd.rs).
@@ -633,7 +640,7 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         if dot(&plain, &plain) > CROSS_TRUSTED * dot(&dv, &dv) * link.len * link.len {
             plain
         } else {
-            dd::cross(&d, &link.e_dd)
+            dd::cross(&dd::diff3(r, &link.ra), &link.e_dd)
         }
     };
     let nvec = {
@@ -677,7 +684,8 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         link.va[2] + t0 * w[2],
     ];
     if norm(&vf) < FOOT_SPEED * link.speed_scale {
-        let t0dd = dd::dot3(&d, &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
+        let t0dd =
+            dd::dot3(&dd::diff3(r, &link.ra), &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
         for ((v, w), a) in vf.iter_mut().zip(&link.w_dd).zip(&link.va) {
             *v = t0dd.mul(*w).add(dd::DD::from(*a)).to_f64();
         }
@@ -746,7 +754,7 @@ fn integrals_as_written<T: Seed>(link: &Link, r: &[f64; 3]) -> Option<[T; 3]> {
             .then(|| point_source(link, r));
     }
     let g = geometry::<T>(link, r);
-    if !as_written(link.len, g.rho0.val(), g.rho1.val(), g.near()) {
+    if !as_written(link, g.rho0.val(), g.rho1.val(), g.near()) {
         return None;
     }
     Some(segment_integrals(link, r, g))
@@ -920,9 +928,8 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
     if link.at_rest {
         return [i1, T::cst(0.0), T::cst(0.0)];
     }
-    let m = mid(&link.ra, &link.rb);
-    let dc = [r[0] - m[0], r[1] - m[1], r[2] - m[2]];
-    if dot(&dc, &dc) >= (FAR_RATIO * len) * (FAR_RATIO * len) {
+    let dc = sub(r, &link.mid);
+    if dot(&dc, &dc) >= link.far2 {
         let dc = [
             T::seed(dc[0], [1.0, 0.0, 0.0]),
             T::seed(dc[1], [0.0, 1.0, 0.0]),
@@ -1424,7 +1431,15 @@ impl Default for Params {
 /// One link's contribution k1 I1 + k2 γ I2 + k2 I3 (eq. 12), weighted.
 #[inline(always)]
 pub fn link_field<T: Seed>(link: &Link, r: &[f64; 3], p: &Params) -> T {
-    link_term::<T>(link, r, p).value()
+    // `link_term`, without the test for a scaled term where none can be.
+    let w = p.weight(link);
+    if w == 0.0 {
+        return T::cst(0.0);
+    }
+    match integrals_as_written::<T>(link, r) {
+        Some(i) => term_as_written(i, w, p),
+        None => rescaled_term(link, r, w, p).value(),
+    }
 }
 
 /// A number m·2^e whose gradient is m's times 2^(e + de): a link's term of
