@@ -148,7 +148,7 @@ print(" ".join(hashlib.sha256(np.ascontiguousarray(r).tobytes()).hexdigest() for
 @pytest.mark.parametrize(
     "cpu",
     [
-        "Nehalem",  # SSE4.2, no AVX: the baseline (SSE2) lanes
+        "Nehalem",  # no AVX: the baseline code (SSE2 value lanes, the scalar gradient)
         "Haswell",  # AVX2, no AVX-512
     ],
 )

@@ -46,16 +46,23 @@ use crate::real::{
 /// that set, and each wrapper in a module of its own, which rustc gives a
 /// codegen unit of its own: the copies compile in parallel (README,
 /// Installing). The caller vouches that `isa` runs on this CPU (`best_isa`,
-/// `batch::isa_available`). With `generic: else { … }` only AVX-512 has
-/// lanes, and every other set runs the block.
+/// `batch::isa_available`). With `generic: else { … }` the sets without a
+/// lane count run the block instead (no lanes compiled for them).
 macro_rules! on_isa {
     ($isa:expr, $f:ident::<avx512: $n8:literal, avx2: $n4:literal, generic: $n:literal>
+        ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
+        on_isa!(@wrapper generic: $f::<$n>($($a: $t),*));
+        on_isa!($isa, $f::<avx512: $n8, avx2: $n4, generic: else {
+            // SAFETY: baseline code, which every CPU of the target runs.
+            unsafe { generic::run($($v),*) }
+        }>($($a: $t = $v),*))
+    }};
+    ($isa:expr, $f:ident::<avx512: $n8:literal, avx2: $n4:literal, generic: else $other:block>
         ($($a:ident: $t:ty = $v:expr),* $(,)?)) => {{
         #[cfg(target_arch = "x86_64")]
         on_isa!(@wrapper avx512 #[target_feature(enable = "avx512f")]: $f::<$n8>($($a: $t),*));
         #[cfg(target_arch = "x86_64")]
         on_isa!(@wrapper avx2 #[target_feature(enable = "avx2")]: $f::<$n4>($($a: $t),*));
-        on_isa!(@wrapper generic: $f::<$n>($($a: $t),*));
         match $isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the caller's isa runs on this CPU (see the macro).
@@ -63,8 +70,7 @@ macro_rules! on_isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Isa::Avx2 => unsafe { avx2::run($($v),*) },
-            // SAFETY: baseline code, which every CPU of the target runs.
-            _ => unsafe { generic::run($($v),*) },
+            _ => $other,
         }
     }};
     ($isa:expr, $f:ident::<avx512: $n8:literal, generic: else $other:block>

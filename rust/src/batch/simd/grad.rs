@@ -553,6 +553,38 @@ fn accumulate(v: &mut f64, g: &mut [f64; 3], d: Dual3) {
     }
 }
 
+/// A link's term from the scalar kernel, added to a point's sums as
+/// `batch::gradient_over` adds it where it was not rescaled; a rescaled one
+/// marks the point `whole`, to be summed again by `gradient_over`, in range.
+#[inline(always)]
+fn kernel_term(
+    v: &mut f64,
+    g: &mut [f64; 3],
+    whole: &mut bool,
+    link: &Link,
+    r: &[f64; 3],
+    p: &Params,
+) {
+    let t = link_term::<Dual3>(link, r, p);
+    if t.e == 0 && t.de == 0 {
+        accumulate(v, g, t.m);
+    } else {
+        *whole = true;
+    }
+}
+
+/// A point's field and gradient from its sums (see [`kernel_term`]).
+#[inline(always)]
+fn summed(v: f64, g: [f64; 3], whole: bool, r: &[f64; 3], ks: &[K], p: &Params) -> (f64, [f64; 3]) {
+    if whole {
+        gradient_over(r, ks.iter().map(|k| k.link), p)
+    } else if v == f64::INFINITY {
+        (v, [0.0; 3])
+    } else {
+        (v, g)
+    }
+}
+
 /// The field and its gradient at `points`: per point, the same sums in the
 /// same order as `batch::field_gradient_at`. `rescaled[i]`, where given, is
 /// whether point i had a term the kernel rescaled (its gradient then came
@@ -567,20 +599,8 @@ fn gradient_lanes<const N: usize>(
 ) {
     let mut acc = [0.0f64; GROUP];
     let mut accg = [[0.0f64; 3]; GROUP];
-    // Points with a term the kernel rescaled: summed again by
-    // `batch::gradient_over`, in range.
     let mut whole = [false; GROUP];
     let mut g = Group::new();
-    // A link's term from the scalar kernel, added as `gradient_over` adds
-    // it where it was not rescaled.
-    let scalar = |v: &mut f64, gs: &mut [f64; 3], whole: &mut bool, link: &Link, r: &[f64; 3]| {
-        let t = link_term::<Dual3>(link, r, p);
-        if t.e == 0 && t.de == 0 {
-            accumulate(v, gs, t.m);
-        } else {
-            *whole = true;
-        }
-    };
     for (c, (pts, out)) in points.chunks(GROUP).zip(out.chunks_mut(GROUP)).enumerate() {
         let n = pts.len();
         acc[..n].fill(0.0);
@@ -591,7 +611,7 @@ fn gradient_lanes<const N: usize>(
             let link = k.link;
             if k.w == 0.0 || !link.in_lanes() {
                 for i in 0..n {
-                    scalar(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i]);
+                    kernel_term(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i], p);
                 }
                 continue;
             }
@@ -606,7 +626,7 @@ fn gradient_lanes<const N: usize>(
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     if redo.0[l] != 0 {
-                        scalar(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i]);
+                        kernel_term(&mut acc[i], &mut accg[i], &mut whole[i], link, &pts[i], p);
                     } else {
                         acc[i] += d.v.0[l];
                         accg[i][0] += d.g[0].0[l];
@@ -617,19 +637,33 @@ fn gradient_lanes<const N: usize>(
             }
         }
         for i in 0..n {
-            let g = if acc[i] == f64::INFINITY {
-                [0.0; 3]
-            } else {
-                accg[i]
-            };
-            out[i] = if whole[i] {
-                gradient_over(&pts[i], ks.iter().map(|k| k.link), p)
-            } else {
-                (acc[i], g)
-            };
+            out[i] = summed(acc[i], accg[i], whole[i], &pts[i], ks, p);
         }
         if let Some(r) = rescaled.as_deref_mut() {
             r[c * GROUP..c * GROUP + n].copy_from_slice(&whole[..n]);
+        }
+    }
+}
+
+/// [`gradient_lanes`] with every term from the scalar kernel (the same
+/// bits): the baseline code's, for CPUs without AVX2. SSE2 lanes would be
+/// about 1.3× faster and took a quarter of the crate's build (README,
+/// Installing).
+fn gradient_by_kernel(
+    points: &[[f64; 3]],
+    ks: &[K],
+    p: &Params,
+    out: &mut [(f64, [f64; 3])],
+    mut rescaled: Option<&mut [bool]>,
+) {
+    for (i, (r, o)) in points.iter().zip(out.iter_mut()).enumerate() {
+        let (mut v, mut g, mut whole) = (0.0, [0.0; 3], false);
+        for k in ks {
+            kernel_term(&mut v, &mut g, &mut whole, k.link, r, p);
+        }
+        *o = summed(v, g, whole, r, ks, p);
+        if let Some(rs) = rescaled.as_deref_mut() {
+            rs[i] = whole;
         }
     }
 }
@@ -686,7 +720,9 @@ pub(crate) fn gradient_chunk(
         assert_eq!(r.len(), out.len());
     }
     let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
-    on_isa!(isa, gradient_lanes::<avx512: 8, avx2: 4, generic: 4>(
+    on_isa!(isa, gradient_lanes::<avx512: 8, avx2: 4, generic: else {
+        gradient_by_kernel(points, &ks, p, out, rescaled)
+    }>(
         points: &[[f64; 3]] = points,
         ks: &[K] = &ks,
         p: &Params = p,
