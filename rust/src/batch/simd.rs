@@ -346,10 +346,6 @@ impl<const N: usize> Lanes for V<N> {
 fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
-#[inline(always)]
-fn dotvv<const N: usize>(a: &[V<N>; 3], b: &[V<N>; 3]) -> V<N> {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// A number in N lanes: `V<N>`, values, or `grad::D<N>`, values with
 /// their three partials. The closed forms' lane helpers below are written
@@ -1031,8 +1027,8 @@ impl<const N: usize> KL<N> {
             speed_thr: V::s(FOOT_SPEED) * (s.na + s.nb),
             near_floor: V::s(LANE_NEAR) * len,
             far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
-            gam: -dotvv(&s.u, &s.omega_vec),
-            u_va: dotvv(&s.u, &va),
+            gam: -dot_t(&s.u, &s.omega_vec),
+            u_va: dot_t(&s.u, &va),
             abs_thr: V::s(KAPPA_NEGLIGIBLE) * om * om,
             w,
             sk: SpeedK {
@@ -1047,8 +1043,8 @@ impl<const N: usize> KL<N> {
                 len,
                 omega2_j0: s.omega2_j0,
             },
-            c1k: dotvv(&s.e, &vm),
-            c2: -dotvv(&s.e, &wv),
+            c1k: dot_t(&s.e, &vm),
+            c2: -dot_t(&s.e, &wv),
             vm,
             all_at_rest: at_rest.all(),
             any_at_rest: at_rest.any(),
@@ -1165,26 +1161,26 @@ fn field_block<const N: usize>(
         dv[2] * e[0] - dv[0] * e[2],
         dv[0] * e[1] - dv[1] * e[0],
     ];
-    let dd = dotvv(&dv, &dv);
-    let cross_ok = dotvv(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
+    let dd = dot_t(&dv, &dv);
+    let cross_ok = dot_t(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
         (c[0] * e[2] - c[2] * e[0]) * il2,
         (c[1] * e[0] - c[0] * e[1]) * il2,
     ];
-    let h = dotvv(&c, &c).sqrt() * k.inv_len;
+    let h = dot_t(&c, &c).sqrt() * k.inv_len;
     let rho0 = dd.sqrt();
-    let rho1 = dotvv(&d1v, &d1v).sqrt();
-    let t0 = dotvv(&dv, e) * il2;
+    let rho1 = dot_t(&d1v, &d1v).sqrt();
+    let t0 = dot_t(&dv, e) * il2;
     let vf = [
         t0 * k.wv[0] + k.va[0],
         t0 * k.wv[1] + k.va[1],
         t0 * k.wv[2] + k.va[2],
     ];
-    let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
-    let s0 = -dotvv(&dv, &k.u);
-    let s1 = -dotvv(&d1v, &k.u);
+    let vf_ok = dot_t(&vf, &vf).sqrt().ge(k.speed_thr);
+    let s0 = -dot_t(&dv, &k.u);
+    let s1 = -dot_t(&d1v, &k.u);
     // --- link_integrals ---
     let zero = V::s(0.0);
     let foot_inside = s0.le_(zero).and(s1.ge(zero));
@@ -1212,7 +1208,7 @@ fn field_block<const N: usize>(
         (zero, zero)
     } else {
         let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-        let mut far = dotvv(&dc, &dc).ge(k.far2);
+        let mut far = dot_t(&dc, &dc).ge(k.far2);
         if k.any_at_rest {
             far = far.and(k.at_rest.not());
         }
@@ -1224,10 +1220,10 @@ fn field_block<const N: usize>(
         }
         let near = far.not();
         if near.any() {
-            let alpha = dotvv(&nvec, &vf);
-            let beta_re = dotvv(&vf, &k.w_hat);
+            let alpha = dot_t(&nvec, &vf);
+            let beta_re = dot_t(&vf, &k.w_hat);
             // I3
-            let n_om = dotvv(&nvec, &k.omega_vec);
+            let n_om = dot_t(&nvec, &k.omega_vec);
             let beta = n_om - s0 * k.gam - k.u_va;
             let sum_l = (s0 + s1) * len;
             let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));

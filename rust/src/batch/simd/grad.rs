@@ -17,8 +17,8 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::{
-    abs_linear_integral, dot_t, dotvv, far_field, pick, sel, speed_integral, Group, Isa, Lane,
-    GROUP, K, KL, M, V,
+    abs_linear_integral, dot_t, far_field, pick, sel, speed_integral, Group, Isa, Lane, GROUP, K,
+    KL, M, V,
 };
 use crate::batch::gradient_over;
 use crate::kernel::{lanes_take, link_term, speed_moments, Link, Params, CROSS_TRUSTED, FAR_TERMS};
@@ -366,8 +366,8 @@ fn integrals_block<const N: usize>(
         dv[2] * e[0] - dv[0] * e[2],
         dv[0] * e[1] - dv[1] * e[0],
     ];
-    let dd = dotvv(&dv, &dv);
-    let cc = dotvv(&c, &c);
+    let dd = dot_t(&dv, &dv);
+    let cc = dot_t(&c, &c);
     let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
@@ -383,7 +383,7 @@ fn integrals_block<const N: usize>(
         sel(hpos, nvec[2] / hv, zero),
     ];
     let rho0v = dd.sqrt();
-    let rho1v = dotvv(&d1v, &d1v).sqrt();
+    let rho1v = dot_t(&d1v, &d1v).sqrt();
     let p0 = rho0v.gt(zero);
     let p1 = rho1v.gt(zero);
     let g0 = [
@@ -396,16 +396,16 @@ fn integrals_block<const N: usize>(
         sel(p1, d1v[1] / rho1v, zero),
         sel(p1, d1v[2] / rho1v, zero),
     ];
-    let t0 = dotvv(&dv, e) * il2;
+    let t0 = dot_t(&dv, e) * il2;
     let vf = [
         t0 * k.wv[0] + k.va[0],
         t0 * k.wv[1] + k.va[1],
         t0 * k.wv[2] + k.va[2],
     ];
-    let vf_ok = dotvv(&vf, &vf).sqrt().ge(k.speed_thr);
+    let vf_ok = dot_t(&vf, &vf).sqrt().ge(k.speed_thr);
     let u = &k.u;
     let om_vec = &k.omega_vec;
-    let n_om_v = dotvv(&nvec, om_vec);
+    let n_om_v = dot_t(&nvec, om_vec);
     let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
     let alpha_g = [
         vf[0] - uvf * u[0] + n_om_v * u[0],
@@ -414,20 +414,20 @@ fn integrals_block<const N: usize>(
     ];
     let omg = k.sk.om;
     let alpha = D {
-        v: dotvv(&nvec, &vf),
+        v: dot_t(&nvec, &vf),
         g: alpha_g,
     };
     let beta_re = D {
-        v: dotvv(&vf, &k.w_hat),
+        v: dot_t(&vf, &k.w_hat),
         g: [omg * u[0], omg * u[1], omg * u[2]],
     };
     let mu = [-u[0], -u[1], -u[2]];
     let s0 = D {
-        v: -dotvv(&dv, u),
+        v: -dot_t(&dv, u),
         g: mu,
     };
     let s1 = D {
-        v: -dotvv(&d1v, u),
+        v: -dot_t(&d1v, u),
         g: mu,
     };
     let h = D { v: hv, g: hg };
@@ -576,10 +576,9 @@ fn kernel_term(
 /// A point's field and gradient from its sums (see [`kernel_term`]).
 #[inline(always)]
 fn summed(v: f64, g: [f64; 3], whole: bool, r: &[f64; 3], ks: &[K], p: &Params) -> (f64, [f64; 3]) {
+    let g = if v == f64::INFINITY { [0.0; 3] } else { g };
     if whole {
         gradient_over(r, ks.iter().map(|k| k.link), p)
-    } else if v == f64::INFINITY {
-        (v, [0.0; 3])
     } else {
         (v, g)
     }
@@ -681,7 +680,7 @@ fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Du
         let k = KL::<N>::gather(blk);
         let dc = [rl[0] - k.mid[0], rl[1] - k.mid[1], rl[2] - k.mid[2]];
         // `Group::split`'s test, lane by lane.
-        let far = dotvv(&dc, &dc).ge(k.far2).and(k.at_rest.not());
+        let far = dot_t(&dc, &dc).ge(k.far2).and(k.at_rest.not());
         // The moments of the far lanes' links only (each computed once per
         // link, on first need, as the kernel does).
         let moments = || {
