@@ -451,8 +451,6 @@ struct K<'a> {
     speed_thr: f64,
     /// 2⁻⁹⁶ L, the `floor` of `kernel::lanes_take`.
     near_floor: f64,
-    far2: f64,
-    mid: [f64; 3],
     gam: f64,
     u_va: f64,
     /// KAPPA_NEGLIGIBLE Ω² (as the kernel multiplies it).
@@ -483,8 +481,6 @@ impl<'a> K<'a> {
             wv,
             speed_thr: FOOT_SPEED * link.speed_scale,
             near_floor: LANE_NEAR * len,
-            far2: link.far2,
-            mid: link.mid,
             gam: -dot3(&link.u, &link.omega_vec),
             u_va: dot3(&link.u, &link.va),
             abs_thr: KAPPA_NEGLIGIBLE * om * om,
@@ -812,7 +808,7 @@ impl Group {
     /// branch took ≈ 10 % of the value path.
     #[inline(always)]
     fn split(&mut self, k: &K) {
-        let (n, mid, far2) = (self.n, k.mid, k.far2);
+        let (n, mid, far2) = (self.n, k.link.mid, k.link.far2);
         let [x, y, z] = &self.xyz;
         if k.link.at_rest {
             self.is_far[..n].fill(false);
@@ -1095,14 +1091,14 @@ impl<const N: usize> KL<N> {
             wv: v3!(wv),
             w_hat: v3!(link.w_hat),
             omega_vec: v3!(link.omega_vec),
-            mid: v3!(mid),
+            mid: v3!(link.mid),
             len: v!(link.len),
             inv_len: v!(link.inv_len),
             inv_l2: v!(link.inv_l2),
             inv_omega: v!(link.inv_omega),
             speed_thr: v!(speed_thr),
             near_floor: v!(near_floor),
-            far2: v!(far2),
+            far2: v!(link.far2),
             gam: v!(gam),
             u_va: v!(u_va),
             abs_thr: v!(abs_thr),
