@@ -378,6 +378,16 @@ pub(crate) trait Lane<const N: usize>:
     fn atan2(self, x: Self) -> Self;
     /// `Real::recip`: 1 / self.
     fn recip(self) -> Self;
+    /// `Real::abs`.
+    fn abs(self) -> Self;
+    /// `Real::max0`.
+    fn max0(self) -> Self;
+    /// A quantity of the closed forms' geometry from its value `v` and its
+    /// partials `g` (docs/derivation.md §7); values drop `g`, and the
+    /// compiler then removes what computed it.
+    fn seeded(v: V<N>, g: [V<N>; 3]) -> Self;
+    /// The lanes whose result `kernel::link_field` returns as it is.
+    fn kept(self) -> M<N>;
 }
 
 impl<const N: usize> Lane<N> for V<N> {
@@ -412,6 +422,22 @@ impl<const N: usize> Lane<N> for V<N> {
     #[inline(always)]
     fn recip(self) -> V<N> {
         V::s(1.0) / self
+    }
+    #[inline(always)]
+    fn abs(self) -> V<N> {
+        self.rabs()
+    }
+    #[inline(always)]
+    fn max0(self) -> V<N> {
+        V::max0(self)
+    }
+    #[inline(always)]
+    fn seeded(v: V<N>, _: [V<N>; 3]) -> V<N> {
+        v
+    }
+    #[inline(always)]
+    fn kept(self) -> M<N> {
+        kept(self)
     }
 }
 
@@ -899,9 +925,10 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
             // side instead, and so evaluating one closed form without the
             // masks, made this path 8 % slower (it did not for the gradient).
             let kl = KL::<N>::gather(std::slice::from_ref(k));
-            let moments = || link.moments.get_or_init(|| speed_moments(link)).map(V::s);
+            let moments = |_| link.moments.get_or_init(|| speed_moments(link)).map(V::s);
             for (blk, _) in g.blocks::<N>() {
-                let (v, redo) = field_block(&kl, p, &g.lanes::<N>(blk), Some(moments));
+                let (v, redo) =
+                    field_block::<N, V<N>>(&kl, p, &g.lanes::<N>(blk), None, Some(moments));
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     let val = if redo.0[l] != 0 {
@@ -1129,21 +1156,97 @@ impl<const N: usize> KL<N> {
     }
 }
 
-/// The contribution of the links of `k` at the points `r` in N lanes, and
-/// the lanes to redo in scalar: one link in every lane against a block of
-/// points (`KL::gather` of one), or one link per lane against one point in
-/// every lane (the single call), as `grad::integrals_block` does for the
-/// gradient. `moments` gives the links' speed moments for the far field
-/// (asked for only if a lane is far); without them a far lane is left to
-/// the scalar kernel with the other regimes these lanes leave to it.
+/// What the near field's closed forms need of the point, per lane.
+#[derive(Clone, Copy)]
+struct NearPoint<const N: usize, T> {
+    s0: T,
+    s1: T,
+    rho0: T,
+    rho1: T,
+    h: T,
+    h2: T,
+    pot: T,
+    alpha: T,
+    beta_re: T,
+    n: [T; 3],
+    foot_inside: M<N>,
+}
+
+/// (I2, I3) by the closed forms (`kernel::link_integrals`), in the lanes
+/// `near`.
 #[inline(always)]
-fn field_block<const N: usize>(
-    k: &KL<N>,
-    p: &Params,
-    r: &[V<N>; 3],
-    moments: Option<impl FnOnce() -> [V<N>; FAR_TERMS + 1]>,
-) -> (V<N>, M<N>) {
+fn near_field<const N: usize, T: Lane<N>>(k: &KL<N>, q: &NearPoint<N, T>, near: M<N>) -> (T, T) {
+    let NearPoint {
+        s0,
+        s1,
+        rho0,
+        rho1,
+        h,
+        h2,
+        pot,
+        alpha,
+        beta_re,
+        ref n,
+        foot_inside,
+    } = *q;
     let len = k.len;
+    // I3
+    let n_om = dot_t(n, &k.omega_vec);
+    let beta = n_om - s0 * k.gam - k.u_va;
+    let sum_l = (s0 + s1) * len;
+    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+    let inv_rho3 = T::sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+        / T::sel(
+            foot_inside,
+            rho0 * rho1 * h2,
+            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+        );
+    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+    let inv_h = h.recip();
+    // I2 (the vanishing-speed form only where the link turns, Ω > 0)
+    let mut abs_lin = M::none();
+    let mut sv = T::c(0.0);
+    if k.any_turning {
+        sv = T::sel(k.turning, -beta_re * k.inv_omega, sv);
+        let dist2 = h2.val() + sv.val() * sv.val();
+        abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
+    }
+    let general = near.and(abs_lin.not());
+    let mut li2 = T::c(0.0);
+    if general.any() {
+        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+    }
+    if abs_lin.any() {
+        li2 = T::sel(
+            abs_lin,
+            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
+            li2,
+        );
+    }
+    (li2 * k.inv_len, i3)
+}
+
+/// The integrals (I1, I2, I3) of the links of `k` at the points `r` in N
+/// lanes, and the lanes to redo in scalar: values (`T = V<N>`) or values
+/// with their gradients (`T = grad::D<N>`, the geometry seeded with its
+/// derivatives). `k` holds one link in every lane (a block of points `r`:
+/// `KL::gather` of one) or one link per lane (`r` one point in every lane).
+/// `far`: the lanes in the links' far field by the kernel's test, if the
+/// caller knows them (a block of points is on one side, `Group::split`),
+/// else tested here lane by lane. `moments(far)` gives the far lanes' speed
+/// moments, asked for only if a lane is far; without them the far lanes are
+/// left to the scalar kernel with the other regimes these lanes leave to
+/// it. Where lanes are on both sides, both closed forms are evaluated and
+/// selected lane by lane.
+#[inline(always)]
+fn integrals_block<const N: usize, T: Lane<N>>(
+    k: &KL<N>,
+    r: &[V<N>; 3],
+    far: Option<M<N>>,
+    moments: Option<impl FnOnce(M<N>) -> [V<N>; FAR_TERMS + 1]>,
+) -> ([T; 3], M<N>) {
+    let len = k.len;
+    let zero = V::s(0.0);
     // --- geometry (kernel::geometry) ---
     // The kernel's hi + lo of dd::two_diff rounds back to hi = r − r_a (lo
     // is hi's exact rounding error), so a plain difference has its bits.
@@ -1158,16 +1261,17 @@ fn field_block<const N: usize>(
         dv[0] * e[1] - dv[1] * e[0],
     ];
     let dd = dot_t(&dv, &dv);
-    let cross_ok = dot_t(&c, &c).gt(dd * CROSS_TRUSTED * len * len);
+    let cc = dot_t(&c, &c);
+    let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
         (c[0] * e[2] - c[2] * e[0]) * il2,
         (c[1] * e[0] - c[0] * e[1]) * il2,
     ];
-    let h = dot_t(&c, &c).sqrt() * k.inv_len;
-    let rho0 = dd.sqrt();
-    let rho1 = dot_t(&d1v, &d1v).sqrt();
+    let hv = cc.sqrt() * k.inv_len;
+    let rho0v = dd.sqrt();
+    let rho1v = dot_t(&d1v, &d1v).sqrt();
     let t0 = dot_t(&dv, e) * il2;
     let vf = [
         t0 * k.wv[0] + k.va[0],
@@ -1175,18 +1279,59 @@ fn field_block<const N: usize>(
         t0 * k.wv[2] + k.va[2],
     ];
     let vf_ok = dot_t(&vf, &vf).sqrt().ge(k.speed_thr);
-    let s0 = -dot_t(&dv, &k.u);
-    let s1 = -dot_t(&d1v, &k.u);
+    let u = &k.u;
+    // The seeds of docs/derivation.md §7; on the line (h = 0) the direction
+    // n/h is seeded as zero, and so is r − r_a over ρ0 = 0.
+    // A function, not a closure: a closure is compiled without the caller's
+    // target features and, as large as this, left out of line.
+    #[inline(always)]
+    fn over<const N: usize>(x: &[V<N>; 3], d: V<N>) -> [V<N>; 3] {
+        let zero = V::s(0.0);
+        let pos = d.gt(zero);
+        [
+            sel(pos, x[0] / d, zero),
+            sel(pos, x[1] / d, zero),
+            sel(pos, x[2] / d, zero),
+        ]
+    }
+    let mu = || [-u[0], -u[1], -u[2]];
+    let s0 = T::seeded(-dot_t(&dv, u), mu());
+    let s1 = T::seeded(-dot_t(&d1v, u), mu());
+    let h = T::seeded(hv, over(&nvec, hv));
+    let rho0 = T::seeded(rho0v, over(&dv, rho0v));
+    let rho1 = T::seeded(rho1v, over(&d1v, rho1v));
+    let alpha = T::seeded(dot_t(&nvec, &vf), {
+        let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
+        let n_om = dot_t(&nvec, &k.omega_vec);
+        [
+            vf[0] - uvf * u[0] + n_om * u[0],
+            vf[1] - uvf * u[1] + n_om * u[1],
+            vf[2] - uvf * u[2] + n_om * u[2],
+        ]
+    });
+    let omg = k.sk.om;
+    let beta_re = T::seeded(dot_t(&vf, &k.w_hat), {
+        [omg * u[0], omg * u[1], omg * u[2]]
+    });
+    let proj = |i: usize| {
+        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
+        g[i] = g[i] + 1.0;
+        g
+    };
+    let n = [
+        T::seeded(nvec[0], proj(0)),
+        T::seeded(nvec[1], proj(1)),
+        T::seeded(nvec[2], proj(2)),
+    ];
     // --- link_integrals ---
-    let zero = V::s(0.0);
-    let foot_inside = s0.le_(zero).and(s1.ge(zero));
-    let singular = rho0
+    let foot_inside = s0.val().le_(zero).and(s1.val().ge(zero));
+    let singular = rho0v
         .eq_(zero)
-        .or(rho1.eq_(zero))
-        .or(h.eq_(zero).and(foot_inside));
+        .or(rho1v.eq_(zero))
+        .or(hv.eq_(zero).and(foot_inside));
     let mut redo = cross_ok
         .and(vf_ok)
-        .and(lanes_take(rho0, k.near_floor))
+        .and(lanes_take(rho0v, k.near_floor))
         .not()
         .or(singular);
     if k.any_scalar {
@@ -1194,76 +1339,92 @@ fn field_block<const N: usize>(
     }
     let h2 = h * h;
     // kernel::point_potential
-    let d0 = rho0 + s0.rabs();
-    let d1 = rho1 + s1.rabs();
+    let d0 = rho0 + s0.abs();
+    let d1 = rho1 + s1.abs();
     let mx = (s0.max0() + (-s1).max0()) * 2.0;
     let d01 = d0 * d1;
-    let pot = ln1p_lanes(d01 * (V::s(2.0) * len) / (h2 * (d0 + d1) + mx * d01));
+    let pot = (d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
     let i1 = pot * k.inv_len;
+    // (No closures for the two closed forms: a closure is compiled without
+    // the caller's target features and, this large, not inlined: 3× slower.)
     let (i2, i3) = if k.all_at_rest {
-        (zero, zero)
+        (T::c(0.0), T::c(0.0))
     } else {
-        let dc = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
-        let mut far = dot_t(&dc, &dc).ge(k.far2);
-        if k.any_at_rest {
-            far = far.and(k.at_rest.not());
-        }
-        let (mut i2, mut i3) = (zero, zero);
+        let dcv = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+        let far = far.unwrap_or_else(|| {
+            let far = dot_t(&dcv, &dcv).ge(k.far2);
+            if k.any_at_rest {
+                far.and(k.at_rest.not())
+            } else {
+                far
+            }
+        });
+        let mut far_part = None;
         match moments {
-            Some(mu) if far.any() => (i2, i3) = far_field(k, &dc, &mu()),
+            Some(mu) if far.any() => {
+                let dc = [
+                    T::seeded(dcv[0], [V::s(1.0), zero, zero]),
+                    T::seeded(dcv[1], [zero, V::s(1.0), zero]),
+                    T::seeded(dcv[2], [zero, zero, V::s(1.0)]),
+                ];
+                far_part = Some(far_field(k, &dc, &mu(far)));
+            }
             Some(_) => {}
             None => redo = redo.or(far),
         }
-        let near = far.not();
-        if near.any() {
-            let alpha = dot_t(&nvec, &vf);
-            let beta_re = dot_t(&vf, &k.w_hat);
-            // I3
-            let n_om = dot_t(&nvec, &k.omega_vec);
-            let beta = n_om - s0 * k.gam - k.u_va;
-            let sum_l = (s0 + s1) * len;
-            let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-            let inv_rho3 = sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-                / sel(
-                    foot_inside,
-                    rho0 * rho1 * h2,
-                    (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-                );
-            let i3n =
-                (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
-            let inv_h = V::s(1.0) / h;
-            // I2 (the vanishing-speed form only where the link turns, Ω > 0)
-            let mut abs_lin = M::none();
-            let mut sv = zero;
-            if k.any_turning {
-                sv = sel(k.turning, -beta_re * k.inv_omega, zero);
-                let dist2 = h2 + sv * sv;
-                abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
-            }
-            let general = near.and(abs_lin.not());
-            let mut li2 = zero;
-            if general.any() {
-                li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
-            }
-            if abs_lin.any() {
-                li2 = sel(
-                    abs_lin,
-                    abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
-                    li2,
-                );
-            }
-            i2 = sel(near, li2 * k.inv_len, i2);
-            i3 = sel(near, i3n, i3);
-        }
+        let near_part = if far.all() {
+            None
+        } else {
+            let q = NearPoint {
+                s0,
+                s1,
+                rho0,
+                rho1,
+                h,
+                h2,
+                pot,
+                alpha,
+                beta_re,
+                n,
+                foot_inside,
+            };
+            Some(near_field(k, &q, far.not()))
+        };
+        let (i2, i3) = match (far_part, near_part) {
+            (Some(f), None) => f,
+            (None, Some(n)) => n,
+            (Some((f2, f3)), Some((n2, n3))) => (T::sel(far, f2, n2), T::sel(far, f3, n3)),
+            // Every lane far and left to the scalar kernel.
+            (None, None) => (T::c(0.0), T::c(0.0)),
+        };
         if k.any_at_rest {
-            (sel(k.at_rest, zero, i2), sel(k.at_rest, zero, i3))
+            (
+                T::sel(k.at_rest, T::c(0.0), i2),
+                T::sel(k.at_rest, T::c(0.0), i3),
+            )
         } else {
             (i2, i3)
         }
     };
-    redo = redo.or(i1.eq_(V::s(f64::INFINITY)));
+    redo = redo.or(i1.val().eq_(V::s(f64::INFINITY)));
+    ([i1, i2, i3], redo)
+}
+
+/// The links' contribution to the field at the points (see
+/// [`integrals_block`]), values or values with gradients, and the lanes to
+/// redo in scalar (those of `integrals_block`, and any lane whose result
+/// `kernel::link_field` would not return as it is).
+#[inline(always)]
+fn field_block<const N: usize, T: Lane<N>>(
+    k: &KL<N>,
+    p: &Params,
+    r: &[V<N>; 3],
+    far: Option<M<N>>,
+    moments: Option<impl FnOnce(M<N>) -> [V<N>; FAR_TERMS + 1]>,
+) -> (T, M<N>) {
+    let ([i1, i2, i3], redo) = integrals_block::<N, T>(k, r, far, moments);
     let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    (val, redo.or(kept(val).not()))
+    (val, redo.or(val.kept().not()))
 }
 
 /// The field at a few points against links given as rows (r_a, v_a, r_b,
@@ -1285,7 +1446,7 @@ fn field_rows_lanes<const N: usize>(
         let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
         for (o, r) in out.iter_mut().zip(points) {
             let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
-            let (v, redo) = field_block(&k, p, &rl, None::<fn() -> _>);
+            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, None, None::<fn(M<N>) -> _>);
             for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
                     let link = scalar[l].get_or_insert_with(|| Link::new(*ra, *va, *rb, *vb));

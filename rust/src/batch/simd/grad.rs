@@ -16,12 +16,9 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{
-    abs_linear_integral, dot_t, far_field, pick, sel, speed_integral, Group, Isa, Lane, GROUP, K,
-    KL, M, V,
-};
+use super::{field_block, integrals_block, pick, Group, Isa, Lane, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
-use crate::kernel::{lanes_take, link_term, speed_moments, Link, Params, CROSS_TRUSTED, FAR_TERMS};
+use crate::kernel::{link_term, speed_moments, Link, Params};
 use crate::real::{atan2_lanes, ln1p_lanes, Dual3};
 
 /// N lanes of [`Dual3`]: values and the three partials.
@@ -38,14 +35,6 @@ impl<const N: usize> D<N> {
         D {
             v: V::s(x),
             g: [V::s(0.0); 3],
-        }
-    }
-    /// A lane value with a gradient common to all lanes.
-    #[inline(always)]
-    fn seed(v: V<N>, g: [f64; 3]) -> D<N> {
-        D {
-            v,
-            g: [V::s(g[0]), V::s(g[1]), V::s(g[2])],
         }
     }
     /// Lane `i`: the `Dual3` it holds.
@@ -271,274 +260,23 @@ impl<const N: usize> Lane<N> for D<N> {
     fn recip(self) -> D<N> {
         D::recip(self)
     }
-}
-
-/// What the near field's closed forms need of the point, per lane.
-struct NearPoint<const N: usize> {
-    s0: D<N>,
-    s1: D<N>,
-    rho0: D<N>,
-    rho1: D<N>,
-    h: D<N>,
-    h2: D<N>,
-    pot: D<N>,
-    alpha: D<N>,
-    beta_re: D<N>,
-    n: [D<N>; 3],
-    foot_inside: M<N>,
-}
-
-/// (I2, I3) by the closed forms (`kernel::link_integrals`).
-#[inline(always)]
-fn near_field<const N: usize>(k: &KL<N>, q: &NearPoint<N>) -> (D<N>, D<N>) {
-    let NearPoint {
-        s0,
-        s1,
-        rho0,
-        rho1,
-        h,
-        h2,
-        pot,
-        alpha,
-        beta_re,
-        ref n,
-        foot_inside,
-    } = *q;
-    let len = k.len;
-    // I3
-    let n_om = dot_t(n, &k.omega_vec);
-    let beta = n_om - s0 * k.gam - k.u_va;
-    let sum_l = (s0 + s1) * len;
-    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-    let inv_rho3 = dsel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-        / dsel(
-            foot_inside,
-            rho0 * rho1 * h2,
-            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-        );
-    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
-    let inv_h = h.recip();
-    // I2 (the vanishing-speed form only where the link turns, Ω > 0)
-    let mut abs_lin = M::none();
-    let mut sv = D::c(0.0);
-    if k.any_turning {
-        sv = dsel(k.turning, -beta_re * k.inv_omega, sv);
-        let dist2 = h.v * h.v + sv.v * sv.v;
-        abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr));
+    #[inline(always)]
+    fn abs(self) -> D<N> {
+        D::abs(self)
     }
-    let mut li2 = D::c(0.0);
-    if !abs_lin.all() {
-        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+    #[inline(always)]
+    fn max0(self) -> D<N> {
+        D::max0(self)
     }
-    if abs_lin.any() {
-        li2 = dsel(
-            abs_lin,
-            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
-            li2,
-        );
+    #[inline(always)]
+    fn seeded(v: V<N>, g: [V<N>; 3]) -> D<N> {
+        D { v, g }
     }
-    (li2 * k.inv_len, i3)
-}
-
-/// The integrals (I1, I2, I3) and their gradients in N lanes, and the lanes
-/// to redo in scalar (those of the value path). `k` holds one link in every
-/// lane (a block of points `r`) or one link per lane (`r` one point in every
-/// lane); `far`: the lanes in the link's far field by the kernel's test (for
-/// a block of points every lane is on the same side, `Group::split`, and
-/// one closed form is evaluated, without masks: ≈ 2 % on 20,000 × 7).
-/// `moments` gives the links' speed moments, asked for only if a lane is far.
-#[inline(always)]
-fn integrals_block<const N: usize>(
-    k: &KL<N>,
-    r: &[V<N>; 3],
-    far: M<N>,
-    moments: impl FnOnce() -> [V<N>; FAR_TERMS + 1],
-) -> ([D<N>; 3], M<N>) {
-    let len = k.len;
-    let zero = V::s(0.0);
-    // --- geometry (kernel::geometry) ---
-    // A plain difference, as in the value lanes (`simd::field_block`).
-    let dv = [r[0] - k.ra[0], r[1] - k.ra[1], r[2] - k.ra[2]];
-    let d1v = [r[0] - k.rb[0], r[1] - k.rb[1], r[2] - k.rb[2]];
-    let e = &k.e;
-    let c = [
-        dv[1] * e[2] - dv[2] * e[1],
-        dv[2] * e[0] - dv[0] * e[2],
-        dv[0] * e[1] - dv[1] * e[0],
-    ];
-    let dd = dot_t(&dv, &dv);
-    let cc = dot_t(&c, &c);
-    let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
-    let il2 = k.inv_l2;
-    let nvec = [
-        (c[2] * e[1] - c[1] * e[2]) * il2,
-        (c[0] * e[2] - c[2] * e[0]) * il2,
-        (c[1] * e[0] - c[0] * e[1]) * il2,
-    ];
-    let hv = cc.sqrt() * k.inv_len;
-    let hpos = hv.gt(zero);
-    let hg = [
-        sel(hpos, nvec[0] / hv, zero),
-        sel(hpos, nvec[1] / hv, zero),
-        sel(hpos, nvec[2] / hv, zero),
-    ];
-    let rho0v = dd.sqrt();
-    let rho1v = dot_t(&d1v, &d1v).sqrt();
-    let p0 = rho0v.gt(zero);
-    let p1 = rho1v.gt(zero);
-    let g0 = [
-        sel(p0, dv[0] / rho0v, zero),
-        sel(p0, dv[1] / rho0v, zero),
-        sel(p0, dv[2] / rho0v, zero),
-    ];
-    let g1 = [
-        sel(p1, d1v[0] / rho1v, zero),
-        sel(p1, d1v[1] / rho1v, zero),
-        sel(p1, d1v[2] / rho1v, zero),
-    ];
-    let t0 = dot_t(&dv, e) * il2;
-    let vf = [
-        t0 * k.wv[0] + k.va[0],
-        t0 * k.wv[1] + k.va[1],
-        t0 * k.wv[2] + k.va[2],
-    ];
-    let vf_ok = dot_t(&vf, &vf).sqrt().ge(k.speed_thr);
-    let u = &k.u;
-    let om_vec = &k.omega_vec;
-    let n_om_v = dot_t(&nvec, om_vec);
-    let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
-    let alpha_g = [
-        vf[0] - uvf * u[0] + n_om_v * u[0],
-        vf[1] - uvf * u[1] + n_om_v * u[1],
-        vf[2] - uvf * u[2] + n_om_v * u[2],
-    ];
-    let omg = k.sk.om;
-    let alpha = D {
-        v: dot_t(&nvec, &vf),
-        g: alpha_g,
-    };
-    let beta_re = D {
-        v: dot_t(&vf, &k.w_hat),
-        g: [omg * u[0], omg * u[1], omg * u[2]],
-    };
-    let mu = [-u[0], -u[1], -u[2]];
-    let s0 = D {
-        v: -dot_t(&dv, u),
-        g: mu,
-    };
-    let s1 = D {
-        v: -dot_t(&d1v, u),
-        g: mu,
-    };
-    let h = D { v: hv, g: hg };
-    let rho0 = D { v: rho0v, g: g0 };
-    let rho1 = D { v: rho1v, g: g1 };
-    let proj = |i: usize| {
-        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
-        g[i] = g[i] + 1.0;
-        g
-    };
-    let n = [
-        D {
-            v: nvec[0],
-            g: proj(0),
-        },
-        D {
-            v: nvec[1],
-            g: proj(1),
-        },
-        D {
-            v: nvec[2],
-            g: proj(2),
-        },
-    ];
-    // --- link_integrals ---
-    let foot_inside = s0.v.le_(zero).and(s1.v.ge(zero));
-    let singular = rho0v
-        .eq_(zero)
-        .or(rho1v.eq_(zero))
-        .or(hv.eq_(zero).and(foot_inside));
-    let mut redo = cross_ok
-        .and(vf_ok)
-        .and(lanes_take(rho0v, k.near_floor))
-        .not()
-        .or(singular);
-    let h2 = h * h;
-    // kernel::point_potential
-    let d0 = rho0 + s0.abs();
-    let d1 = rho1 + s1.abs();
-    let mx = (s0.max0() + (-s1).max0()) * 2.0;
-    let d01 = d0 * d1;
-    let pot = (d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
-    let i1 = pot * k.inv_len;
-    // (No closures for the two closed forms: a closure is compiled without
-    // the caller's target features and, this large, not inlined: 3× slower.)
-    let (i2, i3) = if k.all_at_rest {
-        (D::c(0.0), D::c(0.0))
-    } else {
-        let far_part = if far.any() {
-            let dc = [
-                D::seed(r[0] - k.mid[0], [1.0, 0.0, 0.0]),
-                D::seed(r[1] - k.mid[1], [0.0, 1.0, 0.0]),
-                D::seed(r[2] - k.mid[2], [0.0, 0.0, 1.0]),
-            ];
-            Some(far_field(k, &dc, &moments()))
-        } else {
-            None
-        };
-        let near_part = if far.all() {
-            None
-        } else {
-            let pts = NearPoint {
-                s0,
-                s1,
-                rho0,
-                rho1,
-                h,
-                h2,
-                pot,
-                alpha,
-                beta_re,
-                n,
-                foot_inside,
-            };
-            Some(near_field(k, &pts))
-        };
-        match (far_part, near_part) {
-            (Some(f), None) => f,
-            (None, Some(n)) => n,
-            (Some((f2, f3)), Some((n2, n3))) => (dsel(far, f2, n2), dsel(far, f3, n3)),
-            (None, None) => unreachable!("a lane is far or near"),
-        }
-    };
-    let (i2, i3) = if k.any_at_rest {
-        (
-            dsel(k.at_rest, D::c(0.0), i2),
-            dsel(k.at_rest, D::c(0.0), i3),
-        )
-    } else {
-        (i2, i3)
-    };
-    redo = redo.or(i1.v.eq_(V::s(f64::INFINITY))).or(k.scalar);
-    ([i1, i2, i3], redo)
-}
-
-/// One link's contribution and its gradient for N points (see
-/// [`integrals_block`]), and the lanes to redo in scalar (those of the value
-/// path, and any non-finite lane).
-#[inline(always)]
-fn link_block<const N: usize>(
-    k: &KL<N>,
-    p: &Params,
-    r: &[V<N>; 3],
-    far: M<N>,
-    moments: impl FnOnce() -> [V<N>; FAR_TERMS + 1],
-) -> (D<N>, M<N>) {
-    let ([i1, i2, i3], redo) = integrals_block(k, r, far, moments);
-    let val = (i1 * p.k1 + i2 * (p.k2 * p.gamma) + i3 * p.k2) * k.w;
-    // As `simd::kept`, and every partial finite.
-    let kept = val.finite().and(val.v.ge(V::s(0.0)));
-    (val, redo.or(kept.not()))
+    /// As `simd::kept`, and every partial finite.
+    #[inline(always)]
+    fn kept(self) -> M<N> {
+        self.finite().and(self.v.ge(V::s(0.0)))
+    }
 }
 
 /// Adds one link's `Dual3` contribution to a point's sums as
@@ -616,12 +354,18 @@ fn gradient_lanes<const N: usize>(
             }
             g.split(k);
             let kl = KL::<N>::gather(std::slice::from_ref(k));
-            let moments = || {
+            let moments = |_| {
                 let mu = link.moments.get_or_init(|| speed_moments(link));
                 mu.map(V::s)
             };
             for (blk, far) in g.blocks::<N>() {
-                let (d, redo) = link_block(&kl, p, &g.lanes::<N>(blk), M::splat(far), moments);
+                let (d, redo) = field_block::<N, D<N>>(
+                    &kl,
+                    p,
+                    &g.lanes::<N>(blk),
+                    Some(M::splat(far)),
+                    Some(moments),
+                );
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     if redo.0[l] != 0 {
@@ -678,12 +422,9 @@ fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Du
     let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
     for (blk, o) in ks.chunks(N).zip(out.chunks_mut(N)) {
         let k = KL::<N>::gather(blk);
-        let dc = [rl[0] - k.mid[0], rl[1] - k.mid[1], rl[2] - k.mid[2]];
-        // `Group::split`'s test, lane by lane.
-        let far = dot_t(&dc, &dc).ge(k.far2).and(k.at_rest.not());
         // The moments of the far lanes' links only (each computed once per
         // link, on first need, as the kernel does).
-        let moments = || {
+        let moments = |far: M<N>| {
             std::array::from_fn(|t| {
                 V(std::array::from_fn(|l| match blk.get(l) {
                     Some(kl) if far.0[l] != 0 => {
@@ -693,7 +434,7 @@ fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Du
                 }))
             })
         };
-        let (i, redo) = integrals_block(&k, &rl, far, moments);
+        let (i, redo) = integrals_block::<N, D<N>>(&k, &rl, None, Some(moments));
         let ok = redo
             .not()
             .and(i[0].finite())
