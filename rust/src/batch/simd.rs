@@ -987,6 +987,13 @@ struct KL<const N: usize> {
     vm: [V<N>; 3],
     c1k: V<N>,
     c2: V<N>,
+    kinds: Kinds<N>,
+}
+
+/// Which of the lanes' links are at rest, turn, or are the scalar kernel's,
+/// and whether all or any are: tested once for the links, not once per
+/// block of points against them.
+struct Kinds<const N: usize> {
     at_rest: M<N>,
     /// Ω > 0: the vanishing-speed form of I2 may apply.
     turning: M<N>,
@@ -995,13 +1002,25 @@ struct KL<const N: usize> {
     /// source), of zero weight, or with speeds out of range (as
     /// `Link::in_lanes`).
     scalar: M<N>,
-    /// Whether all or any lanes are at rest, turn, or are the scalar
-    /// kernel's: tested once for the links, not once per block of points
-    /// against them.
     all_at_rest: bool,
     any_at_rest: bool,
     any_turning: bool,
     any_scalar: bool,
+}
+
+impl<const N: usize> Kinds<N> {
+    #[inline(always)]
+    fn new(at_rest: M<N>, turning: M<N>, scalar: M<N>) -> Kinds<N> {
+        Kinds {
+            all_at_rest: at_rest.all(),
+            any_at_rest: at_rest.any(),
+            any_turning: turning.any(),
+            any_scalar: scalar.any(),
+            at_rest,
+            turning,
+            scalar,
+        }
+    }
 }
 
 impl<const N: usize> KL<N> {
@@ -1069,13 +1088,7 @@ impl<const N: usize> KL<N> {
             c1k: dot_t(&s.e, &vm),
             c2: -dot_t(&s.e, &wv),
             vm,
-            all_at_rest: at_rest.all(),
-            any_at_rest: at_rest.any(),
-            any_turning: turning.any(),
-            any_scalar: scalar.any(),
-            at_rest,
-            turning,
-            scalar,
+            kinds: Kinds::new(at_rest, turning, scalar),
         }
     }
 }
@@ -1145,13 +1158,7 @@ impl<const N: usize> KL<N> {
             vm: v3!(vm),
             c1k: v!(c1k),
             c2: v!(c2),
-            all_at_rest: at_rest.all(),
-            any_at_rest: at_rest.any(),
-            any_turning: turning.any(),
-            any_scalar: scalar.any(),
-            at_rest,
-            turning,
-            scalar,
+            kinds: Kinds::new(at_rest, turning, scalar),
         }
     }
 }
@@ -1206,10 +1213,11 @@ fn near_field<const N: usize, T: Lane<N>>(k: &KL<N>, q: &NearPoint<N, T>, near: 
     // I2 (the vanishing-speed form only where the link turns, Ω > 0)
     let mut abs_lin = M::none();
     let mut sv = T::c(0.0);
-    if k.any_turning {
-        sv = T::sel(k.turning, -beta_re * k.inv_omega, sv);
+    if k.kinds.any_turning {
+        let turning = k.kinds.turning;
+        sv = T::sel(turning, -beta_re * k.inv_omega, sv);
         let dist2 = h2.val() + sv.val() * sv.val();
-        abs_lin = k.turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
+        abs_lin = turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
     }
     let general = near.and(abs_lin.not());
     let mut li2 = T::c(0.0);
@@ -1334,8 +1342,8 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         .and(lanes_take(rho0v, k.near_floor))
         .not()
         .or(singular);
-    if k.any_scalar {
-        redo = redo.or(k.scalar);
+    if k.kinds.any_scalar {
+        redo = redo.or(k.kinds.scalar);
     }
     let h2 = h * h;
     // kernel::point_potential
@@ -1347,14 +1355,14 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     let i1 = pot * k.inv_len;
     // (No closures for the two closed forms: a closure is compiled without
     // the caller's target features and, this large, not inlined: 3× slower.)
-    let (i2, i3) = if k.all_at_rest {
+    let (i2, i3) = if k.kinds.all_at_rest {
         (T::c(0.0), T::c(0.0))
     } else {
         let dcv = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
         let far = far.unwrap_or_else(|| {
             let far = dot_t(&dcv, &dcv).ge(k.far2);
-            if k.any_at_rest {
-                far.and(k.at_rest.not())
+            if k.kinds.any_at_rest {
+                far.and(k.kinds.at_rest.not())
             } else {
                 far
             }
@@ -1397,10 +1405,10 @@ fn integrals_block<const N: usize, T: Lane<N>>(
             // Every lane far and left to the scalar kernel.
             (None, None) => (T::c(0.0), T::c(0.0)),
         };
-        if k.any_at_rest {
+        if k.kinds.any_at_rest {
             (
-                T::sel(k.at_rest, T::c(0.0), i2),
-                T::sel(k.at_rest, T::c(0.0), i3),
+                T::sel(k.kinds.at_rest, T::c(0.0), i2),
+                T::sel(k.kinds.at_rest, T::c(0.0), i3),
             )
         } else {
             (i2, i3)
