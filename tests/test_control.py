@@ -88,6 +88,25 @@ def test_task_space_identities_1e_10(loaded, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_last_acceleration_is_abas_to_rounding(loaded, name):
+    """q̈ = M⁻¹(T − b − g) from the step's Cholesky factor of M: Pinocchio's ABA
+    at (q, q̇, T) within the forward error of a backward-stable solve,
+    nv·cond(M)·eps relative (measured: at most 0.1 cond(M)·eps)."""
+    robot = loaded[name]
+    ctrl = DangerFieldController(robot, k_F=1.0)
+    data = robot.model.createData()
+    eps = np.finfo(float).eps
+    for i, (q, dq) in enumerate(states(robot, 20, seed=3)):
+        obstacles = obstacles_near(robot, q, 2, seed=i)
+        tau = ctrl.torque(q, dq, obstacles)
+        assert np.any(ctrl.last_tau_subtask != 0.0)  # the danger subtask acts
+        want = pin.aba(robot.model, data, q, dq, tau)
+        M = pin.crba(robot.model, data, q)
+        bound = robot.nv * np.linalg.cond(M) * eps * np.abs(want).max()
+        assert np.abs(ctrl.last_acceleration - want).max() <= bound
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_dJdq_matches_finite_differences(loaded, name):
     robot = loaded[name]
     ctrl = DangerFieldController(robot)

@@ -415,20 +415,26 @@ def test_run_demo(runs, tmp_path, monkeypatch, capsys):
 # errors
 
 
+# A stiff gain without damping diverges under the 1 ms semi-implicit Euler step
+# once the arm moves: "crossing" drives it along its stroke from the start. (An
+# arm holding its posture in "line" starts at an exact equilibrium, T = b + g,
+# where q̈ is exactly zero and a stiff gain has nothing to amplify.)
+
+
 def test_diverging_simulation_names_the_step():
     with pytest.raises(SimulationDivergedError, match=r"at step \d+ \(t = \d\.\d{3} s\)") as info:
-        simulate("line", "puma560", duration=1.0, params={"kp": 1e9, "kd": 0.0})
+        simulate("crossing", "puma560", duration=1.0, params={"kp": 1e9, "kd": 0.0})
     err = info.value
     assert isinstance(err, ValueError)
     assert 0 < err.step <= 1000 and err.time == pytest.approx(err.step * 1e-3)
 
 
 def test_cli_reports_divergence_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    bad = scenarios.parameters(robots.load("puma560"), "line")
+    bad = scenarios.parameters(robots.load("puma560"), "crossing")
     bad["controller"].update(kp=1e9, kd=0.0)
-    monkeypatch.setitem(scenarios.PARAMETERS["puma560"], "line", bad)
+    monkeypatch.setitem(scenarios.PARAMETERS["puma560"], "crossing", bad)
     out = tmp_path / "never"
-    rc = cli.main(["simulate", "line", "--out", str(out), "--duration", "1", "--no-progress"])
+    rc = cli.main(["simulate", "crossing", "--out", str(out), "--duration", "1", "--no-progress"])
     assert rc == 2
     err = capsys.readouterr().err
     assert err.startswith("dangerfield simulate: error:") and "step" in err
@@ -537,6 +543,26 @@ def test_sigint_is_held_while_a_set_is_swapped_in(runs, tmp_path, monkeypatch):
     assert sent
     assert json.loads((out / "summary.json").read_text())["scenario"] == "crossing"
     assert (out / "timeseries_paper.csv").exists()
+
+
+@pytest.mark.parametrize("scenario", scenarios.SCENARIOS)
+def test_every_step_follows_abas_forward_dynamics(runs, scenario):
+    """The loop's q̈ (the controller's, from its own factor of M) is what
+    Pinocchio's ABA gives at each recorded (q, q̇, T): q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ to
+    rounding, in every run (measured: at most 1.5e-16 relative)."""
+    import pinocchio as pin
+
+    res = runs[("panda", scenario)]
+    model = robots.load("panda").model
+    data = model.createData()
+    dt = res.t[1] - res.t[0]
+    for run in res.runs.values():
+        for k in np.linspace(0, len(res.t) - 2, 40).astype(int):
+            ddq = pin.aba(model, data, run.q[k], run.dq[k], run.tau[k])
+            got = run.dq[k + 1]
+            want = run.dq[k] + dt * ddq
+            assert np.abs(got - want).max() <= 1e-13 * (1.0 + np.abs(want).max())
+            assert np.array_equal(run.q[k + 1], run.q[k] + dt * run.dq[k + 1])
 
 
 def test_the_integrator_adds_exactly_where_pinocchio_does():

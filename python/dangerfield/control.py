@@ -499,7 +499,7 @@ class DangerFieldController:
         self._out = (
             np.zeros(n), np.zeros(n), np.zeros(n),
             np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0, 0, 0, 0, 0, 0]),
-            np.zeros((0, 17)), np.zeros((0, L, 3)),
+            np.zeros((0, 17)), np.zeros((0, L, 3)), np.zeros(n),
         )  # fmt: skip
 
     @property
@@ -604,6 +604,12 @@ class DangerFieldController:
         doc="Obstacle to the link capsules, (N,); ≤ 0: contact.",
     )
     last_closest = property(lambda self: self._out[5], doc="Closest link points, (N, L, 3).")
+    last_acceleration = property(
+        lambda self: self._out[6],
+        doc="q̈ = M⁻¹(T − b − g) at the last call's (q, q̇) and torque T, (n,): the joint "
+        "acceleration T gives the model (Pinocchio's ``aba``, to rounding), from the "
+        "step's own factor of M.",
+    )
 
     # ------------------------------------------------------------------ inputs
 

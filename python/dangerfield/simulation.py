@@ -7,9 +7,16 @@ files and figures.
 
 Integration
 -----------
-Forward dynamics by Pinocchio's ABA (``pin.aba``) with a fixed step ``dt``
-(1 ms) and semi-implicit (symplectic) Euler: ``q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ``,
+Forward dynamics q̈ = M⁻¹(T − b − g), with a fixed step ``dt`` (1 ms) and
+semi-implicit (symplectic) Euler: ``q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ``,
 ``qₖ₊₁ = qₖ ⊕ dt q̇ₖ₊₁`` (``pin.integrate``; a plain sum where nq = nv).
+q̈ is the controller's
+:attr:`~dangerfield.DangerFieldController.last_acceleration`: M (Pinocchio's
+``crba``) and b + g (``nonLinearEffects``) at the step's (q, q̇) are the ones
+the torque was computed from, solved with the step's own Cholesky factor of
+M. That is what Pinocchio's ABA (``pin.aba``) returns at (q, q̇, T), to
+rounding (``tests/test_simulation.py`` compares them); the call to ``aba`` it
+saves took about a tenth of a simulated step (README, Speed).
 The torque is held over the step (zero-order hold, as a 1 kHz digital
 controller would). The controller is
 called through its public :meth:`~dangerfield.DangerFieldController.torque`
@@ -244,15 +251,14 @@ def _run(
     dt: float,
     bar=None,
 ) -> Run:
-    """One run: controller in the loop, ABA, semi-implicit Euler."""
+    """One run: controller in the loop, q̈ = M⁻¹(T − b − g), semi-implicit Euler."""
     controller = DangerFieldController(robot, dt=dt, trajectory=trajectory, **controller_kw)
     model = robot.model
-    data = model.createData()
     K = len(t) - 1
     N = len(steps[0])
     q, dq = q0.copy(), np.zeros(robot.nv)
     torque = controller.torque
-    aba, integrate = pin.aba, _integrator(model)
+    integrate = _integrator(model)
     qs, dqs, taus, states, tables = [], [], [], [], []
     step_every = 100
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
@@ -281,7 +287,7 @@ def _run(
             tables.append(controller.last_table)
             if k == K:
                 break
-            dq = dq + dt * aba(model, data, q, dq, tau)
+            dq = dq + dt * controller.last_acceleration
             q = integrate(q, dq * dt)
             if bar is not None and (k + 1) % step_every == 0:
                 bar.update(step_every)

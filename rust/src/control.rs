@@ -136,6 +136,10 @@ pub struct Step {
     pub tau: Vec<f64>,
     pub tau_subtask: Vec<f64>,
     pub tau_task: Vec<f64>,
+    /// q̈ = M⁻¹(T − b − g): the joint acceleration the torque gives the
+    /// model at (q, q̇), from the step's own factor of M (what Pinocchio's
+    /// `aba` computes at q, q̇, T, to rounding).
+    pub acceleration: Vec<f64>,
     pub m: f64,
     pub m_raw: f64,
     pub s: f64,
@@ -529,12 +533,15 @@ impl Controller {
             .zip(jt_times(&y_task))
             .map(|((a, b), c)| a - b + c)
             .collect();
+        let mut acceleration: Vec<f64> = tau.iter().zip(dyn_.nle).map(|(t, b)| t - b).collect();
+        solve_cholesky(&self.chol, nv, &mut acceleration);
         self.state.m = Some(m);
         self.state.s = s;
         Ok(Step {
             tau,
             tau_subtask: sub.torque.clone(),
             tau_task,
+            acceleration,
             m,
             m_raw,
             s,

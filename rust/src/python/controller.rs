@@ -267,6 +267,7 @@ type StepArrays<'py> = (
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
 );
 
 /// The controller's state and arithmetic (see rust/src/control.rs). It may
@@ -515,6 +516,7 @@ impl PyController {
                 PyArray1::from_slice(py, &state),
                 PyArray2::from_array(py, &table),
                 PyArray3::from_array(py, &closest),
+                PyArray1::from_slice(py, &step.acceleration),
             ))
         })
     }
