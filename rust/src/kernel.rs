@@ -14,11 +14,13 @@
 //! Every function is generic over [`Real`]: with `f64` it gives values, with
 //! [`Dual3`] the exact gradient with respect to r.
 
+use std::ops::Mul;
 use std::sync::OnceLock;
 
 use crate::dd;
 use crate::real::{
-    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Real,
+    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Num,
+    Real,
 };
 
 /// Points farther than this many link lengths from the link's midpoint use
@@ -973,28 +975,65 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
 #[inline(always)]
 fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
     let mu = link.moments.get_or_init(|| speed_moments(link));
+    let vm = mid(&link.va, &link.vb);
+    let wv = sub(&link.vb, &link.va);
+    let far = FarLink {
+        e: link.e,
+        vm,
+        wv,
+        c1k: dot(&link.e, &vm),
+        c2: -dot(&link.e, &wv),
+        len: link.len,
+    };
+    far_series(dc, &far, mu)
+}
+
+/// What the far-field series needs of a link, for one link (`C = f64`) or
+/// one link per lane (`C = V<N>`): its direction e, the mean velocity vm and
+/// the velocity difference wv = v_b − v_a of its ends, e·vm, −e·wv, and L.
+pub(crate) struct FarLink<C> {
+    pub(crate) e: [C; 3],
+    pub(crate) vm: [C; 3],
+    pub(crate) wv: [C; 3],
+    pub(crate) c1k: C,
+    pub(crate) c2: C,
+    pub(crate) len: C,
+}
+
+/// The series of [`far_field`] at `dc` (the point relative to the link's
+/// midpoint) with the link's speed moments `mu`, (I2, I3): one source for
+/// the scalar kernel and the lanes (`simd::far_field`), over [`Num`].
+#[inline(always)]
+pub(crate) fn far_series<C, T>(dc: &[T; 3], k: &FarLink<C>, mu: &[C; FAR_TERMS + 1]) -> (T, T)
+where
+    C: Copy + Mul<Output = C> + Mul<f64, Output = C>,
+    T: Num<C>,
+{
+    // (A function, not a closure: in the lanes a closure is compiled
+    // without the caller's target features.)
+    #[inline(always)]
+    fn dot_c<C: Copy, T: Num<C>>(a: &[T; 3], b: &[C; 3]) -> T {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
     let inv = rho2.recip();
-    let p1 = dot_t(dc, &link.e) * inv * (-2.0);
-    let p2 = inv * (link.len * link.len);
-    let vm = mid(&link.va, &link.vb);
-    let w = sub(&link.vb, &link.va);
-    let c0 = dot_t(dc, &vm);
-    let c1 = dot_t(dc, &w) - dot(&link.e, &vm);
-    let c2 = -dot(&link.e, &w);
+    let p1 = dot_c(dc, &k.e) * inv * (-2.0);
+    let p2 = inv * (k.len * k.len);
+    let c0 = dot_c(dc, &k.vm);
+    let c1 = dot_c(dc, &k.wv) - k.c1k;
     // y_{k+1} = [(−α − k) p1 y_k + (−2α − k + 1) p2 y_{k−1}]/(k + 1) for (1+p)^(−α).
-    let (mut a_prev, mut a) = (T::cst(0.0), T::cst(1.0));
-    let (mut b_prev, mut b) = (T::cst(0.0), T::cst(1.0));
-    let mut s2 = T::cst(0.0);
-    let mut s3 = T::cst(0.0);
-    for k in 0..=FAR_TERMS {
-        s2 = s2 + a * mu[k];
-        s3 = s3 + b * (c0 * TAU_MOMENT[k] + c1 * TAU_MOMENT[k + 1] + c2 * TAU_MOMENT[k + 2]);
+    let (mut a_prev, mut a) = (T::c(0.0), T::c(1.0));
+    let (mut b_prev, mut b) = (T::c(0.0), T::c(1.0));
+    let mut s2 = T::c(0.0);
+    let mut s3 = T::c(0.0);
+    for i in 0..=FAR_TERMS {
+        s2 = s2 + a * mu[i];
+        s3 = s3 + b * (c0 * TAU_MOMENT[i] + c1 * TAU_MOMENT[i + 1] + k.c2 * TAU_MOMENT[i + 2]);
         // α = 1: (−1 − k)/(k + 1) = −1. The constant factors are applied to
         // p1, p2 off the dependency chain through a and b.
         let a_next = -(a * p1 + a_prev * p2);
-        let b_next = b * (p1 * FAR_B1[k]) + b_prev * (p2 * FAR_B2[k]);
+        let b_next = b * (p1 * FAR_B1[i]) + b_prev * (p2 * FAR_B2[i]);
         a_prev = a;
         a = a_next;
         b_prev = b;
@@ -1005,8 +1044,8 @@ fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
 
 /// (−3/2 − k)/(k + 1) and (−2 − k)/(k + 1): the coefficients of the series'
 /// recurrence for α = 3/2.
-pub(crate) const FAR_B1: [f64; FAR_TERMS + 1] = far_coefficients(-1.5);
-pub(crate) const FAR_B2: [f64; FAR_TERMS + 1] = far_coefficients(-2.0);
+const FAR_B1: [f64; FAR_TERMS + 1] = far_coefficients(-1.5);
+const FAR_B2: [f64; FAR_TERMS + 1] = far_coefficients(-2.0);
 
 const fn far_coefficients(c: f64) -> [f64; FAR_TERMS + 1] {
     let mut m = [0.0; FAR_TERMS + 1];
@@ -1030,7 +1069,7 @@ const INV_INT: [f64; 66] = {
 };
 
 /// ∫_{−½}^{½} τ^n dτ.
-pub(crate) const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
+const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
 const TAU_MOMENT_LONG: [f64; 64 + FAR_TERMS + 1] = tau_moments();
 
 const fn tau_moments<const N: usize>() -> [f64; N] {

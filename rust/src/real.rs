@@ -49,6 +49,46 @@ pub trait Real:
     }
 }
 
+/// A number with constants of type `C`: the scalar kernel's [`Real`]s
+/// (`f64`, [`Dual3`]) over `f64` constants, the lanes' numbers
+/// (`simd::Lane`: `V<N>`, `grad::D<N>`) over a constant per lane (`V<N>`).
+/// A closed form written over it is one source for the scalar kernel and
+/// the lanes (`kernel::far_series`); each operation is, lane by lane, the
+/// scalar one, so the lanes keep the kernel's bits.
+pub(crate) trait Num<C>:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<C, Output = Self>
+    + Sub<C, Output = Self>
+    + Mul<C, Output = Self>
+    + Mul<f64, Output = Self>
+{
+    /// A constant.
+    fn c(x: f64) -> Self;
+    fn sqrt(self) -> Self;
+    /// 1 / self.
+    fn recip(self) -> Self;
+}
+
+impl<T: Real> Num<f64> for T {
+    #[inline(always)]
+    fn c(x: f64) -> T {
+        T::cst(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> T {
+        Real::sqrt(self)
+    }
+    #[inline(always)]
+    fn recip(self) -> T {
+        Real::recip(self)
+    }
+}
+
 impl Real for f64 {
     #[inline(always)]
     fn cst(v: f64) -> Self {

@@ -29,13 +29,13 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    lanes_take, link_field, setup, speed_as_written, speed_moments, Link, Params, ATAN_SERIES,
-    CROSS_TRUSTED, FAR_B1, FAR_B2, FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX,
-    LANE_MIN_LEN, LANE_NEAR, TAU_MOMENT,
+    far_series, lanes_take, link_field, setup, speed_as_written, speed_moments, FarLink, Link,
+    Params, ATAN_SERIES, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE,
+    LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
-    SIGN_BIT,
+    Num, SIGN_BIT,
 };
 
 /// The one instruction-set dispatch of the lanes: calls the lane function
@@ -352,32 +352,18 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// once over it; each of its operations is, lane by lane, the one the
 /// scalar kernel runs on `f64` or on `Dual3`, so either gives the kernel's
 /// bits. Masks and branches read the values (`val`).
-pub(crate) trait Lane<const N: usize>:
-    Copy
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + Add<V<N>, Output = Self>
-    + Sub<V<N>, Output = Self>
-    + Mul<V<N>, Output = Self>
-    + Mul<f64, Output = Self>
-{
-    /// A constant (`Real::cst`).
-    fn c(x: f64) -> Self;
+/// Its arithmetic, constants (`c`), `sqrt` and `recip` are those of
+/// `real::Num` over a constant per lane.
+pub(crate) trait Lane<const N: usize>: Num<V<N>> {
     /// A constant that differs by lane (a link constant of a block of links).
     fn cv(v: V<N>) -> Self;
     /// The values.
     fn val(self) -> V<N>;
     /// `a` where `m`, else `b`.
     fn sel(m: M<N>, a: Self, b: Self) -> Self;
-    fn sqrt(self) -> Self;
     fn ln_1p(self) -> Self;
     /// atan2(self, x).
     fn atan2(self, x: Self) -> Self;
-    /// `Real::recip`: 1 / self.
-    fn recip(self) -> Self;
     /// `Real::abs`.
     fn abs(self) -> Self;
     /// `Real::max0`.
@@ -390,11 +376,22 @@ pub(crate) trait Lane<const N: usize>:
     fn kept(self) -> M<N>;
 }
 
-impl<const N: usize> Lane<N> for V<N> {
+impl<const N: usize> Num<V<N>> for V<N> {
     #[inline(always)]
     fn c(x: f64) -> V<N> {
         V::s(x)
     }
+    #[inline(always)]
+    fn sqrt(self) -> V<N> {
+        V::sqrt(self)
+    }
+    #[inline(always)]
+    fn recip(self) -> V<N> {
+        V::s(1.0) / self
+    }
+}
+
+impl<const N: usize> Lane<N> for V<N> {
     #[inline(always)]
     fn cv(v: V<N>) -> V<N> {
         v
@@ -408,20 +405,12 @@ impl<const N: usize> Lane<N> for V<N> {
         sel(m, a, b)
     }
     #[inline(always)]
-    fn sqrt(self) -> V<N> {
-        V::sqrt(self)
-    }
-    #[inline(always)]
     fn ln_1p(self) -> V<N> {
         ln1p_lanes(self)
     }
     #[inline(always)]
     fn atan2(self, x: V<N>) -> V<N> {
         atan2_lanes(self, x)
-    }
-    #[inline(always)]
-    fn recip(self) -> V<N> {
-        V::s(1.0) / self
     }
     #[inline(always)]
     fn abs(self) -> V<N> {
@@ -759,36 +748,24 @@ fn abs_linear_integral<const N: usize, T: Lane<N>>(
     T::sel(before, pa, T::sel(after, -pa, pa - pb))
 }
 
-/// `kernel::far_field`: (I2, I3) by the series about the links' midpoints,
-/// with `mu` their speed moments.
+/// `kernel::far_field`: (I2, I3) by the series about the links' midpoints
+/// (`kernel::far_series`, the kernel's own source), with `mu` their speed
+/// moments.
 #[inline(always)]
 fn far_field<const N: usize, T: Lane<N>>(
     k: &KL<N>,
     dc: &[T; 3],
     mu: &[V<N>; FAR_TERMS + 1],
 ) -> (T, T) {
-    let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
-    let rho = rho2.sqrt();
-    let inv = rho2.recip();
-    let p1 = dot_t(dc, &k.e) * inv * (-2.0);
-    let p2 = inv * (k.len * k.len);
-    let c0 = dot_t(dc, &k.vm);
-    let c1 = dot_t(dc, &k.wv) - k.c1k;
-    let (mut a_prev, mut a) = (T::c(0.0), T::c(1.0));
-    let (mut b_prev, mut b) = (T::c(0.0), T::c(1.0));
-    let mut s2 = T::c(0.0);
-    let mut s3 = T::c(0.0);
-    for kk in 0..=FAR_TERMS {
-        s2 = s2 + a * mu[kk];
-        s3 = s3 + b * (c0 * TAU_MOMENT[kk] + c1 * TAU_MOMENT[kk + 1] + k.c2 * TAU_MOMENT[kk + 2]);
-        let a_next = -(a * p1 + a_prev * p2);
-        let b_next = b * (p1 * FAR_B1[kk]) + b_prev * (p2 * FAR_B2[kk]);
-        a_prev = a;
-        a = a_next;
-        b_prev = b;
-        b = b_next;
-    }
-    (s2 * inv, s3 * inv / rho)
+    let far = FarLink {
+        e: k.e,
+        vm: k.vm,
+        wv: k.wv,
+        c1k: k.c1k,
+        c2: k.c2,
+        len: k.len,
+    };
+    far_series(dc, &far, mu)
 }
 
 /// A group of points in structure-of-arrays form (one array per coordinate,

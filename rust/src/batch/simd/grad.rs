@@ -19,7 +19,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use super::{field_block, integrals_block, pick, Group, Isa, Lane, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{link_term, speed_moments, Link, Params};
-use crate::real::{atan2_lanes, ln1p_lanes, Dual3};
+use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Num};
 
 /// N lanes of [`Dual3`]: values and the three partials.
 #[derive(Clone, Copy)]
@@ -227,11 +227,22 @@ impl<const N: usize> Div<f64> for D<N> {
     }
 }
 
-impl<const N: usize> Lane<N> for D<N> {
+impl<const N: usize> Num<V<N>> for D<N> {
     #[inline(always)]
     fn c(x: f64) -> D<N> {
         D::c(x)
     }
+    #[inline(always)]
+    fn sqrt(self) -> D<N> {
+        D::sqrt(self)
+    }
+    #[inline(always)]
+    fn recip(self) -> D<N> {
+        D::recip(self)
+    }
+}
+
+impl<const N: usize> Lane<N> for D<N> {
     #[inline(always)]
     fn cv(v: V<N>) -> D<N> {
         D::cv(v)
@@ -245,20 +256,12 @@ impl<const N: usize> Lane<N> for D<N> {
         dsel(m, a, b)
     }
     #[inline(always)]
-    fn sqrt(self) -> D<N> {
-        D::sqrt(self)
-    }
-    #[inline(always)]
     fn ln_1p(self) -> D<N> {
         D::ln_1p(self)
     }
     #[inline(always)]
     fn atan2(self, x: D<N>) -> D<N> {
         D::atan2(self, x)
-    }
-    #[inline(always)]
-    fn recip(self) -> D<N> {
-        D::recip(self)
     }
     #[inline(always)]
     fn abs(self) -> D<N> {
