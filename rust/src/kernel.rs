@@ -1004,7 +1004,7 @@ pub(crate) struct FarLink<C> {
 /// midpoint) with the link's speed moments `mu`, (I2, I3): one source for
 /// the scalar kernel and the lanes (`simd::far_field`), over [`Num`].
 #[inline(always)]
-pub(crate) fn far_series<C, T>(dc: &[T; 3], k: &FarLink<C>, mu: &[C; FAR_TERMS + 1]) -> (T, T)
+pub(crate) fn far_series<C, T>(dc: &[T; 3], link: &FarLink<C>, mu: &[C; FAR_TERMS + 1]) -> (T, T)
 where
     C: Copy + Mul<Output = C> + Mul<f64, Output = C>,
     T: Num<C>,
@@ -1018,22 +1018,22 @@ where
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
     let inv = rho2.recip();
-    let p1 = dot_c(dc, &k.e) * inv * (-2.0);
-    let p2 = inv * (k.len * k.len);
-    let c0 = dot_c(dc, &k.vm);
-    let c1 = dot_c(dc, &k.wv) - k.c1k;
+    let p1 = dot_c(dc, &link.e) * inv * (-2.0);
+    let p2 = inv * (link.len * link.len);
+    let c0 = dot_c(dc, &link.vm);
+    let c1 = dot_c(dc, &link.wv) - link.c1k;
     // y_{k+1} = [(−α − k) p1 y_k + (−2α − k + 1) p2 y_{k−1}]/(k + 1) for (1+p)^(−α).
     let (mut a_prev, mut a) = (T::c(0.0), T::c(1.0));
     let (mut b_prev, mut b) = (T::c(0.0), T::c(1.0));
     let mut s2 = T::c(0.0);
     let mut s3 = T::c(0.0);
-    for i in 0..=FAR_TERMS {
-        s2 = s2 + a * mu[i];
-        s3 = s3 + b * (c0 * TAU_MOMENT[i] + c1 * TAU_MOMENT[i + 1] + k.c2 * TAU_MOMENT[i + 2]);
+    for k in 0..=FAR_TERMS {
+        s2 = s2 + a * mu[k];
+        s3 = s3 + b * (c0 * TAU_MOMENT[k] + c1 * TAU_MOMENT[k + 1] + link.c2 * TAU_MOMENT[k + 2]);
         // α = 1: (−1 − k)/(k + 1) = −1. The constant factors are applied to
         // p1, p2 off the dependency chain through a and b.
         let a_next = -(a * p1 + a_prev * p2);
-        let b_next = b * (p1 * FAR_B1[i]) + b_prev * (p2 * FAR_B2[i]);
+        let b_next = b * (p1 * FAR_B1[k]) + b_prev * (p2 * FAR_B2[k]);
         a_prev = a;
         a = a_next;
         b_prev = b;
