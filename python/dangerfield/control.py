@@ -143,7 +143,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Union
+from typing import NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import pinocchio as pin
@@ -154,7 +154,7 @@ from . import robots as _robots
 from .obstacles import Obstacles, as_obstacles
 from .trajectory import Trajectory
 
-__all__ = ["DangerFieldController", "STATE", "SWITCHES", "TABLE", "TaskModel"]
+__all__ = ["DangerFieldController", "Rollout", "STATE", "SWITCHES", "TABLE", "TaskModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -186,6 +186,23 @@ TABLE = {
     "static": 9, "kinetic": 10, "danger": 11, "distance": 12, "nearest": 13,
     "kinetic_obstacle": 14, "kinetic_nominal": 15, "evaluations": 16,
 }  # fmt: skip
+
+
+class Rollout(NamedTuple):
+    """Closed-loop samples (:meth:`DangerFieldController.rollout`): per
+    sample ``q`` (S, nq), ``dq`` (S, nv), ``tau`` (S, nv), ``state`` (S, 11)
+    and ``table`` (S, N, 17) (columns :data:`STATE` and :data:`TABLE`); the
+    state after the last sample, ``q_next`` and ``dq_next``; and ``stopped``,
+    None or (sample, whether the state was finite, the controller's message)."""
+
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    state: NDArray[np.float64]
+    table: NDArray[np.float64]
+    q_next: NDArray[np.float64]
+    dq_next: NDArray[np.float64]
+    stopped: Optional[Tuple[int, bool, str]]
 
 
 @dataclass(frozen=True)
@@ -742,6 +759,68 @@ class DangerFieldController:
         )
         self._out = out
         return out[0]
+
+    def rollout(self, q: ArrayLike, dq: ArrayLike, obstacles: ArrayLike) -> Rollout:
+        """Closed-loop samples of the controller on the robot's own dynamics.
+
+        One sample per entry of ``obstacles``, each a control period ``dt``
+        (the constructor's): at (q, q̇) the step :meth:`torque` would take
+        (with M and b + g from ``rust/src/dynamics.rs``, which equal
+        Pinocchio's ``crba`` and ``nonLinearEffects`` to rounding, instead of
+        Pinocchio's calls), then semi-implicit Euler with the step's
+        q̈ = M⁻¹(T − b − g): ``q̇ += dt q̈``, ``q += dt q̇``. The whole loop
+        runs in Rust (``rust/src/simulation.rs``), calling back into Python
+        only for the trajectory's samples. The controller's state (clock,
+        filter, speed scale, worst points) carries on from call to call, so
+        a run may be cut into pieces; the ``last_*`` attributes keep
+        describing the last :meth:`torque` call.
+
+        Parameters
+        ----------
+        q : (nq,) array_like
+            Configuration at the first sample (rad).
+        dq : (nv,) array_like
+            Joint velocity at the first sample (rad/s).
+        obstacles : (S, N, 13) array_like
+            The obstacles' rows (:attr:`dangerfield.Obstacles.rows`) at each
+            sample.
+
+        Returns
+        -------
+        Rollout
+            ``q``, ``dq``, ``tau`` (S', n), ``state`` (S', 11) and ``table``
+            (S', N, 17) per sample recorded (as :attr:`last_state` and
+            :attr:`last_table`), the state after the last (``q_next``,
+            ``dq_next``), and ``stopped``: None, or (sample, finite,
+            message) where the loop stopped early (S' = sample) because
+            the state stopped being finite or the controller failed.
+
+        Raises
+        ------
+        ValueError
+            A model with a joint ``rust/src/dynamics.rs`` does not cover
+            (:meth:`dangerfield.Robot.rigid_bodies` is None), no control
+            period, or a bad shape or value in the inputs (named).
+        """
+        bodies = self.robot.rigid_bodies()
+        if bodies is None:
+            raise ValueError(
+                f"rollout needs a model of revolute and prismatic joints only; "
+                f"{self.robot.name!r} has others (simulate it with torque() and Pinocchio)"
+            )
+        if self.dt is None:
+            raise ValueError("rollout needs the control period: give dt= to the constructor")
+        q = _check_shape(q, "q", self.nq)
+        dq = _check_shape(dq, "dq", self.nv)
+        rows = Obstacles.series(obstacles)
+        arr = np.stack([o.rows for o in rows]) if rows else np.zeros((0, 0, 13))
+        th = self._thresholds
+        if isinstance(th, np.ndarray) and arr.shape[1] != th.shape[0]:
+            raise ValueError(
+                f"obstacles must number {th.shape[0]} (one per threshold), got {arr.shape[1]}"
+            )
+        path = None if self.trajectory is None else self.trajectory.sample
+        return Rollout(*self._core.simulate(bodies, q, dq, arr, path, float(self.dt), self.q_rest))
 
     @property
     def last_status(self) -> str:

@@ -109,6 +109,19 @@ _FIXED_ORIGIN_JOINTS = (
     "JointModelUniversal",
 )
 
+# One-axis joints with a motion subspace constant in the joint frame: the
+# joints rust/src/dynamics.rs models (Robot.rigid_bodies).
+_ONE_AXIS_JOINTS = (
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelPX",
+    "JointModelPY",
+    "JointModelPZ",
+    "JointModelPrismaticUnaligned",
+)
+
 
 # --------------------------------------------------------------------------
 # argument checking
@@ -272,6 +285,7 @@ class Robot:
         # Workspace.
         n_points = len(kept)
         self._pos = np.zeros((n_points, 3))
+        self._rigid_bodies = False  # not built yet (rigid_bodies)
         self._vel = np.zeros((n_points, 3))
         self._origins = np.zeros((self.n_segments, 3))
         self._jv = np.zeros((self.n_segments, 3, self.nv))
@@ -388,6 +402,55 @@ class Robot:
             depths,
             np.array(self._point_local, dtype=float).reshape(-1, 3),
         )
+
+    def rigid_bodies(self) -> Optional["_core.RigidBodies"]:
+        """The model's rigid bodies for the Rust core's dynamics, or None.
+
+        ``rust/src/dynamics.rs`` computes what Pinocchio's ``crba`` (with the
+        armature) and ``nonLinearEffects`` do for a tree of revolute and
+        prismatic joints (about or along any axis), so that a simulation can
+        run its whole loop in Rust (:mod:`dangerfield.simulation`). None for
+        a model with any other joint (continuous, spherical, free flyer, …):
+        such a model is simulated with Pinocchio's calls instead. Built once
+        and cached.
+        """
+        if self._rigid_bodies is not False:
+            return self._rigid_bodies
+        model = self.model
+        kinds, axes, placements, indices, masses, coms, inertias, armature = ([] for _ in range(8))
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            name = jm.shortname()
+            if jm.nq != 1 or jm.nv != 1 or name not in _ONE_AXIS_JOINTS:
+                self._rigid_bodies = None
+                return None
+            jd = jm.createData()
+            jm.calc(jd, pin.neutral(model))
+            S = np.asarray(jd.S).reshape(6)
+            prismatic = name.startswith("JointModelP")
+            kinds.append(1 if prismatic else 0)
+            axes.append(S[:3] if prismatic else S[3:])
+            M = model.jointPlacements[j]
+            placements.append(np.concatenate([np.asarray(M.rotation).ravel(), M.translation]))
+            indices.append(int(jm.idx_v))
+            inertia = model.inertias[j]
+            masses.append(inertia.mass)
+            coms.append(np.asarray(inertia.lever))
+            inertias.append(np.asarray(inertia.inertia).ravel())
+            armature.append(model.armature[jm.idx_v])
+        self._rigid_bodies = _core.RigidBodies(
+            [int(model.parents[j]) - 1 for j in range(1, model.njoints)],
+            kinds,
+            np.array(axes, dtype=float).reshape(-1, 3),
+            np.array(placements, dtype=float).reshape(-1, 12),
+            indices,
+            np.array(masses, dtype=float),
+            np.array(coms, dtype=float).reshape(-1, 3),
+            np.array(inertias, dtype=float).reshape(-1, 9),
+            np.array(armature, dtype=float),
+            np.array(model.gravity.linear, dtype=float),
+        )
+        return self._rigid_bodies
 
     def _fill_positions(self) -> None:
         """Chain points into ``_pos`` from ``data.oMi`` (kinematics already run)."""

@@ -240,27 +240,15 @@ def _integrator(model: pin.Model):
     return lambda q, v: pin.integrate(model, q, v)
 
 
-def _run(
-    name: str,
-    robot: "_robots.Robot",
-    controller_kw: Dict[str, Any],
-    trajectory,
-    q0: _F,
-    t: _F,
-    steps: list,
-    dt: float,
-    bar=None,
-) -> Run:
-    """One run: controller in the loop, q̈ = M⁻¹(T − b − g), semi-implicit Euler."""
-    controller = DangerFieldController(robot, dt=dt, trajectory=trajectory, **controller_kw)
-    model = robot.model
+def _pinocchio_loop(controller, q0, t, steps, dt, bar, step_every, fail):
+    """The loop with Pinocchio's dynamics: :meth:`~DangerFieldController.torque`
+    each step (crba, nonLinearEffects), q̈ from the controller, integration
+    here. Returns q, q̇, τ, state and table rows, one per sample."""
     K = len(t) - 1
-    N = len(steps[0])
-    q, dq = q0.copy(), np.zeros(robot.nv)
+    q, dq = q0.copy(), np.zeros(controller.nv)
     torque = controller.torque
-    integrate = _integrator(model)
+    integrate = _integrator(controller.model)
     qs, dqs, taus, states, tables = [], [], [], [], []
-    step_every = 100
     with np.errstate(all="ignore"):  # divergence is detected below, not by warnings
         for k in range(K + 1):
             try:
@@ -268,17 +256,7 @@ def _run(
                 # caught here, by the controller's own check of q and dq)
                 tau = torque(q, dq, steps[k])
             except ValueError as exc:
-                finite = math.isfinite(q.sum()) and math.isfinite(dq.sum())
-                what = (
-                    f"the state is not finite (the gains are too high for dt = {dt:g} s?)"
-                    if not finite
-                    else f"the controller failed: {exc}"
-                )
-                raise SimulationDivergedError(
-                    f"{name}: the simulation diverged at step {k} (t = {t[k]:.3f} s): {what}",
-                    k,
-                    float(t[k]),
-                ) from None
+                fail(k, math.isfinite(q.sum()) and math.isfinite(dq.sum()), str(exc))
             # References to the fresh arrays each call returns, stacked at the end.
             qs.append(q)
             dqs.append(dq)
@@ -293,8 +271,74 @@ def _run(
                 bar.update(step_every)
     if bar is not None:
         bar.update(K - (K // step_every) * step_every)
-    state = np.array(states)  # (K+1, 11)
-    table = np.array(tables).reshape(K + 1, N, -1)  # (K+1, N, 17)
+    N = len(steps[0])
+    return (
+        np.array(qs),
+        np.array(dqs),
+        np.array(taus),
+        np.array(states),
+        np.array(tables).reshape(K + 1, N, -1),
+    )
+
+
+def _rust_loop(controller, q0, rows, bar, step_every, fail):
+    """The loop in Rust (:meth:`~DangerFieldController.rollout`), in pieces of
+    ``step_every`` samples for the progress bar."""
+    q, dq = q0.copy(), np.zeros(controller.nv)
+    pieces = []
+    for start in range(0, rows.shape[0], step_every):
+        part = controller.rollout(q, dq, rows[start : start + step_every])
+        pieces.append(part)
+        if part.stopped is not None:
+            k, finite, message = part.stopped
+            fail(start + k, finite, message)
+        q, dq = part.q_next, part.dq_next
+        if bar is not None:
+            bar.update(len(part.q) - (start == 0))
+    return tuple(np.concatenate([getattr(p, f) for p in pieces]) for f in _ROLLOUT_FIELDS)
+
+
+_ROLLOUT_FIELDS = ("q", "dq", "tau", "state", "table")
+
+#: ``dynamics=`` of :func:`simulate`.
+DYNAMICS = ("rust", "pinocchio")
+
+
+def _run(
+    name: str,
+    robot: "_robots.Robot",
+    controller_kw: Dict[str, Any],
+    trajectory,
+    q0: _F,
+    t: _F,
+    rows: _F,
+    dt: float,
+    dynamics: str,
+    bar=None,
+) -> Run:
+    """One run: controller in the loop, q̈ = M⁻¹(T − b − g), semi-implicit Euler."""
+    controller = DangerFieldController(robot, dt=dt, trajectory=trajectory, **controller_kw)
+
+    def fail(k: int, finite: bool, message: str):
+        what = (
+            f"the state is not finite (the gains are too high for dt = {dt:g} s?)"
+            if not finite
+            else f"the controller failed: {message}"
+        )
+        raise SimulationDivergedError(
+            f"{name}: the simulation diverged at step {k} (t = {t[k]:.3f} s): {what}",
+            k,
+            float(t[k]),
+        ) from None
+
+    step_every = 100
+    if dynamics == "rust":
+        q, dq, tau, state, table = _rust_loop(controller, q0, rows, bar, step_every, fail)
+    else:
+        steps = Obstacles.series(rows)
+        q, dq, tau, state, table = _pinocchio_loop(
+            controller, q0, t, steps, dt, bar, step_every, fail
+        )
     S, T = _control.STATE, _control.TABLE
     # The clock at which each step sampled the trajectory: the one before it.
     clock = np.concatenate([[0.0], state[:-1, S["clock"]]])
@@ -302,9 +346,9 @@ def _run(
     return Run(
         name=name,
         controller=dict(controller_kw),
-        q=np.array(qs),
-        dq=np.array(dqs),
-        tau=np.array(taus),
+        q=q,
+        dq=dq,
+        tau=tau,
         ee=state[:, S["x"]].copy(),
         x_desired=state[:, S["x_desired"]].copy(),
         m=state[:, S["m"]].copy(),
@@ -328,6 +372,7 @@ def simulate(
     progress: bool = False,
     params: Optional[Dict[str, Any]] = None,
     runs: Optional[tuple] = None,
+    dynamics: Optional[str] = None,
 ) -> SimulationResult:
     """Run a scenario: each of its runs (controllers) on the same robot and obstacles.
 
@@ -348,6 +393,15 @@ def simulate(
     runs : tuple of str, optional
         A subset of the scenario's runs (default all; ``"baseline"`` is
         always included).
+    dynamics : {"rust", "pinocchio"}, optional
+        Where M and b + g come from: ``"rust"`` runs the whole loop in the
+        Rust core (:meth:`~dangerfield.DangerFieldController.rollout`, its
+        own rigid-body dynamics); ``"pinocchio"`` calls
+        :meth:`~dangerfield.DangerFieldController.torque` each step, with
+        Pinocchio's ``crba`` and ``nonLinearEffects``. The two agree to
+        rounding. Default: ``"rust"`` where the model allows it
+        (:meth:`dangerfield.Robot.rigid_bodies`: revolute and prismatic
+        joints only), else ``"pinocchio"``.
 
     Raises
     ------
@@ -370,6 +424,15 @@ def simulate(
     p = _scenarios.merge(_scenarios.parameters(robot, scenario), params)
     controllers = _scenarios.run_controllers(scenario, p)
     names = tuple(controllers) if runs is None else tuple(runs)
+    if dynamics is None:
+        dynamics = "rust" if robot.rigid_bodies() is not None else "pinocchio"
+    elif dynamics not in DYNAMICS:
+        raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
+    elif dynamics == "rust" and robot.rigid_bodies() is None:
+        raise ValueError(
+            f"dynamics='rust' needs a model of revolute and prismatic joints only; "
+            f"{robot.name!r} has others"
+        )
     unknown = [r for r in names if r not in controllers]
     if unknown:
         raise ValueError(f"unknown run(s) {unknown} for {scenario!r}; known: {tuple(controllers)}")
@@ -379,7 +442,6 @@ def simulate(
     K = int(round(duration / dt))
     t = np.arange(K + 1) * dt
     rows = _scenarios.obstacle_rows(p["obstacle"], t)
-    steps = Obstacles.series(rows)
     trajectory = _scenarios.task_trajectory(p["task"])
     q0 = p.get("q0")
     q0 = np.array(robot.q_home if q0 is None else _robots._vector(q0, "q0", robot.nq), dtype=float)
@@ -396,7 +458,7 @@ def simulate(
         )
     try:
         out = {
-            name: _run(name, robot, controllers[name], trajectory, q0, t, steps, dt, bar)
+            name: _run(name, robot, controllers[name], trajectory, q0, t, rows, dt, dynamics, bar)
             for name in names
         }
     finally:

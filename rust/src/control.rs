@@ -151,6 +151,53 @@ pub struct Step {
     pub subtask: Subtask,
 }
 
+/// The entries of [`Step::state_row`] and of each row of [`Step::table_rows`].
+pub const STATE_COLUMNS: usize = 11;
+pub const TABLE_COLUMNS: usize = 17;
+
+impl Step {
+    /// [m, m_raw, s, s*, clock, x (3), x_desired (3)]: the step's scalars in
+    /// the layout python/dangerfield/control.py names (`STATE`).
+    pub fn state_row(&self) -> [f64; STATE_COLUMNS] {
+        let (x, xd) = (self.x, self.x_desired);
+        [
+            self.m,
+            self.m_raw,
+            self.s,
+            self.s_target,
+            self.clock,
+            x[0],
+            x[1],
+            x[2],
+            xd[0],
+            xd[1],
+            xd[2],
+        ]
+    }
+
+    /// Per obstacle, appended to `out`: [worst point (3), velocity
+    /// subtracted (3), danger vector (3), static, kinetic, danger, distance,
+    /// nearest link, K_o, K₁, field evaluations of the worst point's search]
+    /// (python/dangerfield/control.py's `TABLE`).
+    pub fn table_rows(&self, out: &mut Vec<f64>) {
+        for d in &self.subtask.dangers {
+            out.extend_from_slice(&d.point);
+            out.extend_from_slice(&d.velocity);
+            out.extend_from_slice(&d.danger_vector);
+            out.extend_from_slice(&[
+                d.static_part,
+                d.kinetic_part,
+                d.value,
+                d.distance,
+                d.nearest_link as f64,
+                d.kinetic_obstacle,
+                d.kinetic_nominal,
+                d.evaluations as f64,
+            ]);
+        }
+    }
+}
+
 /// The danger-field controller (see the module docs).
 pub struct Controller {
     pub settings: Settings,

@@ -9,11 +9,13 @@ pub mod batch;
 pub mod chain;
 pub mod control;
 pub mod dd;
+pub mod dynamics;
 pub mod geometry;
 pub mod kernel;
 pub mod kinematics;
 pub mod obstacle;
 pub mod real;
+pub mod simulation;
 pub mod states;
 
 #[cfg(feature = "python")]

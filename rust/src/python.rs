@@ -1295,6 +1295,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(chain_subtask, m)?)?;
     m.add_class::<controller::PyController>()?;
     m.add_class::<controller::PyChainKinematics>()?;
+    m.add_class::<controller::PyRigidBodies>()?;
     m.add_function(wrap_pyfunction!(panic_for_tests, m)?)?;
     add_state_functions(m)?;
     Ok(())

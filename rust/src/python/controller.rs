@@ -3,13 +3,18 @@
 //! [`PyController::step`] once per control period with what Pinocchio has
 //! just computed.
 
+use nalgebra::{Matrix3, Vector3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::{check_copy, check_params, guarded, obstacle_rows, shape_repr, value_error};
-use crate::control::{self, Controller, Dynamics, Settings, SpeedScaling, Switch, Target};
+use crate::control::{
+    self, Controller, Dynamics, Settings, SpeedScaling, Switch, Target, TABLE_COLUMNS,
+};
+use crate::dynamics::{self, Body, RigidBodies};
 use crate::kinematics::{self, Joint, PathJoint};
+use crate::simulation::{self, Plant, Record, Stop};
 
 /// A read-only view without numpy's borrow tracking, which costs more than
 /// a step's small arrays: every view is copied at once (see
@@ -255,6 +260,122 @@ impl PyChainKinematics {
     }
 }
 
+/// M (n, n) and b + g (n,).
+type MassBias<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// A robot's rigid bodies for its dynamics (rust/src/dynamics.rs): what
+/// ``Robot.rigid_bodies_description()`` returns.
+#[pyclass(name = "RigidBodies", module = "dangerfield._core", frozen)]
+pub struct PyRigidBodies {
+    inner: RigidBodies,
+}
+
+#[pymethods]
+impl PyRigidBodies {
+    /// Per joint (parents first): its parent (-1: the base), its motion (0
+    /// revolute, 1 prismatic), its axis (n, 3), its placement in the parent's
+    /// frame (n, 12: rotation row-major, then translation), its entry in q,
+    /// its body's mass, centre of mass (n, 3) and rotational inertia about it
+    /// (n, 9), and its armature; then the gravity vector.
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        parents: Vec<i64>,
+        kinds: Vec<u8>,
+        axes: Bound<'_, PyArray2<f64>>,
+        placements: Bound<'_, PyArray2<f64>>,
+        indices: Vec<usize>,
+        masses: Bound<'_, PyArray1<f64>>,
+        coms: Bound<'_, PyArray2<f64>>,
+        inertias: Bound<'_, PyArray2<f64>>,
+        armature: Bound<'_, PyArray1<f64>>,
+        gravity: Bound<'_, PyArray1<f64>>,
+    ) -> PyResult<Self> {
+        guarded("RigidBodies", || {
+            let n = parents.len();
+            if kinds.len() != n || indices.len() != n {
+                return value_error(format!("kinds and indices must have {n} entries"));
+            }
+            let axes = matrix(&axes, n, 3, "axes")?;
+            let placements = matrix(&placements, n, 12, "placements")?;
+            let masses = vector(&masses, n, "masses")?;
+            let coms = matrix(&coms, n, 3, "coms")?;
+            let inertias = matrix(&inertias, n, 9, "inertias")?;
+            let armature = vector(&armature, n, "armature")?;
+            let gravity = vec3(&gravity, "gravity")?;
+            let v3 = |a: &[f64]| Vector3::new(a[0], a[1], a[2]);
+            let mut bodies = Vec::with_capacity(n);
+            for i in 0..n {
+                let axis = v3(&axes[3 * i..]);
+                let motion = match kinds[i] {
+                    0 => dynamics::Motion::Revolute(axis),
+                    1 => dynamics::Motion::Prismatic(axis),
+                    k => return value_error(format!("unknown joint motion {k} (0 or 1)")),
+                };
+                let p = &placements[12 * i..12 * i + 12];
+                let parent = match parents[i] {
+                    -1 => None,
+                    k if k >= 0 => Some(k as usize),
+                    k => return value_error(format!("parent {k} of joint {i} is not an index")),
+                };
+                bodies.push(Body {
+                    parent,
+                    rotation: Matrix3::from_row_slice(&p[..9]),
+                    translation: v3(&p[9..]),
+                    motion,
+                    index: indices[i],
+                    mass: masses[i],
+                    com: v3(&coms[3 * i..]),
+                    inertia: Matrix3::from_row_slice(&inertias[9 * i..9 * i + 9]),
+                    armature: armature[i],
+                });
+            }
+            let inner = RigidBodies {
+                bodies,
+                gravity: v3(&gravity),
+            };
+            inner.check(n).map_err(PyValueError::new_err)?;
+            Ok(PyRigidBodies { inner })
+        })
+    }
+
+    /// M(q) (n, n) and b + g at (q, q̇) (n,): Pinocchio's ``crba`` and
+    /// ``nonLinearEffects``.
+    fn mass_and_bias<'py>(
+        &self,
+        py: Python<'py>,
+        q: Bound<'py, PyArray1<f64>>,
+        dq: Bound<'py, PyArray1<f64>>,
+    ) -> PyResult<MassBias<'py>> {
+        guarded("RigidBodies.mass_and_bias", || {
+            let n = self.inner.bodies.len();
+            let q = vector(&q, n, "q")?;
+            let dq = vector(&dq, n, "dq")?;
+            let (mut mass, mut bias) = (vec![0.0; n * n], vec![0.0; n]);
+            let mut ws = dynamics::Workspace::default();
+            self.inner
+                .mass_and_bias(&q, &dq, &mut mass, &mut bias, &mut ws);
+            let mass = numpy::ndarray::Array2::from_shape_vec((n, n), mass)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            Ok((mass.into_pyarray(py), bias.into_pyarray(py)))
+        })
+    }
+}
+
+/// A piece of a run (see [`PyController::simulate`]): q, q̇, τ, the state
+/// rows, the obstacle tables, the state after it, and where it stopped
+/// early: (sample, whether the state was finite, the controller's message).
+type RunArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Option<(usize, bool, String)>,
+);
+
 /// (τ (nv,), T_subtask (nv,), T_task (nv,), state (11,) = [m, m_raw, s, s*,
 /// clock, x (3), x_desired (3)], obstacles (N, 17) = [worst point (3),
 /// velocity subtracted (3), danger vector (3), static, kinetic, danger,
@@ -471,37 +592,12 @@ impl PyController {
                 .map_err(|e| PyValueError::new_err(e.0))?;
             let n = obs.len();
             let l = self.inner.robot.link_radii.len();
-            let state = vec![
-                step.m,
-                step.m_raw,
-                step.s,
-                step.s_target,
-                step.clock,
-                step.x[0],
-                step.x[1],
-                step.x[2],
-                step.x_desired[0],
-                step.x_desired[1],
-                step.x_desired[2],
-            ];
-            let mut table = Vec::with_capacity(n * 17);
-            for d in &step.subtask.dangers {
-                table.extend_from_slice(&d.point);
-                table.extend_from_slice(&d.velocity);
-                table.extend_from_slice(&d.danger_vector);
-                table.extend_from_slice(&[
-                    d.static_part,
-                    d.kinetic_part,
-                    d.value,
-                    d.distance,
-                    d.nearest_link as f64,
-                    d.kinetic_obstacle,
-                    d.kinetic_nominal,
-                    d.evaluations as f64,
-                ]);
-            }
+            let state = step.state_row();
+            let mut table = Vec::with_capacity(n * TABLE_COLUMNS);
+            step.table_rows(&mut table);
             let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
-            let table = numpy::ndarray::Array2::from_shape_vec((n, 17), table).map_err(shape)?;
+            let table =
+                numpy::ndarray::Array2::from_shape_vec((n, TABLE_COLUMNS), table).map_err(shape)?;
             let closest = numpy::ndarray::Array3::from_shape_vec(
                 (n, l, 3),
                 step.subtask.closest.iter().flatten().copied().collect(),
@@ -517,6 +613,95 @@ impl PyController {
                 PyArray2::from_array(py, &table),
                 PyArray3::from_array(py, &closest),
                 PyArray1::from_slice(py, &step.acceleration),
+            ))
+        })
+    }
+
+    /// Samples of a simulation from (q, q̇), one per entry of ``obstacles``
+    /// (S, N, 13), with the dynamics of ``bodies`` (rust/src/simulation.rs);
+    /// ``path``: the trajectory's ``sample`` (called with the controller's
+    /// clock, returning nine floats), or None to hold the point.
+    #[pyo3(signature = (bodies, q, dq, obstacles, path, dt, q_rest))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate<'py>(
+        &mut self,
+        py: Python<'py>,
+        bodies: &PyRigidBodies,
+        q: Bound<'py, PyArray1<f64>>,
+        dq: Bound<'py, PyArray1<f64>>,
+        obstacles: Bound<'py, PyArray3<f64>>,
+        path: Option<Py<PyAny>>,
+        dt: f64,
+        q_rest: Bound<'py, PyArray1<f64>>,
+    ) -> PyResult<RunArrays<'py>> {
+        guarded("Controller.simulate", || {
+            let (nq, nv) = (self.inner.robot.nq, self.inner.robot.nv);
+            if nq != nv || bodies.inner.bodies.len() != nv {
+                return value_error(format!(
+                    "bodies must have one joint per velocity entry ({nv}), got {} (nq = {nq})",
+                    bodies.inner.bodies.len()
+                ));
+            }
+            if !(dt > 0.0 && dt.is_finite()) {
+                return value_error(format!("dt must be a finite number > 0, got {dt:?}"));
+            }
+            let mut qv = vector(&q, nq, "q")?;
+            let mut dqv = vector(&dq, nv, "dq")?;
+            let q_rest = vector(&q_rest, nq, "q_rest")?;
+            // SAFETY: as for `view1`.
+            let rows = unsafe { obstacles.as_array() };
+            let steps = rows
+                .outer_iter()
+                .map(|r| obstacle_rows(r))
+                .collect::<PyResult<Vec<_>>>()?;
+            let n = rows.shape()[1];
+            let plant = Plant {
+                bodies: &bodies.inner,
+                q_rest: &q_rest,
+                dt,
+            };
+            let sample = |clock: f64| -> PyResult<Option<Target>> {
+                let Some(f) = &path else { return Ok(None) };
+                let s: [f64; 9] = Python::attach(|py| f.call1(py, (clock,))?.extract(py))?;
+                path_sample(&s).map(Some)
+            };
+            let mut record = Record::default();
+            let inner = &mut self.inner;
+            // Without the GIL but for the trajectory's calls.
+            let stop = py.detach(|| {
+                simulation::run(
+                    inner,
+                    &plant,
+                    &mut qv,
+                    &mut dqv,
+                    &steps,
+                    sample,
+                    &mut record,
+                )
+            })?;
+            let stop = stop.map(|s| match s {
+                Stop::NotFinite { sample } => (sample, false, String::new()),
+                Stop::Controller { sample, error } => (sample, true, error.0),
+            });
+            let k = record.len();
+            let shape = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+            let rows2 = |v: Vec<f64>, c: usize| -> PyResult<Bound<'py, PyArray2<f64>>> {
+                Ok(numpy::ndarray::Array2::from_shape_vec((k, c), v)
+                    .map_err(shape)?
+                    .into_pyarray(py))
+            };
+            let table = numpy::ndarray::Array3::from_shape_vec((k, n, TABLE_COLUMNS), record.table)
+                .map_err(shape)?
+                .into_pyarray(py);
+            Ok((
+                rows2(record.q, nq)?,
+                rows2(record.dq, nv)?,
+                rows2(record.tau, nv)?,
+                rows2(record.state, control::STATE_COLUMNS)?,
+                table,
+                qv.into_pyarray(py),
+                dqv.into_pyarray(py),
+                stop,
             ))
         })
     }
