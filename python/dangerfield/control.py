@@ -812,8 +812,7 @@ class DangerFieldController:
             raise ValueError("rollout needs the control period: give dt= to the constructor")
         q = _check_shape(q, "q", self.nq)
         dq = _check_shape(dq, "dq", self.nv)
-        rows = Obstacles.series(obstacles)
-        arr = np.stack([o.rows for o in rows]) if rows else np.zeros((0, 0, 13))
+        arr = Obstacles.check_series(obstacles)
         th = self._thresholds
         if isinstance(th, np.ndarray) and arr.shape[1] != th.shape[0]:
             raise ValueError(

@@ -179,14 +179,10 @@ class Obstacles:
         """Obstacles from (N, 13) rows ``[a, va, b, vb, radius]`` (:attr:`rows`)."""
         return cls.series(np.asarray(rows, dtype=float)[None])[0]
 
-    @classmethod
-    def series(cls, rows: ArrayLike) -> list:
-        """One :class:`Obstacles` per step from rows (K, N, 13), checked at once.
-
-        For simulations and planners, which know the obstacles at every step
-        beforehand: the checks run over the whole series in one pass, and each
-        step's object is made without repeating them.
-        """
+    @staticmethod
+    def check_series(rows: ArrayLike) -> NDArray[np.float64]:
+        """Rows (K, N, 13) checked as :meth:`series` checks them, as one
+        read-only C-contiguous float64 array."""
         arr = _field._as_float_array(rows, "rows")
         if arr.ndim != 3 or arr.shape[2] != 13:
             raise ValueError(f"rows must have shape (K, N, 13), got {arr.shape}")
@@ -198,6 +194,17 @@ class Obstacles:
             raise ValueError("rows: a point or sphere (a == b) must have va == vb")
         arr = np.array(arr, dtype=np.float64, order="C")
         arr.setflags(write=False)
+        return arr
+
+    @classmethod
+    def series(cls, rows: ArrayLike) -> list:
+        """One :class:`Obstacles` per step from rows (K, N, 13), checked at once.
+
+        For simulations and planners, which know the obstacles at every step
+        beforehand: the checks run over the whole series in one pass, and each
+        step's object is made without repeating them.
+        """
+        arr = cls.check_series(rows)
         out = []
         new, set_rows = object.__new__, object.__setattr__
         for step in arr:

@@ -414,42 +414,8 @@ class Robot:
         such a model is simulated with Pinocchio's calls instead. Built once
         and cached.
         """
-        if self._rigid_bodies is not False:
-            return self._rigid_bodies
-        model = self.model
-        kinds, axes, placements, indices, masses, coms, inertias, armature = ([] for _ in range(8))
-        for j in range(1, model.njoints):
-            jm = model.joints[j]
-            name = jm.shortname()
-            if jm.nq != 1 or jm.nv != 1 or name not in _ONE_AXIS_JOINTS:
-                self._rigid_bodies = None
-                return None
-            jd = jm.createData()
-            jm.calc(jd, pin.neutral(model))
-            S = np.asarray(jd.S).reshape(6)
-            prismatic = name.startswith("JointModelP")
-            kinds.append(1 if prismatic else 0)
-            axes.append(S[:3] if prismatic else S[3:])
-            M = model.jointPlacements[j]
-            placements.append(np.concatenate([np.asarray(M.rotation).ravel(), M.translation]))
-            indices.append(int(jm.idx_v))
-            inertia = model.inertias[j]
-            masses.append(inertia.mass)
-            coms.append(np.asarray(inertia.lever))
-            inertias.append(np.asarray(inertia.inertia).ravel())
-            armature.append(model.armature[jm.idx_v])
-        self._rigid_bodies = _core.RigidBodies(
-            [int(model.parents[j]) - 1 for j in range(1, model.njoints)],
-            kinds,
-            np.array(axes, dtype=float).reshape(-1, 3),
-            np.array(placements, dtype=float).reshape(-1, 12),
-            indices,
-            np.array(masses, dtype=float),
-            np.array(coms, dtype=float).reshape(-1, 3),
-            np.array(inertias, dtype=float).reshape(-1, 9),
-            np.array(armature, dtype=float),
-            np.array(model.gravity.linear, dtype=float),
-        )
+        if self._rigid_bodies is False:
+            self._rigid_bodies = _rigid_bodies(self.model)
         return self._rigid_bodies
 
     def _fill_positions(self) -> None:
@@ -690,6 +656,42 @@ class Robot:
         return _field.danger_vector(
             points, *self.segments(q, dq), k1=k1, k2=k2, gamma=gamma, weighting=weighting
         )
+
+
+def _rigid_bodies(model: pin.Model) -> Optional["_core.RigidBodies"]:
+    """:meth:`Robot.rigid_bodies` of a model."""
+    kinds, axes, placements, indices, masses, coms, inertias, armature = ([] for _ in range(8))
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        name = jm.shortname()
+        if jm.nq != 1 or jm.nv != 1 or name not in _ONE_AXIS_JOINTS:
+            return None
+        jd = jm.createData()
+        jm.calc(jd, pin.neutral(model))
+        S = np.asarray(jd.S).reshape(6)  # (linear, angular) in the joint frame
+        prismatic = name.startswith("JointModelP")
+        kinds.append(1 if prismatic else 0)
+        axes.append(S[:3] if prismatic else S[3:])
+        M = model.jointPlacements[j]
+        placements.append(np.concatenate([np.asarray(M.rotation).ravel(), M.translation]))
+        indices.append(int(jm.idx_v))
+        inertia = model.inertias[j]
+        masses.append(inertia.mass)
+        coms.append(np.asarray(inertia.lever))
+        inertias.append(np.asarray(inertia.inertia).ravel())
+        armature.append(model.armature[jm.idx_v])
+    return _core.RigidBodies(
+        [int(model.parents[j]) - 1 for j in range(1, model.njoints)],
+        kinds,
+        np.array(axes, dtype=float).reshape(-1, 3),
+        np.array(placements, dtype=float).reshape(-1, 12),
+        indices,
+        np.array(masses, dtype=float),
+        np.array(coms, dtype=float).reshape(-1, 3),
+        np.array(inertias, dtype=float).reshape(-1, 9),
+        np.array(armature, dtype=float),
+        np.array(model.gravity.linear, dtype=float),
+    )
 
 
 def _link_radii(value: Optional[ArrayLike], n: int) -> NDArray[np.float64]:

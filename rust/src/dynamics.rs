@@ -6,7 +6,7 @@
 //! simulation loop (rust/src/simulation.rs) needs them every step and cannot
 //! call Pinocchio from Rust; the tests compare both with Pinocchio.
 //!
-//! Everything is written in the world frame (docs/derivation.md §13): a
+//! Everything is written in the world frame (docs/derivation.md §14): a
 //! spatial vector is (linear, angular) at the world origin, so the twists
 //! of a chain add, the spatial inertias of a subtree add, and no frame
 //! changes are needed between bodies. With Sᵢ the world motion subspace of

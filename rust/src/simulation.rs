@@ -80,6 +80,14 @@ pub fn run<E>(
         plant
             .bodies
             .mass_and_bias(q, dq, &mut mass, &mut bias, &mut ws);
+        if !mass.iter().chain(&bias).all(|x| x.is_finite()) {
+            let error = ControlError(
+                "M and b + g are not finite at this state (they overflowed: a diverging \
+                 simulation?)"
+                    .into(),
+            );
+            return Ok(Some(Stop::Controller { sample, error }));
+        }
         if posture_on {
             for ((e, x), r) in posture.iter_mut().zip(q.iter()).zip(plant.q_rest) {
                 *e = x - r;
