@@ -12,9 +12,13 @@ Groups:
   moving, a trajectory and speed scaling. The ratio of the means is the
   controller's cost in bare passes.
 * ``simulation`` — the 5 s, 1 kHz Panda "circle" scenario with danger field
-  control and its baseline (two runs: controller + ABA + semi-implicit Euler;
-  no plots), and the whole 10 s "crossing" scenario for the Panda (its three
-  controllers, no plots). Faster than real time by simulated time / time.
+  control and its baseline (two runs: controller, forward dynamics and
+  semi-implicit Euler; no plots), and the whole 10 s "crossing" scenario for
+  the Panda (its three controllers, no plots), each with the loop in Rust
+  (its own M and b + g, the default) and with the loop a user would write in
+  Python: Pinocchio's ``crba`` and ``nonLinearEffects`` and one
+  ``torque()`` call per step (``dynamics="pinocchio"``). Faster than real
+  time by simulated time / time.
 
 Every benchmark records ``extra_info``: case, implementation.
 """
@@ -117,12 +121,15 @@ def test_step_torque_arm_speed_scaling(benchmark, panda, scene):
 
 
 @pytest.mark.benchmark(group=SIM)
-def test_simulation_circle_5s(benchmark, panda):
-    benchmark.extra_info.update(case=SIM, implementation="panda circle, 2 runs x 5 s")
+@pytest.mark.parametrize("dynamics", simulation.DYNAMICS)
+def test_simulation_circle_5s(benchmark, panda, dynamics):
+    benchmark.extra_info.update(
+        case=SIM, implementation=f"panda circle, 2 runs x 5 s, loop with {dynamics}"
+    )
     res = benchmark.pedantic(
         simulation.simulate,
         args=("circle", panda),
-        kwargs=dict(runs=("danger_control",)),
+        kwargs=dict(runs=("danger_control",), dynamics=dynamics),
         rounds=3,
         iterations=1,
         warmup_rounds=1,
@@ -132,9 +139,17 @@ def test_simulation_circle_5s(benchmark, panda):
 
 
 @pytest.mark.benchmark(group=SIM)
-def test_simulation_crossing_10s(benchmark, panda):
-    benchmark.extra_info.update(case=SIM, implementation="panda crossing, 3 controllers, 10 s")
+@pytest.mark.parametrize("dynamics", simulation.DYNAMICS)
+def test_simulation_crossing_10s(benchmark, panda, dynamics):
+    benchmark.extra_info.update(
+        case=SIM, implementation=f"panda crossing, 3 controllers, 10 s, loop with {dynamics}"
+    )
     res = benchmark.pedantic(
-        simulation.simulate, args=("crossing", panda), rounds=3, iterations=1, warmup_rounds=1
+        simulation.simulate,
+        args=("crossing", panda),
+        kwargs=dict(dynamics=dynamics),
+        rounds=3,
+        iterations=1,
+        warmup_rounds=1,
     )
     assert set(res.runs) == {"baseline", "paper", "speed_scaling"}

@@ -220,3 +220,29 @@ def test_rollout_bad_input_is_named():
         df.DangerFieldController(robot).rollout(q, dq, rows)
     empty = ctrl.rollout(q, dq, rows[:0])
     assert empty.q.shape == (0, robot.nq) and empty.stopped is None
+
+
+def test_runs_on_threads_give_the_same_bits():
+    """The runs of a scenario on threads of their own (the default) and one
+    after another: every recorded array bit for bit."""
+    a = simulate("crossing", "panda", duration=0.5, workers=1)
+    b = simulate("crossing", "panda", duration=0.5, workers=3)
+    for name in a.runs:
+        for field in ("q", "dq", "tau", "m", "s", "points", "danger", "distance"):
+            assert np.array_equal(getattr(a.runs[name], field), getattr(b.runs[name], field))
+    assert a.summary == b.summary
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        simulate("line", "panda", duration=0.01, workers=0)
+
+
+def test_a_failing_run_on_a_thread_is_raised_in_run_order():
+    """Under a stiff gain without damping the task-only run diverges (the
+    danger-controlled ones hold): on threads the same error is raised as one
+    after another."""
+    kw = dict(duration=1.0, params={"kp": 1e9, "kd": 0.0})
+    with pytest.raises(SimulationDivergedError) as serial:
+        simulate("crossing", "puma560", workers=1, **kw)
+    with pytest.raises(SimulationDivergedError) as threaded:
+        simulate("crossing", "puma560", workers=3, **kw)
+    assert str(serial.value) == str(threaded.value)
+    assert str(serial.value).startswith("baseline: the simulation diverged at step 8")

@@ -39,6 +39,8 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Dict, Optional, Union
 
@@ -232,6 +234,14 @@ def summarize(result: SimulationResult) -> Dict[str, Any]:
 # the loop
 
 
+def _cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
+
+
 def _integrator(model: pin.Model):
     """q ⊕ v: ``pin.integrate``, or q + v where every joint's configuration
     space is a vector space (nq = nv: Pinocchio then adds, to the same bits)."""
@@ -240,7 +250,7 @@ def _integrator(model: pin.Model):
     return lambda q, v: pin.integrate(model, q, v)
 
 
-def _pinocchio_loop(controller, q0, t, steps, dt, bar, step_every, fail):
+def _pinocchio_loop(controller, q0, t, steps, dt, advance, step_every, fail):
     """The loop with Pinocchio's dynamics: :meth:`~DangerFieldController.torque`
     each step (crba, nonLinearEffects), q̈ from the controller, integration
     here. Returns q, q̇, τ, state and table rows, one per sample."""
@@ -267,10 +277,9 @@ def _pinocchio_loop(controller, q0, t, steps, dt, bar, step_every, fail):
                 break
             dq = dq + dt * controller.last_acceleration
             q = integrate(q, dq * dt)
-            if bar is not None and (k + 1) % step_every == 0:
-                bar.update(step_every)
-    if bar is not None:
-        bar.update(K - (K // step_every) * step_every)
+            if (k + 1) % step_every == 0:
+                advance(step_every)
+    advance(K - (K // step_every) * step_every)
     N = len(steps[0])
     return (
         np.array(qs),
@@ -281,24 +290,31 @@ def _pinocchio_loop(controller, q0, t, steps, dt, bar, step_every, fail):
     )
 
 
-def _rust_loop(controller, q0, rows, bar, step_every, fail):
+def _rust_loop(controller, q0, rows, advance, step_every, fail, stop):
     """The loop in Rust (:meth:`~DangerFieldController.rollout`), in pieces of
-    ``step_every`` samples for the progress bar."""
+    ``step_every`` samples for the progress bar and for ``stop``, an event
+    that ends the run between two pieces (another run failed, or Ctrl-C)."""
     q, dq = q0.copy(), np.zeros(controller.nv)
     pieces = []
     for start in range(0, rows.shape[0], step_every):
+        if stop.is_set():
+            raise _Stopped
         part = controller.rollout(q, dq, rows[start : start + step_every])
         pieces.append(part)
         if part.stopped is not None:
             k, finite, message = part.stopped
             fail(start + k, finite, message)
         q, dq = part.q_next, part.dq_next
-        if bar is not None:
-            bar.update(len(part.q) - (start == 0))
+        advance(len(part.q) - (start == 0))
     return tuple(np.concatenate([getattr(p, f) for p in pieces]) for f in _ROLLOUT_FIELDS)
 
 
 _ROLLOUT_FIELDS = ("q", "dq", "tau", "state", "table")
+
+
+class _Stopped(Exception):
+    """A run ended early because the simulation is being abandoned."""
+
 
 #: ``dynamics=`` of :func:`simulate`.
 DYNAMICS = ("rust", "pinocchio")
@@ -306,18 +322,17 @@ DYNAMICS = ("rust", "pinocchio")
 
 def _run(
     name: str,
-    robot: "_robots.Robot",
+    controller: DangerFieldController,
     controller_kw: Dict[str, Any],
-    trajectory,
     q0: _F,
     t: _F,
     rows: _F,
     dt: float,
     dynamics: str,
-    bar=None,
+    advance,
+    stop: threading.Event,
 ) -> Run:
     """One run: controller in the loop, q̈ = M⁻¹(T − b − g), semi-implicit Euler."""
-    controller = DangerFieldController(robot, dt=dt, trajectory=trajectory, **controller_kw)
 
     def fail(k: int, finite: bool, message: str):
         what = (
@@ -333,11 +348,11 @@ def _run(
 
     step_every = 100
     if dynamics == "rust":
-        q, dq, tau, state, table = _rust_loop(controller, q0, rows, bar, step_every, fail)
+        q, dq, tau, state, table = _rust_loop(controller, q0, rows, advance, step_every, fail, stop)
     else:
         steps = Obstacles.series(rows)
         q, dq, tau, state, table = _pinocchio_loop(
-            controller, q0, t, steps, dt, bar, step_every, fail
+            controller, q0, t, steps, dt, advance, step_every, fail
         )
     S, T = _control.STATE, _control.TABLE
     # The clock at which each step sampled the trajectory: the one before it.
@@ -373,6 +388,7 @@ def simulate(
     params: Optional[Dict[str, Any]] = None,
     runs: Optional[tuple] = None,
     dynamics: Optional[str] = None,
+    workers: Optional[int] = None,
 ) -> SimulationResult:
     """Run a scenario: each of its runs (controllers) on the same robot and obstacles.
 
@@ -402,6 +418,11 @@ def simulate(
         rounding. Default: ``"rust"`` where the model allows it
         (:meth:`dangerfield.Robot.rigid_bodies`: revolute and prismatic
         joints only), else ``"pinocchio"``.
+    workers : int, optional
+        With ``dynamics="rust"``, how many runs go at once on threads of
+        their own (the Rust loop releases the GIL); default the CPUs this
+        process may use. The results are the same bits whatever the number.
+        A loop with Pinocchio always runs them one after another.
 
     Raises
     ------
@@ -446,21 +467,51 @@ def simulate(
     q0 = p.get("q0")
     q0 = np.array(robot.q_home if q0 is None else _robots._vector(q0, "q0", robot.nq), dtype=float)
     # Build every controller first: a bad or overflowing parameter fails before any run.
-    for kw in controllers.values():
-        DangerFieldController(robot, dt=dt, trajectory=trajectory, **kw)
+    built = {
+        name: DangerFieldController(robot, dt=dt, trajectory=trajectory, **kw)
+        for name, kw in controllers.items()
+    }
+    if workers is None:
+        workers = _cpus()
+    elif not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if dynamics != "rust":
+        workers = 1  # a loop with Pinocchio holds the GIL: threads would only wait
 
-    bar = None
+    bar, lock = None, threading.Lock()
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(
             total=len(names) * K, desc=f"{robot.name} {scenario}", unit="step", file=sys.stderr
         )
+
+    def advance(n: int) -> None:
+        if bar is not None:
+            with lock:
+                bar.update(n)
+
+    stop = threading.Event()
+
+    def run(name: str) -> Run:
+        return _run(name, built[name], controllers[name], q0, t, rows, dt, dynamics, advance, stop)
+
     try:
-        out = {
-            name: _run(name, robot, controllers[name], trajectory, q0, t, rows, dt, dynamics, bar)
-            for name in names
-        }
+        if workers == 1 or len(names) == 1:
+            out = {name: run(name) for name in names}
+        else:
+            # Each run's controller and loop are its own, so the runs give the
+            # same bits on threads as one after another; the first failure in
+            # run order is the one raised.
+            pool = ThreadPoolExecutor(max_workers=min(workers, len(names)))
+            try:
+                futures = {name: pool.submit(run, name) for name in names}
+                out = {name: f.result() for name, f in futures.items()}
+            except BaseException:
+                stop.set()  # the other runs end at their next piece
+                raise
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
     finally:
         if bar is not None:
             bar.close()
