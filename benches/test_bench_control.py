@@ -20,6 +20,10 @@ Groups:
   ``torque()`` call per step (``dynamics="pinocchio"``). Faster than real
   time by simulated time / time.
 
+* ``one run`` — the 5 s danger-controlled "circle" run of the Panda alone:
+  one ``rollout`` (the loop in Rust) against the loop a user writes in
+  Python (``torque()``, ``pin.aba``, semi-implicit Euler).
+
 Every benchmark records ``extra_info``: case, implementation.
 """
 
@@ -153,3 +157,57 @@ def test_simulation_crossing_10s(benchmark, panda, dynamics):
         warmup_rounds=1,
     )
     assert set(res.runs) == {"baseline", "paper", "speed_scaling"}
+
+
+RUN = "one run"
+
+
+@pytest.fixture(scope="module")
+def circle_run(panda):
+    """The danger-controlled run of the Panda's "circle": its controller's
+    keywords and the sphere's rows at each of the 5001 samples."""
+    p = scenarios.parameters(panda, "circle")
+    t = np.arange(5001) * 1e-3
+    kw = scenarios.run_controllers("circle", p)["danger_control"]
+    return kw, scenarios.obstacle_rows(p["obstacle"], t)
+
+
+@pytest.mark.benchmark(group=RUN)
+def test_run_circle_rollout(benchmark, panda, circle_run):
+    """The 5 s danger-controlled run alone, as ``simulate`` runs it: one
+    ``rollout`` (the loop in Rust)."""
+    benchmark.extra_info.update(case=RUN, implementation="panda circle 5 s, rollout (Rust loop)")
+    kw, rows = circle_run
+    ctrl = DangerFieldController(panda, dt=1e-3, **kw)
+
+    def run():
+        ctrl.reset()
+        return ctrl.rollout(panda.q_home, np.zeros(panda.nv), rows)
+
+    out = benchmark.pedantic(run, rounds=5, iterations=1, warmup_rounds=1)
+    assert out.stopped is None and out.q.shape == (5001, panda.nq)
+
+
+@pytest.mark.benchmark(group=RUN)
+def test_run_circle_python_loop(benchmark, panda, circle_run):
+    """The same run as a user writes it in Python: ``torque()`` (Pinocchio's
+    crba and nonLinearEffects inside), Pinocchio's ABA, semi-implicit Euler."""
+    benchmark.extra_info.update(
+        case=RUN, implementation="panda circle 5 s, Python loop (torque, pin.aba)"
+    )
+    kw, rows = circle_run
+    ctrl = DangerFieldController(panda, dt=1e-3, **kw)
+    model, data = panda.model, panda.model.createData()
+    steps = Obstacles.series(rows)
+
+    def run():
+        ctrl.reset()
+        q, dq = panda.q_home.copy(), np.zeros(panda.nv)
+        for obstacles in steps:
+            tau = ctrl.torque(q, dq, obstacles)
+            dq = dq + 1e-3 * pin.aba(model, data, q, dq, tau)
+            q = q + 1e-3 * dq
+        return q
+
+    q = benchmark.pedantic(run, rounds=3, iterations=1, warmup_rounds=1)
+    assert np.all(np.isfinite(q))
