@@ -17,8 +17,10 @@ Groups:
   the Panda (its three controllers, no plots), each with the loop in Rust
   (its own M and b + g, the default) and with the loop a user would write in
   Python: Pinocchio's ``crba`` and ``nonLinearEffects`` and one
-  ``torque()`` call per step (``dynamics="pinocchio"``). Faster than real
-  time by simulated time / time.
+  ``torque()`` call per step (``dynamics="pinocchio"``); the Rust loop's
+  runs go on threads of their own (the default), and for "crossing" also one
+  after another (``workers=1``). Faster than real time by simulated time /
+  time.
 
 * ``one run`` — the 5 s danger-controlled "circle" run of the Panda alone:
   one ``rollout`` (the loop in Rust) against the loop a user writes in
@@ -143,15 +145,19 @@ def test_simulation_circle_5s(benchmark, panda, dynamics):
 
 
 @pytest.mark.benchmark(group=SIM)
-@pytest.mark.parametrize("dynamics", simulation.DYNAMICS)
-def test_simulation_crossing_10s(benchmark, panda, dynamics):
+@pytest.mark.parametrize(
+    "dynamics, workers", [("rust", None), ("rust", 1), ("pinocchio", None)], ids=str
+)
+def test_simulation_crossing_10s(benchmark, panda, dynamics, workers):
+    on = "one after another" if workers == 1 else "on threads"
     benchmark.extra_info.update(
-        case=SIM, implementation=f"panda crossing, 3 controllers, 10 s, loop with {dynamics}"
+        case=SIM,
+        implementation=f"panda crossing, 3 controllers, 10 s, loop with {dynamics}, {on}",
     )
     res = benchmark.pedantic(
         simulation.simulate,
         args=("crossing", panda),
-        kwargs=dict(dynamics=dynamics),
+        kwargs=dict(dynamics=dynamics, workers=workers),
         rounds=3,
         iterations=1,
         warmup_rounds=1,

@@ -10,19 +10,26 @@ Integration
 Forward dynamics q̈ = M⁻¹(T − b − g), with a fixed step ``dt`` (1 ms) and
 semi-implicit (symplectic) Euler: ``q̇ₖ₊₁ = q̇ₖ + dt q̈ₖ``,
 ``qₖ₊₁ = qₖ ⊕ dt q̇ₖ₊₁`` (``pin.integrate``; a plain sum where nq = nv).
-q̈ is the controller's
-:attr:`~dangerfield.DangerFieldController.last_acceleration`: M (Pinocchio's
-``crba``) and b + g (``nonLinearEffects``) at the step's (q, q̇) are the ones
-the torque was computed from, solved with the step's own Cholesky factor of
-M. That is what Pinocchio's ABA (``pin.aba``) returns at (q, q̇, T), to
-rounding (``tests/test_simulation.py`` compares them); the call to ``aba`` it
-saves took about a tenth of a simulated step (README, Speed).
-The torque is held over the step (zero-order hold, as a 1 kHz digital
-controller would). The controller is
-called through its public :meth:`~dangerfield.DangerFieldController.torque`
-with the obstacles of each step. The state is checked every step: if it stops
-being finite, or the controller fails, :class:`SimulationDivergedError` names
-the step and the time.
+q̈ is the controller step's own (M⁻¹ from its Cholesky factor of M), which is
+what Pinocchio's ABA (``pin.aba``) returns at (q, q̇, T) to rounding
+(``tests/test_simulation.py`` compares them). The torque is held over the
+step (zero-order hold, as a 1 kHz digital controller would).
+
+Two loops compute the same thing (``dynamics=``):
+
+- ``"rust"``, the default where the model allows it (revolute and prismatic
+  joints, :meth:`dangerfield.Robot.rigid_bodies`): the whole loop runs in the
+  Rust core (:meth:`~dangerfield.DangerFieldController.rollout`), M and b + g
+  from its own rigid-body dynamics, in pieces of 100 samples (the progress
+  bar, Ctrl-C). A scenario's runs go on threads of their own (``workers``),
+  each with its own controller: the same bits as one after another.
+- ``"pinocchio"``: :meth:`~dangerfield.DangerFieldController.torque` each
+  step with the obstacles of that step (Pinocchio's ``crba`` and
+  ``nonLinearEffects`` inside) and the integration here.
+
+They differ by the rounding of M and b + g (``tests/test_dynamics.py``). The
+state is checked every step: if it stops being finite, or the controller
+fails, :class:`SimulationDivergedError` names the step and the time.
 
 What a run records
 ------------------
