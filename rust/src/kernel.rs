@@ -19,8 +19,8 @@ use std::sync::OnceLock;
 
 use crate::dd;
 use crate::real::{
-    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Mask,
-    Num, Real,
+    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Num,
+    Real,
 };
 
 /// Points farther than this many link lengths from the link's midpoint use
@@ -265,10 +265,10 @@ fn point_potential<T: Real>(len: f64, rho0: T, rho1: T, s0: T, s1: T, h2: T) -> 
 #[inline(always)]
 pub(crate) fn ln_ratio<C, T: Num<C>>(m0: T, m1: T, diff: T) -> T {
     let up = m1.ge(m0);
-    if up.all() {
+    if T::all(up) {
         return (diff / m0).ln_1p();
     }
-    if !up.any() {
+    if !T::any(up) {
         return -((-diff) / m1).ln_1p();
     }
     let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
@@ -1374,17 +1374,17 @@ fn log_quotient<T: Real>(
 #[inline(always)]
 pub(crate) fn atan2_over_h<C, T: Num<C>>(y: T, x: T, h: T, inv_h: T) -> T {
     let pos = x.gt(T::c(0.0));
-    if pos.any() {
+    if T::any(pos) {
         let ratio = y / x;
         let u = h * ratio;
         // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where
         // dividing by h would lose digits (and, for the gradient, cancel
         // like 1/u²).
-        let series = pos.and(u.abs_lt(ATAN_SERIES));
-        if series.all() {
+        let series = T::and(pos, u.abs_lt(ATAN_SERIES));
+        if T::all(series) {
             return atan_series(ratio, u);
         }
-        if series.any() {
+        if T::any(series) {
             return T::sel(series, atan_series(ratio, u), (h * y).atan2(x) * inv_h);
         }
     }

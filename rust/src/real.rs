@@ -70,7 +70,7 @@ pub(crate) trait Num<C>:
     /// Where a test on the values holds: a `bool` for a scalar, a lane mask
     /// for lanes; [`Num::sel`] picks by it, a branch for a scalar and a blend
     /// for lanes.
-    type Mask: Mask;
+    type Mask: Copy;
     /// A constant.
     fn c(x: f64) -> Self;
     fn sqrt(self) -> Self;
@@ -84,31 +84,12 @@ pub(crate) trait Num<C>:
     fn ge(self, o: Self) -> Self::Mask;
     fn gt(self, o: Self) -> Self::Mask;
     fn abs_lt(self, bound: f64) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// `a` where `m`, else `b`.
     fn sel(m: Self::Mask, a: Self, b: Self) -> Self;
-}
-
-/// [`Num::Mask`]: where a test holds, for one value or for lanes.
-pub(crate) trait Mask: Copy {
-    fn and(self, o: Self) -> Self;
-    /// Whether it holds anywhere, everywhere (for a scalar: whether it holds).
-    fn any(self) -> bool;
-    fn all(self) -> bool;
-}
-
-impl Mask for bool {
-    #[inline(always)]
-    fn and(self, o: bool) -> bool {
-        self && o
-    }
-    #[inline(always)]
-    fn any(self) -> bool {
-        self
-    }
-    #[inline(always)]
-    fn all(self) -> bool {
-        self
-    }
+    /// Whether `m` holds anywhere, everywhere (for a scalar: whether it holds).
+    fn any(m: Self::Mask) -> bool;
+    fn all(m: Self::Mask) -> bool;
 }
 
 impl<T: Real> Num<f64> for T {
@@ -146,12 +127,24 @@ impl<T: Real> Num<f64> for T {
         self.val().abs() < bound
     }
     #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a && b
+    }
+    #[inline(always)]
     fn sel(m: bool, a: T, b: T) -> T {
         if m {
             a
         } else {
             b
         }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
+    }
+    #[inline(always)]
+    fn all(m: bool) -> bool {
+        m
     }
 }
 

@@ -35,7 +35,7 @@ use crate::kernel::{
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
-    Mask, Num, SIGN_BIT,
+    Num, SIGN_BIT,
 };
 
 /// The one instruction-set dispatch of the lanes: calls the lane function
@@ -371,26 +371,19 @@ pub(crate) trait Lane<const N: usize>: Num<V<N>, Mask = M<N>> {
     fn kept(self) -> M<N>;
 }
 
-impl<const N: usize> Mask for M<N> {
-    #[inline(always)]
-    fn and(self, o: M<N>) -> M<N> {
-        M::and(self, o)
-    }
-    #[inline(always)]
-    fn any(self) -> bool {
-        M::any(self)
-    }
-    #[inline(always)]
-    fn all(self) -> bool {
-        M::all(self)
-    }
-}
-
 impl<const N: usize> Num<V<N>> for V<N> {
     type Mask = M<N>;
     #[inline(always)]
     fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
         sel(m, a, b)
+    }
+    #[inline(always)]
+    fn any(m: M<N>) -> bool {
+        m.any()
+    }
+    #[inline(always)]
+    fn all(m: M<N>) -> bool {
+        m.all()
     }
     #[inline(always)]
     fn ln_1p(self) -> V<N> {
@@ -411,6 +404,10 @@ impl<const N: usize> Num<V<N>> for V<N> {
     #[inline(always)]
     fn abs_lt(self, bound: f64) -> M<N> {
         self.abs_bits().lt_(V::s(bound))
+    }
+    #[inline(always)]
+    fn and(a: M<N>, b: M<N>) -> M<N> {
+        a.and(b)
     }
     #[inline(always)]
     fn c(x: f64) -> V<N> {

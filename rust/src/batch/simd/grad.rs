@@ -234,6 +234,14 @@ impl<const N: usize> Num<V<N>> for D<N> {
         dsel(m, a, b)
     }
     #[inline(always)]
+    fn any(m: M<N>) -> bool {
+        m.any()
+    }
+    #[inline(always)]
+    fn all(m: M<N>) -> bool {
+        m.all()
+    }
+    #[inline(always)]
     fn ln_1p(self) -> D<N> {
         D::ln_1p(self)
     }
@@ -252,6 +260,10 @@ impl<const N: usize> Num<V<N>> for D<N> {
     #[inline(always)]
     fn abs_lt(self, bound: f64) -> M<N> {
         self.v.abs_bits().lt_(V::s(bound))
+    }
+    #[inline(always)]
+    fn and(a: M<N>, b: M<N>) -> M<N> {
+        a.and(b)
     }
     #[inline(always)]
     fn c(x: f64) -> D<N> {
