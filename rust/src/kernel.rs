@@ -260,19 +260,13 @@ fn point_potential<T: Real>(len: f64, rho0: T, rho1: T, s0: T, s1: T, h2: T) -> 
 
 /// ln(m1/m0) for positive m0, m1 given their difference m1 − m0, accurate
 /// both when the ratio is near 1 and when it is far from it.
-/// One source for the scalar kernel and the lanes (over [`Num`]); as in
-/// [`atan2_over_h`], a scalar branches and lanes blend where they disagree.
 #[inline(always)]
-pub(crate) fn ln_ratio<C, T: Num<C>>(m0: T, m1: T, diff: T) -> T {
-    let up = m1.ge(m0);
-    if T::all(up) {
-        return (diff / m0).ln_1p();
+fn ln_ratio<T: Real>(m0: T, m1: T, diff: T) -> T {
+    if m1.val() >= m0.val() {
+        (diff / m0).ln_1p()
+    } else {
+        -((-diff) / m1).ln_1p()
     }
-    if !T::any(up) {
-        return -((-diff) / m1).ln_1p();
-    }
-    let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
-    T::sel(up, y, -y)
 }
 
 /// The r-independent constants of links that [`Link`] keeps, for one link
@@ -1368,36 +1362,23 @@ fn log_quotient<T: Real>(
 
 /// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0);
 /// `inv_h` = 1/h.
-/// One source for the scalar kernel and the lanes (over [`Num`]): the tests
-/// on masks are branches for a scalar, which so skips what it does not use;
-/// lanes take a branch only where all their lanes agree.
 #[inline(always)]
-pub(crate) fn atan2_over_h<C, T: Num<C>>(y: T, x: T, h: T, inv_h: T) -> T {
-    let pos = x.gt(T::c(0.0));
-    if T::any(pos) {
+fn atan2_over_h<T: Real>(y: T, x: T, h: T, inv_h: T) -> T {
+    if x.val() > 0.0 {
         let ratio = y / x;
         let u = h * ratio;
         // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where
         // dividing by h would lose digits (and, for the gradient, cancel
         // like 1/u²).
-        let series = T::and(pos, u.abs_lt(ATAN_SERIES));
-        if T::all(series) {
-            return atan_series(ratio, u);
-        }
-        if T::any(series) {
-            return T::sel(series, atan_series(ratio, u), (h * y).atan2(x) * inv_h);
+        if u.val().abs() < ATAN_SERIES {
+            let u2 = u * u;
+            return ratio
+                * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))));
         }
     }
     // Not atan(u): in lanes, where both forms are evaluated, the arctangent
     // then need not wait for the division y/x.
     (h * y).atan2(x) * inv_h
-}
-
-/// ratio · atan(u)/u by its series, for |u| < ATAN_SERIES.
-#[inline(always)]
-fn atan_series<C, T: Num<C>>(ratio: T, u: T) -> T {
-    let u2 = u * u;
-    ratio * (T::c(1.0) - u2 * (T::c(1.0 / 3.0) - u2 * (T::c(0.2) - u2 * (1.0 / 7.0))))
 }
 
 /// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.

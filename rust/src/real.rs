@@ -67,33 +67,14 @@ pub(crate) trait Num<C>:
     + Mul<C, Output = Self>
     + Mul<f64, Output = Self>
 {
-    /// Where a test on the values holds: a `bool` for a scalar, a lane mask
-    /// for lanes; [`Num::sel`] picks by it, a branch for a scalar and a blend
-    /// for lanes.
-    type Mask: Copy;
     /// A constant.
     fn c(x: f64) -> Self;
     fn sqrt(self) -> Self;
     /// 1 / self.
     fn recip(self) -> Self;
-    fn ln_1p(self) -> Self;
-    /// atan2(self, x).
-    fn atan2(self, x: Self) -> Self;
-    /// value(self) ≥ value(o); value(self) > value(o); |value(self)| < bound
-    /// (the values only, never the partials of a dual number).
-    fn ge(self, o: Self) -> Self::Mask;
-    fn gt(self, o: Self) -> Self::Mask;
-    fn abs_lt(self, bound: f64) -> Self::Mask;
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    /// `a` where `m`, else `b`.
-    fn sel(m: Self::Mask, a: Self, b: Self) -> Self;
-    /// Whether `m` holds anywhere, everywhere (for a scalar: whether it holds).
-    fn any(m: Self::Mask) -> bool;
-    fn all(m: Self::Mask) -> bool;
 }
 
 impl<T: Real> Num<f64> for T {
-    type Mask = bool;
     #[inline(always)]
     fn c(x: f64) -> T {
         T::cst(x)
@@ -105,46 +86,6 @@ impl<T: Real> Num<f64> for T {
     #[inline(always)]
     fn recip(self) -> T {
         Real::recip(self)
-    }
-    #[inline(always)]
-    fn ln_1p(self) -> T {
-        Real::ln_1p(self)
-    }
-    #[inline(always)]
-    fn atan2(self, x: T) -> T {
-        Real::atan2(self, x)
-    }
-    #[inline(always)]
-    fn ge(self, o: T) -> bool {
-        self.val() >= o.val()
-    }
-    #[inline(always)]
-    fn gt(self, o: T) -> bool {
-        self.val() > o.val()
-    }
-    #[inline(always)]
-    fn abs_lt(self, bound: f64) -> bool {
-        self.val().abs() < bound
-    }
-    #[inline(always)]
-    fn and(a: bool, b: bool) -> bool {
-        a && b
-    }
-    #[inline(always)]
-    fn sel(m: bool, a: T, b: T) -> T {
-        if m {
-            a
-        } else {
-            b
-        }
-    }
-    #[inline(always)]
-    fn any(m: bool) -> bool {
-        m
-    }
-    #[inline(always)]
-    fn all(m: bool) -> bool {
-        m
     }
 }
 

@@ -29,9 +29,9 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    atan2_over_h, far_series, lanes_take, link_field, ln_ratio, setup, speed_as_written,
-    speed_moments, FarLink, Link, Params, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED,
-    KAPPA_NEGLIGIBLE, LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
+    far_series, lanes_take, link_field, setup, speed_as_written, speed_moments, FarLink, Link,
+    Params, ATAN_SERIES, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE,
+    LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -354,11 +354,16 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// bits. Masks and branches read the values (`val`).
 /// Its arithmetic, constants (`c`), `sqrt` and `recip` are those of
 /// `real::Num` over a constant per lane.
-pub(crate) trait Lane<const N: usize>: Num<V<N>, Mask = M<N>> {
+pub(crate) trait Lane<const N: usize>: Num<V<N>> {
     /// A constant that differs by lane (a link constant of a block of links).
     fn cv(v: V<N>) -> Self;
     /// The values.
     fn val(self) -> V<N>;
+    /// `a` where `m`, else `b`.
+    fn sel(m: M<N>, a: Self, b: Self) -> Self;
+    fn ln_1p(self) -> Self;
+    /// atan2(self, x).
+    fn atan2(self, x: Self) -> Self;
     /// `Real::abs`.
     fn abs(self) -> Self;
     /// `Real::max0`.
@@ -372,43 +377,6 @@ pub(crate) trait Lane<const N: usize>: Num<V<N>, Mask = M<N>> {
 }
 
 impl<const N: usize> Num<V<N>> for V<N> {
-    type Mask = M<N>;
-    #[inline(always)]
-    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
-        sel(m, a, b)
-    }
-    #[inline(always)]
-    fn any(m: M<N>) -> bool {
-        m.any()
-    }
-    #[inline(always)]
-    fn all(m: M<N>) -> bool {
-        m.all()
-    }
-    #[inline(always)]
-    fn ln_1p(self) -> V<N> {
-        ln1p_lanes(self)
-    }
-    #[inline(always)]
-    fn atan2(self, x: V<N>) -> V<N> {
-        atan2_lanes(self, x)
-    }
-    #[inline(always)]
-    fn ge(self, o: V<N>) -> M<N> {
-        V::ge(self, o)
-    }
-    #[inline(always)]
-    fn gt(self, o: V<N>) -> M<N> {
-        V::gt(self, o)
-    }
-    #[inline(always)]
-    fn abs_lt(self, bound: f64) -> M<N> {
-        self.abs_bits().lt_(V::s(bound))
-    }
-    #[inline(always)]
-    fn and(a: M<N>, b: M<N>) -> M<N> {
-        a.and(b)
-    }
     #[inline(always)]
     fn c(x: f64) -> V<N> {
         V::s(x)
@@ -433,6 +401,18 @@ impl<const N: usize> Lane<N> for V<N> {
         self
     }
     #[inline(always)]
+    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
+        sel(m, a, b)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> V<N> {
+        ln1p_lanes(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: V<N>) -> V<N> {
+        atan2_lanes(self, x)
+    }
+    #[inline(always)]
     fn abs(self) -> V<N> {
         self.rabs()
     }
@@ -454,6 +434,27 @@ impl<const N: usize> Lane<N> for V<N> {
 #[inline(always)]
 fn dot_t<const N: usize, T: Lane<N>>(a: &[T; 3], b: &[V<N>; 3]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `kernel::ln_ratio`: ln(m1/m0) given m1 − m0.
+#[inline(always)]
+fn ln_ratio<const N: usize, T: Lane<N>>(m0: T, m1: T, diff: T) -> T {
+    let up = m1.val().ge(m0.val());
+    let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
+    T::sel(up, y, -y)
+}
+
+/// `kernel::atan2_over_h`: atan2(h·y, x)/h, one atan2 per lane.
+#[inline(always)]
+fn atan2_over_h<const N: usize, T: Lane<N>>(y: T, x: T, h: T, inv_h: T) -> T {
+    let pos = x.val().gt(V::s(0.0));
+    let ratio = y / x;
+    let u = h * ratio;
+    let small = pos.and(u.val().abs_bits().lt_(V::s(ATAN_SERIES)));
+    let u2 = u * u;
+    let series = T::c(1.0) - u2 * (T::c(1.0 / 3.0) - u2 * (T::c(0.2) - u2 * (1.0 / 7.0)));
+    let a = (h * y).atan2(x);
+    T::sel(small, ratio * series, a * inv_h)
 }
 
 /// Per-link constants, in the form the scalar kernel computes them.

@@ -19,7 +19,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 use super::{field_block, integrals_block, pick, Group, Isa, Lane, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
 use crate::kernel::{link_term, speed_moments, Link, Params};
-use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Lanes, Num};
+use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Num};
 
 /// N lanes of [`Dual3`]: values and the three partials.
 #[derive(Clone, Copy)]
@@ -228,43 +228,6 @@ impl<const N: usize> Div<f64> for D<N> {
 }
 
 impl<const N: usize> Num<V<N>> for D<N> {
-    type Mask = M<N>;
-    #[inline(always)]
-    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
-        dsel(m, a, b)
-    }
-    #[inline(always)]
-    fn any(m: M<N>) -> bool {
-        m.any()
-    }
-    #[inline(always)]
-    fn all(m: M<N>) -> bool {
-        m.all()
-    }
-    #[inline(always)]
-    fn ln_1p(self) -> D<N> {
-        D::ln_1p(self)
-    }
-    #[inline(always)]
-    fn atan2(self, x: D<N>) -> D<N> {
-        D::atan2(self, x)
-    }
-    #[inline(always)]
-    fn ge(self, o: D<N>) -> M<N> {
-        self.v.ge(o.v)
-    }
-    #[inline(always)]
-    fn gt(self, o: D<N>) -> M<N> {
-        self.v.gt(o.v)
-    }
-    #[inline(always)]
-    fn abs_lt(self, bound: f64) -> M<N> {
-        self.v.abs_bits().lt_(V::s(bound))
-    }
-    #[inline(always)]
-    fn and(a: M<N>, b: M<N>) -> M<N> {
-        a.and(b)
-    }
     #[inline(always)]
     fn c(x: f64) -> D<N> {
         D::c(x)
@@ -287,6 +250,18 @@ impl<const N: usize> Lane<N> for D<N> {
     #[inline(always)]
     fn val(self) -> V<N> {
         self.v
+    }
+    #[inline(always)]
+    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
+        dsel(m, a, b)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> D<N> {
+        D::ln_1p(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: D<N>) -> D<N> {
+        D::atan2(self, x)
     }
     #[inline(always)]
     fn abs(self) -> D<N> {
