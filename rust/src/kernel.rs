@@ -18,10 +18,7 @@ use std::ops::Mul;
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::real::{
-    exp_f64_bits, exponent, ln1p_lanes, mid_unscale_bits, scalbn, unscale_bits, Dual3, Lanes, Num,
-    Real,
-};
+use crate::real::{exponent, ln1p_lanes, scalbn, Dual3, Lanes, Mask, Num, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
 /// the far-field series for I2 and I3.
@@ -161,13 +158,9 @@ pub struct Link {
     pub(crate) speed_scale: f64,
     pub(crate) omega: f64,
     pub(crate) kappa: f64,
-    /// σ ± a at both ends, a = Ω(s − s_v): r-independent, computed without cancellation.
-    pub(crate) sp0: f64,
-    pub(crate) sm0: f64,
-    pub(crate) sp1: f64,
-    pub(crate) sm1: f64,
-    /// Ω² ∫ ds/σ over the link (the first term of L·I2).
-    pub(crate) omega2_j0: f64,
+    /// What the general closed form of I2 reads (Ω, κ², σ ± a at both ends,
+    /// Ω² ∫ ds/σ, …): r-independent, computed without cancellation.
+    pub(crate) speed: SpeedK<f64>,
     /// ∫₀¹ |v| dt for a zero-length link (0 for the others, which do not
     /// need it per point).
     pub(crate) mean_speed: f64,
@@ -260,13 +253,13 @@ fn point_potential<T: Real>(len: f64, rho0: T, rho1: T, s0: T, s1: T, h2: T) -> 
 
 /// ln(m1/m0) for positive m0, m1 given their difference m1 − m0, accurate
 /// both when the ratio is near 1 and when it is far from it.
+/// One source for the scalar kernel and the lanes (over [`Num`]), with one
+/// `ln_1p`: its argument and the sign of its result are selected.
 #[inline(always)]
-fn ln_ratio<T: Real>(m0: T, m1: T, diff: T) -> T {
-    if m1.val() >= m0.val() {
-        (diff / m0).ln_1p()
-    } else {
-        -((-diff) / m1).ln_1p()
-    }
+pub(crate) fn ln_ratio<C: Lanes, T: Num<C>>(m0: T, m1: T, diff: T) -> T {
+    let up = m1.val().ge(m0.val());
+    let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
+    T::sel(up, y, -y)
 }
 
 /// The r-independent constants of links that [`Link`] keeps, for one link
@@ -468,6 +461,7 @@ impl Link {
             ]
         };
         let (len, na, nb, inv_len) = (lane(&s.len), lane(&s.na), lane(&s.nb), lane(&s.inv_len));
+        let (omega, kappa) = (lane(&s.omega), lane(&s.kappa));
         let [ra, va, rb, vb] = *row;
         Link {
             ra,
@@ -482,13 +476,20 @@ impl Link {
             w_dd: dd3(&s.w_hi, &s.w_lo),
             w_hat: f3(&s.w_hat),
             speed_scale: na + nb,
-            omega: lane(&s.omega),
-            kappa: lane(&s.kappa),
-            sp0: lane(&s.sp0),
-            sm0: lane(&s.sm0),
-            sp1: lane(&s.sp1),
-            sm1: lane(&s.sm1),
-            omega2_j0: lane(&s.omega2_j0),
+            omega,
+            kappa,
+            speed: SpeedK {
+                om: omega,
+                kap2: kappa * kappa,
+                om2: omega * omega,
+                two_om: 2.0 * omega,
+                sp0: lane(&s.sp0),
+                sp1: lane(&s.sp1),
+                sm0: lane(&s.sm0),
+                sm1: lane(&s.sm1),
+                len,
+                omega2_j0: lane(&s.omega2_j0),
+            },
             // Per point only a zero-length link needs it (point_source); the
             // far-field moments compute it once themselves.
             mean_speed: if len == 0.0 {
@@ -1006,13 +1007,13 @@ pub(crate) struct FarLink<C> {
 #[inline(always)]
 pub(crate) fn far_series<C, T>(dc: &[T; 3], link: &FarLink<C>, mu: &[C; FAR_TERMS + 1]) -> (T, T)
 where
-    C: Copy + Mul<Output = C> + Mul<f64, Output = C>,
+    C: Lanes + Mul<f64, Output = C>,
     T: Num<C>,
 {
     // (A function, not a closure: in the lanes a closure is compiled
     // without the caller's target features.)
     #[inline(always)]
-    fn dot_c<C: Copy, T: Num<C>>(a: &[T; 3], b: &[C; 3]) -> T {
+    fn dot_c<C: Lanes, T: Num<C>>(a: &[T; 3], b: &[C; 3]) -> T {
         a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     }
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
@@ -1206,72 +1207,96 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
         let sv = -g.beta_re * link.inv_omega;
         let dist2 = h.val() * h.val() + sv.val() * sv.val();
         if kap * kap <= KAPPA_NEGLIGIBLE * om * om * dist2 {
-            return abs_linear_integral(link.len, s0, s1, h, inv_h, sv) * om;
+            return abs_linear_integral(T::cst(link.len), s0, s1, h, h * h, inv_h, sv) * om;
         }
     }
-    let kap2 = kap * kap;
-    let h2 = h * h;
+    general_speed_integral(&link.speed, h, h * h, inv_h, s0, s1, g.beta_re)
+}
+
+/// The link constants [`general_speed_integral`] reads: one link's (`f64`,
+/// [`Link`]'s, also for a block of points in lanes) or one link per lane (a
+/// block of links).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SpeedK<C> {
+    pub om: C,
+    pub kap2: C,
+    pub om2: C,
+    pub two_om: C,
+    pub sp0: C,
+    pub sp1: C,
+    pub sm0: C,
+    pub sm1: C,
+    pub len: C,
+    pub omega2_j0: C,
+}
+
+/// L·I2 by the general closed form of [`speed_integral`], for one point
+/// (`f64`, `Dual3`) or in lanes: one source over [`Num`], every branch a
+/// [`Num::sel`] (a branch for a scalar, a blend for lanes). `h2` = h²,
+/// `b_re` = Re β.
+#[inline(always)]
+pub(crate) fn general_speed_integral<C: Lanes, T: Num<C>>(
+    k: &SpeedK<C>,
+    h: T,
+    h2: T,
+    inv_h: T,
+    s0: T,
+    s1: T,
+    b_re: T,
+) -> T {
+    let (om, kap2) = (k.om, k.kap2);
+    let zero = C::splat(0.0);
     // Complex numbers as (real part, imaginary part / h): every imaginary
     // part here is a multiple of h, and carrying it divided by h keeps both
     // the value and its derivative exact as h → 0.
     // β = Ω(z − s_v): real part −Ω s_v (the foot velocity along ŵ), Im β/h = Ω.
-    let b_re = g.beta_re;
     // λ = √(β² + κ²), principal branch.
-    let q_re = b_re * b_re - h2 * (om * om) + kap2;
-    let q_imh = b_re * (2.0 * om);
+    let q_re = b_re * b_re - h2 * k.om2 + kap2;
+    let q_imh = b_re * k.two_om;
     let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
-    let (l_re, l_imh) = if q_re.val() >= 0.0 {
-        let re = ((q_abs + q_re) * 0.5).sqrt();
-        if re.val() > 0.0 {
-            (re, q_imh / (re * 2.0))
-        } else {
-            (re, T::cst(0.0))
-        }
-    } else {
-        let im_abs = ((q_abs - q_re) * 0.5).sqrt();
-        let im = if q_imh.val() < 0.0 { -im_abs } else { im_abs };
-        (h * q_imh / (im * 2.0), im * inv_h)
-    };
+    let qpos = q_re.val().ge(zero);
+    let root = ((q_abs + T::sel(qpos, q_re, -q_re)) * 0.5).sqrt();
+    // q_re ≥ 0: λ = (root, q_imh/(2 root)) (0 if root = 0);
+    // q_re < 0: Im λ = ±root, Re λ = h q_imh/(2 Im λ).
+    let im = T::sel(q_imh.val().lt(zero), -root, root);
+    let qd = T::sel(qpos, q_imh, h * q_imh) / (T::sel(qpos, root, im) * 2.0);
+    let l_re = T::sel(qpos, root, qd);
+    let l_imh = T::sel(qpos, T::sel(root.val().gt(zero), qd, T::c(0.0)), im * inv_h);
     // λ ± β: the one that does not cancel directly, the other as κ² over it.
-    let small = |re: T, imh: T| {
-        let f = (re * re + h2 * imh * imh).recip() * kap2;
-        (re * f, -(imh * f))
-    };
-    let (lp, lm) = if b_re.val() >= 0.0 {
-        let p = (l_re + b_re, l_imh + om);
-        (p, small(p.0, p.1))
-    } else {
-        let m = (l_re - b_re, l_imh - om);
-        (small(m.0, m.1), m)
-    };
+    let bpos = b_re.val().ge(zero);
+    let cr = T::sel(bpos, l_re + b_re, l_re - b_re);
+    let ci = T::sel(bpos, l_imh + om, l_imh - om);
+    let f = (cr * cr + h2 * ci * ci).recip() * kap2;
+    let sr = cr * f;
+    let si = -(ci * f);
+    let (lp_r, lp_i) = (T::sel(bpos, cr, sr), T::sel(bpos, ci, si));
+    let (lm_r, lm_i) = (T::sel(bpos, sr, cr), T::sel(bpos, si, ci));
     // P₊ = (σ + a) + (λ − β), P₋ = (σ − a) + (λ + β); Im P is constant in s,
-    // so the change of ln P over the link follows from the real ΔP: for each
-    // P, |P(s0)|², |P(s1)|², their difference without cancellation, and
-    // P(s1)·conj P(s0) = X + ihY.
-    let ends = |sa0: f64, sa1: f64, c: (T, T)| -> [T; 5] {
-        let dp = sa1 - sa0;
-        let r0 = c.0 + sa0;
-        let r1 = c.0 + sa1;
-        let im2 = h2 * c.1 * c.1;
-        [
-            r0 * r0 + im2,
-            r1 * r1 + im2,
-            (r0 + r1) * dp,
-            r0 * r1 + im2,
-            -(c.1 * dp),
-        ]
-    };
-    let p = ends(link.sp0, link.sp1, lm);
-    let m = ends(link.sm0, link.sm1, lp);
+    // so the change of ln P over the link follows from the real ΔP.
+    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
+    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
     // The same for s − z: (s1 − z)·conj(s0 − z) = (s0 s1 + h²) + ihL.
-    let s = [
-        s0 * s0 + h2,
-        s1 * s1 + h2,
-        (s0 + s1) * link.len,
-        s0 * s1 + h2,
-    ];
-    let (re_ln, im_ln_h) = log_quotient(link.len, h, h2, inv_h, &p, &m, &s);
-    T::cst(link.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
+    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
+    T::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
+}
+
+/// For P = c + σ-part at the ends (`sa0`, `sa1`: its real part there less
+/// `c_r`): |P(s0)|², |P(s1)|², their difference without cancellation, and
+/// P(s1)·conj P(s0) = X + ihY, as [.., .., .., X, Y].
+#[inline(always)]
+fn ends<C: Lanes, T: Num<C>>(sa0: C, sa1: C, c_r: T, c_i: T, h2: T) -> [T; 5] {
+    let dp = sa1 - sa0;
+    let r0 = c_r + sa0;
+    let r1 = c_r + sa1;
+    let im2 = h2 * c_i * c_i;
+    [
+        r0 * r0 + im2,
+        r1 * r1 + im2,
+        (r0 + r1) * dp,
+        r0 * r1 + im2,
+        -(c_i * dp),
+    ]
 }
 
 /// ln N(s1) − ln N(s0) = ln[P₊(s1)/P₊(s0)] + ln[P₋(s1)/P₋(s0)] − ln[(s1 − z)/(s0 − z)]
@@ -1298,9 +1323,16 @@ fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
 /// which (the sum of the P angles being in (−π, 0) then) needs Re w ≤ 0 or
 /// Re(Q_p Q_m) ≤ 0. Testing those signs rather than arg w > 0 alone keeps a
 /// rounding-level positive arg w (a sum near 0, e.g. h → 0) from being wrapped.
+///
+/// One source over [`Num`]: the two branches (expanded or plain difference;
+/// winding) are taken where every lane agrees (always, for a scalar) and
+/// blended otherwise. Besides the bits, the shortcuts split the basic
+/// block, without which LLVM's SLP vectoriser split much of the value lanes'
+/// I2 into half-width and scalar code (the value path ran ~30% slower than
+/// with three separate logarithms).
 #[inline(always)]
-fn log_quotient<T: Real>(
-    len: f64,
+fn log_quotient<C: Lanes, T: Num<C>>(
+    len: C,
     h: T,
     h2: T,
     inv_h: T,
@@ -1309,51 +1341,68 @@ fn log_quotient<T: Real>(
     s: &[T; 4],
 ) -> (T, T) {
     // --- real part ---
-    let (c0p, c0m, c0s) = (
-        unscale_bits(p[0].val()),
-        unscale_bits(m[0].val()),
-        unscale_bits(s[0].val()),
-    );
-    let near = p[2].val().abs() <= p[0].val() * 0.5
-        && m[2].val().abs() <= m[0].val() * 0.5
-        && s[2].val().abs() <= s[0].val() * 0.5;
+    let (p0v, m0v, s0v) = (p[0].val(), m[0].val(), s[0].val());
+    let (c0p, c0m, c0s) = (p0v.unscale(), m0v.unscale(), s0v.unscale());
+    let half = C::splat(0.5);
+    let near = p[2]
+        .val()
+        .abs_bits()
+        .le(p0v * half)
+        .and(m[2].val().abs_bits().le(m0v * half))
+        .and(s[2].val().abs_bits().le(s0v * half));
     let p0 = p[0] * c0p;
     let m0 = m[0] * c0m;
     let s0 = s[0] * c0s;
     let pm0 = p0 * m0;
-    let (a0, a1, diff, k) = if near {
-        let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
+    let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
+    let (a0, a1, diff, k) = if near.all() {
         let a0 = pm0 * (s[1] * c0s);
         let a1 = (p[1] * c0p) * (m[1] * c0m) * s0;
         // A1 − A0 = s0 (Δp m0 + p0 Δm + Δp Δm) − p0 m0 Δs.
-        (a0, a1, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, 0.0)
+        (
+            a0,
+            a1,
+            s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds,
+            C::splat(0.0),
+        )
     } else {
-        let (p1, m1, s1) = (p[1].val(), m[1].val(), s[1].val());
-        let a0 = pm0 * (s[1] * unscale_bits(s1));
-        let a1 = (p[1] * unscale_bits(p1)) * (m[1] * unscale_bits(m1)) * s0;
+        let (p1v, m1v, s1v) = (p[1].val(), m[1].val(), s[1].val());
+        let a0 = pm0 * (s[1] * C::select(near, c0s, s1v.unscale()));
+        let a1 = (p[1] * C::select(near, c0p, p1v.unscale()))
+            * (m[1] * C::select(near, c0m, m1v.unscale()))
+            * s0;
+        let diff = T::sel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
         // log2 of the scales taken out of A1/A0, exact (small integers).
-        let k = (exp_f64_bits(p1) + exp_f64_bits(m1) + exp_f64_bits(s[0].val()))
-            - (exp_f64_bits(p[0].val()) + exp_f64_bits(m[0].val()) + exp_f64_bits(s1));
-        (a0, a1, a1 - a0, k)
+        let k = C::select(
+            near,
+            C::splat(0.0),
+            (p1v.exp_f() + m1v.exp_f() + s0v.exp_f()) - (p0v.exp_f() + m0v.exp_f() + s1v.exp_f()),
+        );
+        (a0, a1, diff, k)
     };
-    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
+    let re_ln = (ln_ratio(a0, a1, diff) + k * C::splat(std::f64::consts::LN_2)) * 0.5;
 
     // --- imaginary part / h ---
-    let sp = mid_unscale_bits(p[0].val(), p[1].val());
-    let sm = mid_unscale_bits(m[0].val(), m[1].val());
-    let ss = mid_unscale_bits(s[0].val(), s[1].val());
+    let sp = p0v.mid_unscale(p[1].val());
+    let sm = m0v.mid_unscale(m[1].val());
+    let ss = s0v.mid_unscale(s[1].val());
     let (xp, yp) = (p[3] * sp, p[4] * sp);
     let (xm, ym) = (m[3] * sm, m[4] * sm);
-    let (xs, ys) = (s[3] * ss, T::cst(len * ss));
+    let (xs, ys) = (s[3] * ss, T::cv(len * ss));
     // Q_p Q_m, then times conj(Q_s); h² Y Y' as (h² Y) Y' keeps |·| ≲ 1.
     let re_pm = xp * xm - h2 * yp * ym;
     let im_pm = xp * ym + yp * xm;
     let re_w = re_pm * xs + h2 * im_pm * ys;
     let im_w = im_pm * xs - re_pm * ys;
     let a = atan2_over_h(im_w, re_w, h, inv_h);
-    let wrap = im_pm.val() < 0.0 && a.val() > 0.0 && (re_w.val() <= 0.0 || re_pm.val() <= 0.0);
-    let im_ln_h = if wrap {
-        a - inv_h * std::f64::consts::TAU
+    let zero = C::splat(0.0);
+    let wrap = im_pm
+        .val()
+        .lt(zero)
+        .and(a.val().gt(zero))
+        .and(re_w.val().le(zero).or(re_pm.val().le(zero)));
+    let im_ln_h = if wrap.any() {
+        T::sel(wrap, a - inv_h * std::f64::consts::TAU, a)
     } else {
         a
     };
@@ -1362,43 +1411,90 @@ fn log_quotient<T: Real>(
 
 /// atan2(h·y, x)/h, smooth in h through h = 0 (where it is y/x, x > 0);
 /// `inv_h` = 1/h.
+/// One source for the scalar kernel and the lanes (over [`Num`]): a scalar
+/// computes the one form it returns; lanes evaluate both and select, with
+/// one `atan2` and no branch (branches here made the lanes' fat-LTO build
+/// a quarter longer).
 #[inline(always)]
-fn atan2_over_h<T: Real>(y: T, x: T, h: T, inv_h: T) -> T {
-    if x.val() > 0.0 {
-        let ratio = y / x;
-        let u = h * ratio;
-        // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where
-        // dividing by h would lose digits (and, for the gradient, cancel
-        // like 1/u²).
-        if u.val().abs() < ATAN_SERIES {
-            let u2 = u * u;
-            return ratio
-                * (T::cst(1.0) - u2 * (T::cst(1.0 / 3.0) - u2 * (T::cst(0.2) - u2 * (1.0 / 7.0))));
+pub(crate) fn atan2_over_h<C: Lanes, T: Num<C>>(y: T, x: T, h: T, inv_h: T) -> T {
+    // (y/x)·atan(u)/u, u = hy/x, by the series of atan(u)/u where dividing
+    // by h would lose digits (and, for the gradient, cancel like 1/u²).
+    let pos = x.val().gt(C::splat(0.0));
+    if T::SCALAR {
+        if pos.all() {
+            let ratio = y / x;
+            let u = h * ratio;
+            if series_applies(u).all() {
+                return atan_series(ratio, u);
+            }
         }
+        return (h * y).atan2(x) * inv_h;
     }
+    let ratio = y / x;
+    let u = h * ratio;
     // Not atan(u): in lanes, where both forms are evaluated, the arctangent
     // then need not wait for the division y/x.
-    (h * y).atan2(x) * inv_h
+    T::sel(
+        pos.and(series_applies(u)),
+        atan_series(ratio, u),
+        (h * y).atan2(x) * inv_h,
+    )
 }
 
-/// ∫ |s − s_v|/(s² + h²) ds over [s0, s1], split where s − s_v changes sign.
+/// |u| < ATAN_SERIES. (A function, not a closure: see `far_series`.)
 #[inline(always)]
-fn abs_linear_integral<T: Real>(len: f64, s0: T, s1: T, h: T, inv_h: T, sv: T) -> T {
-    // ∫_a^b (s − s_v)/(s² + h²) ds = ½ ln((b²+h²)/(a²+h²)) − s_v θ(a, b)/h.
-    let piece = |a: T, b: T, width: T| -> T {
-        let h2 = h * h;
-        let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
-        let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
-        half_ln - sv * theta_over_h
-    };
-    let whole = T::cst(len);
-    if sv.val() <= s0.val() {
-        piece(s0, s1, whole)
-    } else if sv.val() >= s1.val() {
-        -piece(s0, s1, whole)
+fn series_applies<C: Lanes, T: Num<C>>(u: T) -> C::Mask {
+    u.val().abs_bits().lt(C::splat(ATAN_SERIES))
+}
+
+/// ratio · atan(u)/u by its series, for |u| < ATAN_SERIES.
+#[inline(always)]
+fn atan_series<C: Lanes, T: Num<C>>(ratio: T, u: T) -> T {
+    let u2 = u * u;
+    ratio * (T::c(1.0) - u2 * (T::c(1.0 / 3.0) - u2 * (T::c(0.2) - u2 * (1.0 / 7.0))))
+}
+
+/// ∫ |s − s_v|/(s² + h²) ds over [s0, s1] (`whole` = L), split where s − s_v
+/// changes sign. One source for the scalar kernel and the lanes (over
+/// [`Num`]); a lane takes the second piece only where s_v is inside.
+#[inline(always)]
+pub(crate) fn abs_linear_integral<C: Lanes, T: Num<C>>(
+    whole: T,
+    s0: T,
+    s1: T,
+    h: T,
+    h2: T,
+    inv_h: T,
+    sv: T,
+) -> T {
+    let before = sv.val().le(s0.val());
+    let after = sv.val().ge(s1.val());
+    let inside = before.or(after).not();
+    let pa = linear_piece(
+        T::sel(inside, sv, s0),
+        s1,
+        T::sel(inside, s1 - sv, whole),
+        h,
+        h2,
+        inv_h,
+        sv,
+    );
+    let pb = if inside.any() {
+        linear_piece(s0, sv, sv - s0, h, h2, inv_h, sv)
     } else {
-        piece(sv, s1, s1 - sv) - piece(s0, sv, sv - s0)
-    }
+        T::c(0.0)
+    };
+    T::sel(before, pa, T::sel(after, -pa, pa - pb))
+}
+
+/// ∫_a^b (s − s_v)/(s² + h²) ds = ½ ln((b²+h²)/(a²+h²)) − s_v θ(a, b)/h,
+/// `width` = b − a. A function, not a closure: a closure is not always
+/// inlined, and out of line it costs the lanes their registers.
+#[inline(always)]
+fn linear_piece<C: Lanes, T: Num<C>>(a: T, b: T, width: T, h: T, h2: T, inv_h: T, sv: T) -> T {
+    let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
+    let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
+    half_ln - sv * theta_over_h
 }
 
 /// A zero-length link is a point source with the velocities of its ends.

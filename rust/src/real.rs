@@ -55,7 +55,7 @@ pub trait Real:
 /// A closed form written over it is one source for the scalar kernel and
 /// the lanes (`kernel::far_series`); each operation is, lane by lane, the
 /// scalar one, so the lanes keep the kernel's bits.
-pub(crate) trait Num<C>:
+pub(crate) trait Num<C: Lanes>:
     Copy
     + Add<Output = Self>
     + Sub<Output = Self>
@@ -67,17 +67,74 @@ pub(crate) trait Num<C>:
     + Mul<C, Output = Self>
     + Mul<f64, Output = Self>
 {
+    /// One value (`f64`, `Dual3`), not lanes: a function may then branch
+    /// where lanes select, and skip what the value does not need (a
+    /// constant, so each instantiation keeps only its own path).
+    const SCALAR: bool;
     /// A constant.
     fn c(x: f64) -> Self;
+    /// A constant of type `C` (one per lane for lanes).
+    fn cv(x: C) -> Self;
+    /// The value (for a dual number, without its partials): tests read it,
+    /// and [`Num::sel`] picks by the `C::Mask` they give, a `bool` for a
+    /// scalar and a lane mask for lanes.
+    fn val(self) -> C;
     fn sqrt(self) -> Self;
     /// 1 / self.
     fn recip(self) -> Self;
+    fn ln_1p(self) -> Self;
+    /// atan2(self, x).
+    fn atan2(self, x: Self) -> Self;
+    /// `a` where `m`, else `b`: a branch for a scalar, a blend for lanes.
+    fn sel(m: C::Mask, a: Self, b: Self) -> Self;
+}
+
+/// [`Lanes::Mask`]: where a test holds, for one value (`bool`) or for lanes.
+pub trait Mask: Copy {
+    fn and(self, o: Self) -> Self;
+    fn or(self, o: Self) -> Self;
+    fn not(self) -> Self;
+    /// Whether it holds anywhere, everywhere (for a scalar: whether it holds).
+    fn any(self) -> bool;
+    fn all(self) -> bool;
+}
+
+impl Mask for bool {
+    #[inline(always)]
+    fn and(self, o: bool) -> bool {
+        self && o
+    }
+    #[inline(always)]
+    fn or(self, o: bool) -> bool {
+        self || o
+    }
+    #[inline(always)]
+    fn not(self) -> bool {
+        !self
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self
+    }
 }
 
 impl<T: Real> Num<f64> for T {
+    const SCALAR: bool = true;
     #[inline(always)]
     fn c(x: f64) -> T {
         T::cst(x)
+    }
+    #[inline(always)]
+    fn cv(x: f64) -> T {
+        T::cst(x)
+    }
+    #[inline(always)]
+    fn val(self) -> f64 {
+        Real::val(self)
     }
     #[inline(always)]
     fn sqrt(self) -> T {
@@ -86,6 +143,22 @@ impl<T: Real> Num<f64> for T {
     #[inline(always)]
     fn recip(self) -> T {
         Real::recip(self)
+    }
+    #[inline(always)]
+    fn ln_1p(self) -> T {
+        Real::ln_1p(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: T) -> T {
+        Real::atan2(self, x)
+    }
+    #[inline(always)]
+    fn sel(m: bool, a: T, b: T) -> T {
+        if m {
+            a
+        } else {
+            b
+        }
     }
 }
 
@@ -294,10 +367,12 @@ pub trait Lanes:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
-    type Mask: Copy;
+    type Mask: Mask;
     fn splat(v: f64) -> Self;
     fn lt(self, o: Self) -> Self::Mask;
     fn le(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn ge(self, o: Self) -> Self::Mask;
     fn eq(self, o: Self) -> Self::Mask;
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// Lane-wise `if m { a } else { b }`.
@@ -310,6 +385,13 @@ pub trait Lanes:
     /// (k as f64).
     fn log_split(self) -> (Self, Self, Self);
     fn sqrt(self) -> Self;
+    /// Per lane: the power of two that brings a non-negative value into
+    /// [1, 2), its exponent field as an exact f64, and the power of two that
+    /// brings √(self·o) into [1, 2√2) (`unscale_bits`, `exp_f64_bits`,
+    /// `mid_unscale_bits`).
+    fn unscale(self) -> Self;
+    fn exp_f(self) -> Self;
+    fn mid_unscale(self, o: Self) -> Self;
 }
 
 impl Lanes for f64 {
@@ -325,6 +407,14 @@ impl Lanes for f64 {
     #[inline(always)]
     fn le(self, o: Self) -> bool {
         self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> bool {
+        self >= o
     }
     #[inline(always)]
     fn eq(self, o: Self) -> bool {
@@ -361,6 +451,18 @@ impl Lanes for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn unscale(self) -> Self {
+        unscale_bits(self)
+    }
+    #[inline(always)]
+    fn exp_f(self) -> Self {
+        exp_f64_bits(self)
+    }
+    #[inline(always)]
+    fn mid_unscale(self, o: Self) -> Self {
+        mid_unscale_bits(self, o)
     }
 }
 

@@ -12,8 +12,9 @@
 //! lane and that lane is recomputed by the scalar kernel:
 //!
 //! * vectorised: the general closed forms (foot inside or outside), the
-//!   vanishing-speed form of I2 (`abs_linear_integral`), the far-field series,
-//!   links at rest;
+//!   vanishing-speed form of I2, the far-field series, links at rest (the
+//!   forms of I2 and the series are `kernel.rs`'s own functions, over
+//!   `real::Num`);
 //! * scalar, per lane: the compensated cross product (h ≪ |r − r_a|), the
 //!   double-double foot velocity, singular points (on a link), any
 //!   non-finite lane; per link: zero-length links.
@@ -29,13 +30,13 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    far_series, lanes_take, link_field, setup, speed_as_written, speed_moments, FarLink, Link,
-    Params, ATAN_SERIES, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE,
-    LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
+    abs_linear_integral, far_series, general_speed_integral, lanes_take, link_field, setup,
+    speed_as_written, speed_moments, FarLink, Link, Params, SpeedK, CROSS_TRUSTED, FAR_RATIO,
+    FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
-    Num, SIGN_BIT,
+    Mask, Num, SIGN_BIT,
 };
 
 /// The one instruction-set dispatch of the lanes: calls the lane function
@@ -299,6 +300,14 @@ impl<const N: usize> Lanes for V<N> {
         self.le_(o)
     }
     #[inline(always)]
+    fn gt(self, o: Self) -> M<N> {
+        V::gt(self, o)
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> M<N> {
+        V::ge(self, o)
+    }
+    #[inline(always)]
     fn eq(self, o: Self) -> M<N> {
         self.eq_(o)
     }
@@ -340,6 +349,22 @@ impl<const N: usize> Lanes for V<N> {
     fn sqrt(self) -> Self {
         V::sqrt(self)
     }
+    #[inline(always)]
+    fn unscale(self) -> Self {
+        V::unscale(self)
+    }
+    #[inline(always)]
+    fn exp_f(self) -> Self {
+        V::exp_f(self)
+    }
+    #[inline(always)]
+    fn mid_unscale(self, o: Self) -> Self {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = mid_unscale_bits(self.0[i], o.0[i]);
+        }
+        V(r)
+    }
 }
 
 #[inline(always)]
@@ -348,22 +373,13 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 }
 
 /// A number in N lanes: `V<N>`, values, or `grad::D<N>`, values with
-/// their three partials. The closed forms' lane helpers below are written
-/// once over it; each of its operations is, lane by lane, the one the
-/// scalar kernel runs on `f64` or on `Dual3`, so either gives the kernel's
-/// bits. Masks and branches read the values (`val`).
-/// Its arithmetic, constants (`c`), `sqrt` and `recip` are those of
-/// `real::Num` over a constant per lane.
+/// their three partials. Its arithmetic, constants, tests (on `val`),
+/// selects and functions are those of `real::Num` over a constant per lane,
+/// over which the closed forms of `kernel.rs` are written once; this adds
+/// what only the lanes' geometry and assembly use. Each operation is, lane
+/// by lane, the one the scalar kernel runs on `f64` or on `Dual3`, so
+/// either gives the kernel's bits.
 pub(crate) trait Lane<const N: usize>: Num<V<N>> {
-    /// A constant that differs by lane (a link constant of a block of links).
-    fn cv(v: V<N>) -> Self;
-    /// The values.
-    fn val(self) -> V<N>;
-    /// `a` where `m`, else `b`.
-    fn sel(m: M<N>, a: Self, b: Self) -> Self;
-    fn ln_1p(self) -> Self;
-    /// atan2(self, x).
-    fn atan2(self, x: Self) -> Self;
     /// `Real::abs`.
     fn abs(self) -> Self;
     /// `Real::max0`.
@@ -376,22 +392,35 @@ pub(crate) trait Lane<const N: usize>: Num<V<N>> {
     fn kept(self) -> M<N>;
 }
 
+impl<const N: usize> Mask for M<N> {
+    #[inline(always)]
+    fn and(self, o: M<N>) -> M<N> {
+        M::and(self, o)
+    }
+    #[inline(always)]
+    fn or(self, o: M<N>) -> M<N> {
+        M::or(self, o)
+    }
+    #[inline(always)]
+    fn not(self) -> M<N> {
+        M::not(self)
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        M::any(self)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        M::all(self)
+    }
+}
+
 impl<const N: usize> Num<V<N>> for V<N> {
+    const SCALAR: bool = false;
     #[inline(always)]
     fn c(x: f64) -> V<N> {
         V::s(x)
     }
-    #[inline(always)]
-    fn sqrt(self) -> V<N> {
-        V::sqrt(self)
-    }
-    #[inline(always)]
-    fn recip(self) -> V<N> {
-        V::s(1.0) / self
-    }
-}
-
-impl<const N: usize> Lane<N> for V<N> {
     #[inline(always)]
     fn cv(v: V<N>) -> V<N> {
         v
@@ -401,8 +430,12 @@ impl<const N: usize> Lane<N> for V<N> {
         self
     }
     #[inline(always)]
-    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
-        sel(m, a, b)
+    fn sqrt(self) -> V<N> {
+        V::sqrt(self)
+    }
+    #[inline(always)]
+    fn recip(self) -> V<N> {
+        V::s(1.0) / self
     }
     #[inline(always)]
     fn ln_1p(self) -> V<N> {
@@ -412,6 +445,13 @@ impl<const N: usize> Lane<N> for V<N> {
     fn atan2(self, x: V<N>) -> V<N> {
         atan2_lanes(self, x)
     }
+    #[inline(always)]
+    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
+        sel(m, a, b)
+    }
+}
+
+impl<const N: usize> Lane<N> for V<N> {
     #[inline(always)]
     fn abs(self) -> V<N> {
         self.rabs()
@@ -434,27 +474,6 @@ impl<const N: usize> Lane<N> for V<N> {
 #[inline(always)]
 fn dot_t<const N: usize, T: Lane<N>>(a: &[T; 3], b: &[V<N>; 3]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-/// `kernel::ln_ratio`: ln(m1/m0) given m1 − m0.
-#[inline(always)]
-fn ln_ratio<const N: usize, T: Lane<N>>(m0: T, m1: T, diff: T) -> T {
-    let up = m1.val().ge(m0.val());
-    let y = (T::sel(up, diff, -diff) / T::sel(up, m0, m1)).ln_1p();
-    T::sel(up, y, -y)
-}
-
-/// `kernel::atan2_over_h`: atan2(h·y, x)/h, one atan2 per lane.
-#[inline(always)]
-fn atan2_over_h<const N: usize, T: Lane<N>>(y: T, x: T, h: T, inv_h: T) -> T {
-    let pos = x.val().gt(V::s(0.0));
-    let ratio = y / x;
-    let u = h * ratio;
-    let small = pos.and(u.val().abs_bits().lt_(V::s(ATAN_SERIES)));
-    let u2 = u * u;
-    let series = T::c(1.0) - u2 * (T::c(1.0 / 3.0) - u2 * (T::c(0.2) - u2 * (1.0 / 7.0)));
-    let a = (h * y).atan2(x);
-    T::sel(small, ratio * series, a * inv_h)
 }
 
 /// Per-link constants, in the form the scalar kernel computes them.
@@ -499,39 +518,12 @@ impl<'a> K<'a> {
             gam: -dot3(&link.u, &link.omega_vec),
             u_va: dot3(&link.u, &link.va),
             abs_thr: KAPPA_NEGLIGIBLE * om * om,
-            sk: SpeedK {
-                om,
-                kap2: link.kappa * link.kappa,
-                om2: om * om,
-                two_om: 2.0 * om,
-                sp0: link.sp0,
-                sp1: link.sp1,
-                sm0: link.sm0,
-                sm1: link.sm1,
-                len,
-                omega2_j0: link.omega2_j0,
-            },
+            sk: link.speed,
             vm,
             c1k: dot3(&link.e, &vm),
             c2: -dot3(&link.e, &wv),
         }
     }
-}
-
-/// The link constants `speed_integral` reads: one f64 each for a block of
-/// points (`K`), one per lane for a block of links (`KL`).
-#[derive(Clone, Copy)]
-struct SpeedK<C> {
-    om: C,
-    kap2: C,
-    om2: C,
-    two_om: C,
-    sp0: C,
-    sp1: C,
-    sm0: C,
-    sm1: C,
-    len: C,
-    omega2_j0: C,
 }
 
 /// `kernel::link_field` for a lane the vector code hands over, out of line
@@ -554,198 +546,6 @@ fn kept<const N: usize>(val: V<N>) -> M<N> {
         sign[i] = ((val.0[i].to_bits() as i64) >> 63) as u64;
     }
     (val - val).eq_(V::s(0.0)).and(M(sign).not())
-}
-
-/// `kernel::speed_integral` (general branch): L·I2, for a block of points
-/// (one link's constants in every lane) or of links.
-#[inline(always)]
-fn speed_integral<const N: usize, T: Lane<N>>(
-    k: &SpeedK<V<N>>,
-    h: T,
-    h2: T,
-    inv_h: T,
-    s0: T,
-    s1: T,
-    b_re: T,
-) -> T {
-    let (om, kap2) = (k.om, k.kap2);
-    let zero = V::s(0.0);
-    let q_re = b_re * b_re - h2 * k.om2 + kap2;
-    let q_imh = b_re * k.two_om;
-    let q_abs = (q_re * q_re + h2 * q_imh * q_imh).sqrt();
-    let qpos = q_re.val().ge(zero);
-    let root = ((q_abs + T::sel(qpos, q_re, -q_re)) * 0.5).sqrt();
-    // q_re ≥ 0: λ = (root, q_imh/(2 root)) (0 if root = 0);
-    // q_re < 0: Im λ = ±root, Re λ = h q_imh/(2 Im λ).
-    let im = T::sel(q_imh.val().lt_(zero), -root, root);
-    let qd = T::sel(qpos, q_imh, h * q_imh) / (T::sel(qpos, root, im) * 2.0);
-    let l_re = T::sel(qpos, root, qd);
-    let l_imh = T::sel(qpos, T::sel(root.val().gt(zero), qd, T::c(0.0)), im * inv_h);
-    // λ ± β
-    let bpos = b_re.val().ge(zero);
-    let cr = T::sel(bpos, l_re + b_re, l_re - b_re);
-    let ci = T::sel(bpos, l_imh + om, l_imh - om);
-    let f = (cr * cr + h2 * ci * ci).recip() * kap2;
-    let sr = cr * f;
-    let si = -(ci * f);
-    let (lp_r, lp_i) = (T::sel(bpos, cr, sr), T::sel(bpos, ci, si));
-    let (lm_r, lm_i) = (T::sel(bpos, sr, cr), T::sel(bpos, si, ci));
-    let p = ends(k.sp0, k.sp1, lm_r, lm_i, h2);
-    let m = ends(k.sm0, k.sm1, lp_r, lp_i, h2);
-    let s = [s0 * s0 + h2, s1 * s1 + h2, (s0 + s1) * k.len, s0 * s1 + h2];
-    let (re_ln, im_ln_h) = log_quotient(k.len, h, h2, inv_h, &p, &m, &s);
-    T::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
-}
-
-/// `ends` in kernel::speed_integral: |P(s0)|², |P(s1)|², their difference,
-/// and P(s1)·conj P(s0) = X + ihY; for the value lanes (`V`) and the
-/// gradient lanes (`grad::D`) alike.
-#[inline(always)]
-fn ends<T, S>(sa0: S, sa1: S, c_r: T, c_i: T, h2: T) -> [T; 5]
-where
-    S: Copy + Sub<Output = S>,
-    T: Copy + Add<Output = T> + Add<S, Output = T> + Mul<Output = T> + Mul<S, Output = T>,
-    T: Neg<Output = T>,
-{
-    let dp = sa1 - sa0;
-    let r0 = c_r + sa0;
-    let r1 = c_r + sa1;
-    let im2 = h2 * c_i * c_i;
-    [
-        r0 * r0 + im2,
-        r1 * r1 + im2,
-        (r0 + r1) * dp,
-        r0 * r1 + im2,
-        -(c_i * dp),
-    ]
-}
-
-/// `kernel::log_quotient`: one ln_ratio and one atan2_over_h per lane, its
-/// two branches (expanded or plain difference; winding) as selects.
-#[inline(always)]
-fn log_quotient<const N: usize, T: Lane<N>>(
-    len: V<N>,
-    h: T,
-    h2: T,
-    inv_h: T,
-    p: &[T; 5],
-    m: &[T; 5],
-    s: &[T; 4],
-) -> (T, T) {
-    let (p0v, m0v, s0v) = (p[0].val(), m[0].val(), s[0].val());
-    let (c0p, c0m, c0s) = (p0v.unscale(), m0v.unscale(), s0v.unscale());
-    let near = p[2]
-        .val()
-        .abs_bits()
-        .le_(p0v * 0.5)
-        .and(m[2].val().abs_bits().le_(m0v * 0.5))
-        .and(s[2].val().abs_bits().le_(s0v * 0.5));
-    let p0 = p[0] * c0p;
-    let m0 = m[0] * c0m;
-    let s0 = s[0] * c0s;
-    let pm0 = p0 * m0;
-    let (dp, dm, ds) = (p[2] * c0p, m[2] * c0m, s[2] * c0s);
-    // The all-near and no-wrap shortcuts give the selects' bits; they also
-    // split the basic block, without which LLVM's SLP vectoriser split much
-    // of the value lanes' speed_integral into half-width and scalar code
-    // (the value path ran ~30% slower than with three separate logarithms).
-    let (a0, a1, diff, k) = if near.all() {
-        let a0 = pm0 * (s[1] * c0s);
-        let a1 = (p[1] * c0p) * (m[1] * c0m) * s0;
-        (
-            a0,
-            a1,
-            s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds,
-            V::s(0.0),
-        )
-    } else {
-        let (p1v, m1v, s1v) = (p[1].val(), m[1].val(), s[1].val());
-        let a0 = pm0 * (s[1] * sel(near, c0s, s1v.unscale()));
-        let a1 =
-            (p[1] * sel(near, c0p, p1v.unscale())) * (m[1] * sel(near, c0m, m1v.unscale())) * s0;
-        let diff = T::sel(near, s0 * (dp * m0 + p0 * dm + dp * dm) - pm0 * ds, a1 - a0);
-        let k = sel(
-            near,
-            V::s(0.0),
-            (p1v.exp_f() + m1v.exp_f() + s0v.exp_f()) - (p0v.exp_f() + m0v.exp_f() + s1v.exp_f()),
-        );
-        (a0, a1, diff, k)
-    };
-    let re_ln = (ln_ratio(a0, a1, diff) + k * std::f64::consts::LN_2) * 0.5;
-
-    let sp = mid_unscale(p0v, p[1].val());
-    let sm = mid_unscale(m0v, m[1].val());
-    let ss = mid_unscale(s0v, s[1].val());
-    let (xp, yp) = (p[3] * sp, p[4] * sp);
-    let (xm, ym) = (m[3] * sm, m[4] * sm);
-    // kernel: T::cst(len · ss), a constant.
-    let (xs, ys) = (s[3] * ss, T::cv(len * ss));
-    let re_pm = xp * xm - h2 * yp * ym;
-    let im_pm = xp * ym + yp * xm;
-    let re_w = re_pm * xs + h2 * im_pm * ys;
-    let im_w = im_pm * xs - re_pm * ys;
-    let a = atan2_over_h(im_w, re_w, h, inv_h);
-    let zero = V::s(0.0);
-    let wrap = im_pm
-        .val()
-        .lt_(zero)
-        .and(a.val().gt(zero))
-        .and(re_w.val().le_(zero).or(re_pm.val().le_(zero)));
-    let im_ln_h = if wrap.any() {
-        T::sel(wrap, a - inv_h * std::f64::consts::TAU, a)
-    } else {
-        a
-    };
-    (re_ln, im_ln_h)
-}
-
-/// `real::mid_unscale_bits` per lane.
-#[inline(always)]
-fn mid_unscale<const N: usize>(a: V<N>, b: V<N>) -> V<N> {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = mid_unscale_bits(a.0[i], b.0[i]);
-    }
-    V(r)
-}
-
-/// One piece of `kernel::abs_linear_integral`: ∫_a^b (s − s_v)/(s² + h²) ds.
-#[inline(always)]
-fn piece<const N: usize, T: Lane<N>>(a: T, b: T, width: T, h: T, h2: T, inv_h: T, sv: T) -> T {
-    let half_ln = ln_ratio(a * a + h2, b * b + h2, width * (a + b)) * 0.5;
-    let theta_over_h = atan2_over_h(width, h2 + a * b, h, inv_h);
-    half_ln - sv * theta_over_h
-}
-
-/// `kernel::abs_linear_integral`: ∫ |s − s_v|/(s² + h²) ds over [s0, s1].
-#[inline(always)]
-fn abs_linear_integral<const N: usize, T: Lane<N>>(
-    len: V<N>,
-    s0: T,
-    s1: T,
-    h: T,
-    h2: T,
-    inv_h: T,
-    sv: T,
-) -> T {
-    let before = sv.val().le_(s0.val());
-    let after = sv.val().ge(s1.val());
-    let inside = before.or(after).not();
-    let pa = piece(
-        T::sel(inside, sv, s0),
-        s1,
-        T::sel(inside, s1 - sv, T::cv(len)),
-        h,
-        h2,
-        inv_h,
-        sv,
-    );
-    let pb = if inside.any() {
-        piece(s0, sv, sv - s0, h, h2, inv_h, sv)
-    } else {
-        T::c(0.0)
-    };
-    T::sel(before, pa, T::sel(after, -pa, pa - pb))
 }
 
 /// `kernel::far_field`: (I2, I3) by the series about the links' midpoints
@@ -1199,12 +999,12 @@ fn near_field<const N: usize, T: Lane<N>>(k: &KL<N>, q: &NearPoint<N, T>, near: 
     let general = near.and(abs_lin.not());
     let mut li2 = T::c(0.0);
     if general.any() {
-        li2 = speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
+        li2 = general_speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
     }
     if abs_lin.any() {
         li2 = T::sel(
             abs_lin,
-            abs_linear_integral(len, s0, s1, h, h2, inv_h, sv) * k.sk.om,
+            abs_linear_integral(T::cv(len), s0, s1, h, h2, inv_h, sv) * k.sk.om,
             li2,
         );
     }

@@ -228,21 +228,11 @@ impl<const N: usize> Div<f64> for D<N> {
 }
 
 impl<const N: usize> Num<V<N>> for D<N> {
+    const SCALAR: bool = false;
     #[inline(always)]
     fn c(x: f64) -> D<N> {
         D::c(x)
     }
-    #[inline(always)]
-    fn sqrt(self) -> D<N> {
-        D::sqrt(self)
-    }
-    #[inline(always)]
-    fn recip(self) -> D<N> {
-        D::recip(self)
-    }
-}
-
-impl<const N: usize> Lane<N> for D<N> {
     #[inline(always)]
     fn cv(v: V<N>) -> D<N> {
         D::cv(v)
@@ -252,8 +242,12 @@ impl<const N: usize> Lane<N> for D<N> {
         self.v
     }
     #[inline(always)]
-    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
-        dsel(m, a, b)
+    fn sqrt(self) -> D<N> {
+        D::sqrt(self)
+    }
+    #[inline(always)]
+    fn recip(self) -> D<N> {
+        D::recip(self)
     }
     #[inline(always)]
     fn ln_1p(self) -> D<N> {
@@ -263,6 +257,13 @@ impl<const N: usize> Lane<N> for D<N> {
     fn atan2(self, x: D<N>) -> D<N> {
         D::atan2(self, x)
     }
+    #[inline(always)]
+    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
+        dsel(m, a, b)
+    }
+}
+
+impl<const N: usize> Lane<N> for D<N> {
     #[inline(always)]
     fn abs(self) -> D<N> {
         D::abs(self)
