@@ -1071,7 +1071,18 @@ const INV_INT: [f64; 66] = {
 
 /// ∫_{−½}^{½} τ^n dτ.
 const TAU_MOMENT: [f64; FAR_TERMS + 3] = tau_moments();
-const TAU_MOMENT_LONG: [f64; 64 + FAR_TERMS + 1] = tau_moments();
+/// ∫_{−½}^{½} τ^(2m) dτ (the odd moments vanish), as far as `speed_moments`
+/// reads them: m < (64 + FAR_TERMS)/2 + 1.
+const TAU_MOMENT_EVEN: [f64; (64 + FAR_TERMS) / 2 + 1] = {
+    let all: [f64; 64 + FAR_TERMS + 2] = tau_moments();
+    let mut m = [0.0; (64 + FAR_TERMS) / 2 + 1];
+    let mut i = 0;
+    while i < m.len() {
+        m[i] = all[2 * i];
+        i += 1;
+    }
+    m
+};
 
 const fn tau_moments<const N: usize>() -> [f64; N] {
     let mut m = [0.0; N];
@@ -1149,14 +1160,24 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
             };
             used += 1;
         }
-        for (k, m) in mu.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            // ∫ τ^n dτ vanishes for odd n: only j of k's parity contribute.
-            // Summed from the small terms up.
-            for j in (k % 2..used).step_by(2).rev() {
-                acc += t[j] * TAU_MOMENT_LONG[j + k];
+        // μ_k = Σ_j t_j ν_{j+k}, where ν_n vanishes for odd n: only j of k's
+        // parity contribute, summed from the small terms up (j descending).
+        // With j outermost, each t_j goes to the moments of its parity at
+        // once (ν_{j+k} = TAU_MOMENT_EVEN[(j + p)/2 + i] for k = 2i + p, p the
+        // parity: contiguous in i, so the inner loop vectorises), and each
+        // moment still adds its terms in the same order.
+        const HALF: usize = FAR_TERMS / 2 + 1;
+        let mut acc = [[0.0; HALF]; 2];
+        for j in (0..used).rev() {
+            let par = j % 2;
+            let tj = t[j];
+            let nu = &TAU_MOMENT_EVEN[(j + par) / 2..(j + par) / 2 + HALF];
+            for (a, n) in acc[par].iter_mut().zip(nu) {
+                *a += tj * n;
             }
-            *m = acc;
+        }
+        for (k, m) in mu.iter_mut().enumerate() {
+            *m = acc[k % 2][k / 2];
         }
         return mu;
     }
