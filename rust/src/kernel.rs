@@ -116,7 +116,7 @@ pub(crate) fn nearness(h: f64, rho0: f64, rho1: f64, foot_inside: bool) -> f64 {
 /// L/2, h > ρ0/10; above it ρ1 > L/20.
 #[inline(always)]
 pub(crate) fn lanes_take<L: Lanes>(rho0: L, floor: L) -> L::Mask {
-    L::and(floor.le(rho0), rho0.le(L::splat(LANE_MAX)))
+    floor.le(rho0).and(rho0.le(L::splat(LANE_MAX)))
 }
 /// See [`lanes_take`].
 pub(crate) const LANE_NEAR: f64 = 16.0 * NEAR_LINK;
@@ -134,7 +134,7 @@ pub(crate) fn speed_as_written<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L::Mask {
         .chain(vb)
         .fold(L::splat(0.0), |m, c| max(m, c.abs_bits()));
     let s = L::select(m.eq(L::splat(0.0)), L::splat(1.0), m);
-    L::and(L::splat(SCALE_MIN).le(s), s.le(L::splat(SCALE_MAX)))
+    L::splat(SCALE_MIN).le(s).and(s.le(L::splat(SCALE_MAX)))
 }
 
 /// Per-link quantities that do not depend on the field point.
@@ -371,7 +371,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     // unchanged to double precision and keeps one closed form valid.
     let inv_wn = ratio_or_0(one, wn);
     let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
-    let moving = L::and(zero.lt(wn), zero.lt(len));
+    let moving = zero.lt(wn).and(zero.lt(len));
     let c = [
         va[1] * wh[2] - va[2] * wh[1],
         va[2] * wh[0] - va[0] * wh[2],
@@ -1302,9 +1302,13 @@ pub(crate) fn general_speed_integral<C: Lanes, T: Num<C>>(
     T::cv(k.omega2_j0) - (l_re * im_ln_h + l_imh * re_ln)
 }
 
-/// For P = c + σ-part at the ends (`sa0`, `sa1`: its real part there less
-/// `c_r`): |P(s0)|², |P(s1)|², their difference without cancellation, and
-/// P(s1)·conj P(s0) = X + ihY, as [.., .., .., X, Y].
+/// One of P± = (σ ± a) + (λ ∓ β) at the link's ends s0 and s1, in the form
+/// [`log_quotient`] reads. P(s) = (c_r + sa(s)) + ih·c_i, where `sa0`,
+/// `sa1` are σ ± a at the ends (the part that varies along the link,
+/// [`SpeedK`]) and c = λ ∓ β, whose imaginary part is constant in s.
+/// Returns [|P(s0)|², |P(s1)|², |P(s1)|² − |P(s0)|², X, Y] with
+/// P(s1)·conj P(s0) = X + ihY; the difference is formed as
+/// (r0 + r1)(sa1 − sa0), without the cancellation of subtracting squares.
 #[inline(always)]
 fn ends<C: Lanes, T: Num<C>>(sa0: C, sa1: C, c_r: T, c_i: T, h2: T) -> [T; 5] {
     let dp = sa1 - sa0;

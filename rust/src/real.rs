@@ -53,8 +53,11 @@ pub trait Real:
 /// (`f64`, [`Dual3`]) over `f64` constants, the lanes' numbers
 /// (`simd::Lane`: `V<N>`, `grad::D<N>`) over a constant per lane (`V<N>`).
 /// A closed form written over it is one source for the scalar kernel and
-/// the lanes (`kernel::far_series`); each operation is, lane by lane, the
-/// scalar one, so the lanes keep the kernel's bits.
+/// the lanes: the far field's series (`kernel::far_series`), the general and
+/// the vanishing-speed I2 (`kernel::general_speed_integral`,
+/// `kernel::abs_linear_integral`) and their logarithms and arctangents
+/// (`kernel::ln_ratio`, `kernel::atan2_over_h`). Each operation is, lane by
+/// lane, the scalar one, so the lanes keep the kernel's bits.
 pub(crate) trait Num<C: Lanes>:
     Copy
     + Add<Output = Self>
@@ -374,7 +377,6 @@ pub trait Lanes:
     fn gt(self, o: Self) -> Self::Mask;
     fn ge(self, o: Self) -> Self::Mask;
     fn eq(self, o: Self) -> Self::Mask;
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// Lane-wise `if m { a } else { b }`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// |x| by clearing the sign bit.
@@ -419,10 +421,6 @@ impl Lanes for f64 {
     #[inline(always)]
     fn eq(self, o: Self) -> bool {
         self == o
-    }
-    #[inline(always)]
-    fn and(a: bool, b: bool) -> bool {
-        a & b
     }
     #[inline(always)]
     fn select(m: bool, a: Self, b: Self) -> Self {
@@ -534,10 +532,9 @@ const LG7: f64 = 1.479_819_860_511_658_591e-01;
 pub fn ln1p_lanes<L: Lanes>(x: L) -> L {
     let s = L::splat;
     // 1 + x ∈ [√2/2, √2): no reduction, f = x exactly.
-    let small = L::and(
-        x.lt(s(0.414_213_538_169_860_84)),
-        s(-0.292_893_290_519_714_36).lt(x),
-    );
+    let small = x
+        .lt(s(0.414_213_538_169_860_84))
+        .and(s(-0.292_893_290_519_714_36).lt(x));
     let u = x + s(1.0);
     let (k, m, inv2k) = u.log_split();
     // ln(1 + x) − ln(u) = (rounding error of 1 + x)/u, |·| ≤ 2^−53: 1/u =

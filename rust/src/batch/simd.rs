@@ -312,10 +312,6 @@ impl<const N: usize> Lanes for V<N> {
         self.eq_(o)
     }
     #[inline(always)]
-    fn and(a: M<N>, b: M<N>) -> M<N> {
-        a.and(b)
-    }
-    #[inline(always)]
     fn select(m: M<N>, a: Self, b: Self) -> Self {
         sel(m, a, b)
     }
