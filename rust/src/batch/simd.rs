@@ -31,8 +31,8 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
     abs_linear_integral, far_series, general_speed_integral, lanes_take, link_field, setup,
-    speed_as_written, speed_moments, FarLink, Link, Params, SpeedK, CROSS_TRUSTED, FAR_RATIO,
-    FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
+    speed_as_written, speed_moments, FarLink, Link, Params, Setup, SpeedK, CROSS_TRUSTED,
+    FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -731,6 +731,31 @@ fn gather_rows<const N: usize>(blk: &[[[f64; 3]; 4]], j: usize) -> [V<N>; 3] {
     r
 }
 
+/// Up to N links in lanes (the last one repeated past the block's end):
+/// their ends and end velocities, and their `Setup`.
+struct LinkBlock<const N: usize> {
+    ends: [[V<N>; 3]; 4],
+    setup: Setup<V<N>>,
+}
+
+impl<const N: usize> LinkBlock<N> {
+    #[inline(always)]
+    fn new(blk: &[[[f64; 3]; 4]]) -> LinkBlock<N> {
+        let ends = std::array::from_fn(|j| gather_rows::<N>(blk, j));
+        let [ra, va, rb, vb] = ends;
+        LinkBlock {
+            ends,
+            setup: setup(ra, va, rb, vb),
+        }
+    }
+
+    /// The block's link `l` as `Link::new` builds it, bit for bit.
+    #[inline(always)]
+    fn link(&self, l: usize, row: &[[f64; 3]; 4]) -> Link {
+        Link::from_setup(row, &self.setup, |x| x.0[l])
+    }
+}
+
 /// N links in lanes: what `Link` and `K` hold for one, computed from the
 /// links' `Setup` in lanes by the operations `Link::from_setup` and
 /// `K::new` apply to one (so each lane has their bits).
@@ -798,14 +823,8 @@ impl<const N: usize> Kinds<N> {
 
 impl<const N: usize> KL<N> {
     #[inline(always)]
-    fn new(blk: &[[[f64; 3]; 4]], p: &Params) -> KL<N> {
-        let (ra, va, rb, vb) = (
-            gather_rows::<N>(blk, 0),
-            gather_rows::<N>(blk, 1),
-            gather_rows::<N>(blk, 2),
-            gather_rows::<N>(blk, 3),
-        );
-        let s = setup(ra, va, rb, vb);
+    fn new(b: &LinkBlock<N>, p: &Params) -> KL<N> {
+        let ([ra, va, rb, vb], s) = (b.ends, &b.setup);
         let zero = V::s(0.0);
         let sub = |a: &[V<N>; 3], b: &[V<N>; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         let half_sum = |a: &[V<N>; 3], b: &[V<N>; 3]| {
@@ -1223,14 +1242,15 @@ fn field_rows_lanes<const N: usize>(
 ) {
     out.fill(0.0);
     for blk in rows.chunks(N) {
-        let k = KL::<N>::new(blk, p);
+        let b = LinkBlock::<N>::new(blk);
+        let k = KL::new(&b, p);
         let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
         for (o, r) in out.iter_mut().zip(points) {
             let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
             let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, None, None::<fn(M<N>) -> _>);
-            for (l, [ra, va, rb, vb]) in blk.iter().enumerate() {
+            for (l, row) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
-                    let link = scalar[l].get_or_insert_with(|| Link::new(*ra, *va, *rb, *vb));
+                    let link = scalar[l].get_or_insert_with(|| b.link(l, row));
                     scalar_field(link, r, p)
                 } else {
                     v.0[l]
@@ -1263,14 +1283,9 @@ pub(crate) fn field_rows(
 #[inline(always)]
 fn links_lanes<const N: usize>(rows: &[[[f64; 3]; 4]], out: &mut Vec<Link>) {
     for blk in rows.chunks(N) {
-        let s = setup(
-            gather_rows::<N>(blk, 0),
-            gather_rows::<N>(blk, 1),
-            gather_rows::<N>(blk, 2),
-            gather_rows::<N>(blk, 3),
-        );
+        let b = LinkBlock::<N>::new(blk);
         for (l, row) in blk.iter().enumerate() {
-            out.push(Link::from_setup(row, &s, |x| x.0[l]));
+            out.push(b.link(l, row));
         }
     }
 }
