@@ -67,6 +67,15 @@ def _reversed_view(a):
     return rev
 
 
+def _unaligned(a):
+    """The same values in a float64 array whose data is not 8-byte aligned."""
+    buf = np.zeros(a.size * 8 + 1, dtype=np.uint8)
+    out = buf[1:].view(np.float64).reshape(a.shape)
+    out[...] = a
+    assert not out.flags.aligned
+    return out
+
+
 def _read_only(a):
     ro = a.copy()
     ro.flags.writeable = False
@@ -80,6 +89,7 @@ VARIANTS = {
     "fortran": np.asfortranarray,
     "strided": _strided,
     "negative_strides": _reversed_view,
+    "unaligned": _unaligned,
     "tuple_of_tuples": lambda a: tuple(tuple(r) for r in a.tolist()),
 }
 

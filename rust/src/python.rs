@@ -20,9 +20,10 @@
 //!   `except Exception` does not catch.
 
 use std::any::Any;
+use std::marker::PhantomData;
 use std::panic::{self, AssertUnwindSafe};
 
-use numpy::ndarray::{s, ArrayView1, ArrayView2};
+use numpy::ndarray::{ArrayView1, ArrayView2};
 use numpy::npyffi::{self, NPY_TYPES, PY_ARRAY_API};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -92,33 +93,139 @@ pub(crate) fn shape_repr(shape: &[usize]) -> String {
 }
 
 /// A float64 array argument, as numpy gave it or as converted.
-enum Arg<'py> {
-    One(Bound<'py, PyArray1<f64>>),
-    Two(Bound<'py, PyArray2<f64>>),
+struct Arg<'py> {
+    /// The array `view` reads, held for the call.
+    _array: Bound<'py, PyAny>,
+    view: View<'py>,
+}
+
+enum View<'py> {
+    One(Raw<'py, 1>),
+    Two(Raw<'py, 2>),
     /// Another number of dimensions: only its shape matters (for the error).
     Other(Vec<usize>),
 }
 
 impl Arg<'_> {
     fn shape(&self) -> String {
-        match self {
-            Arg::One(a) => shape_repr(a.shape()),
-            Arg::Two(a) => shape_repr(a.shape()),
-            Arg::Other(s) => shape_repr(s),
+        match &self.view {
+            View::One(a) => shape_repr(&a.shape),
+            View::Two(a) => shape_repr(&a.shape),
+            View::Other(s) => shape_repr(s),
+        }
+    }
+}
+
+/// A float64 ndarray of D dimensions, read where numpy holds it: its data
+/// pointer, shape and byte strides, taken from the array object itself.
+/// Neither numpy's borrow table nor an ndarray view is built: that
+/// bookkeeping, and numpy's dtype comparison, cost a control loop's single
+/// call more than its links' set-up.
+///
+/// The array stays alive while the `Arg` holding this lives (and this is
+/// only lent out of it), but other Python threads may write to it while it
+/// is read, with or without the GIL, as they may while
+/// any of numpy's own GIL-free loops reads it. So each number is read once,
+/// into a copy, and only the copy is checked and used
+/// (`Points::copy_checked`, `link_rows`, `vec3`). Every argument is
+/// converted (the only Python code a call runs) before the first number is
+/// read.
+struct Raw<'py, const D: usize> {
+    data: *const u8,
+    shape: [usize; D],
+    strides: [isize; D],
+    _array: PhantomData<&'py f64>,
+}
+
+// SAFETY: only ever read, as plain numbers (the kernel's threads read the
+// field points while the GIL is released, as they read a numpy view).
+unsafe impl<const D: usize> Send for Raw<'_, D> {}
+unsafe impl<const D: usize> Sync for Raw<'_, D> {}
+
+impl<const D: usize> Raw<'_, D> {
+    /// The number at `at`, each index below the shape's.
+    #[inline(always)]
+    fn at(&self, at: [usize; D]) -> f64 {
+        debug_assert!(at.iter().zip(&self.shape).all(|(i, n)| i < n));
+        let off: isize = (0..D).map(|d| at[d] as isize * self.strides[d]).sum();
+        // SAFETY: an element of the array (the index is in its shape, the
+        // strides are numpy's), a float64 (`typed` checked the dtype), read
+        // unaligned because numpy allows unaligned arrays.
+        unsafe { self.data.offset(off).cast::<f64>().read_unaligned() }
+    }
+}
+
+impl Raw<'_, 1> {
+    /// The (3,) vector, copied (unchecked); None for another length.
+    fn vec3(&self) -> Option<[f64; 3]> {
+        (self.shape[0] == 3).then(|| [self.at([0]), self.at([1]), self.at([2])])
+    }
+}
+
+impl Raw<'_, 2> {
+    /// Row i (i < shape[0]) of an (n, 3) array, copied (unchecked).
+    #[inline(always)]
+    fn row3(&self, i: usize) -> [f64; 3] {
+        if self.strides[1] == 8 {
+            // SAFETY: the row's three numbers lie next to each other.
+            unsafe {
+                let row = self.data.offset(i as isize * self.strides[0]);
+                row.cast::<[f64; 3]>().read_unaligned()
+            }
+        } else {
+            [self.at([i, 0]), self.at([i, 1]), self.at([i, 2])]
         }
     }
 }
 
 static AS_FLOAT_ARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 
+/// The argument as a `Raw` of one or two dimensions if it is an exact
+/// ndarray of native-order float64 (anything else is converted first).
 fn typed<'py>(obj: &Bound<'py, PyAny>) -> Option<Arg<'py>> {
-    if let Ok(a) = obj.cast::<PyArray2<f64>>() {
-        return Some(Arg::Two(a.clone()));
+    if !obj.is_exact_instance_of::<PyUntypedArray>() {
+        return None;
     }
-    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        return Some(Arg::One(a.clone()));
+    let native = if cfg!(target_endian = "little") {
+        b'<'
+    } else {
+        b'>'
+    };
+    // SAFETY: an ndarray, so a PyArrayObject whose descr, dimensions and
+    // strides numpy keeps valid while the array lives (the descriptor's
+    // byteorder and type_num have the same place in numpy 1 and 2).
+    unsafe {
+        let a = obj.as_ptr().cast::<npyffi::PyArrayObject>();
+        let d = &*(*a).descr;
+        let order = d.byteorder as u8;
+        if d.type_num != NPY_TYPES::NPY_DOUBLE as std::os::raw::c_int
+            || !(order == b'=' || order == native)
+        {
+            return None;
+        }
+        let dim = |i: usize| *(*a).dimensions.add(i) as usize;
+        let stride = |i: usize| *(*a).strides.add(i);
+        let data = (*a).data as *const u8;
+        let view = match (*a).nd {
+            1 => View::One(Raw {
+                data,
+                shape: [dim(0)],
+                strides: [stride(0)],
+                _array: PhantomData,
+            }),
+            2 => View::Two(Raw {
+                data,
+                shape: [dim(0), dim(1)],
+                strides: [stride(0), stride(1)],
+                _array: PhantomData,
+            }),
+            _ => return None,
+        };
+        Some(Arg {
+            _array: obj.clone(),
+            view,
+        })
     }
-    None
 }
 
 /// The argument as a float64 array: in place if it is a plain float64
@@ -129,10 +236,8 @@ fn typed<'py>(obj: &Bound<'py, PyAny>) -> Option<Arg<'py>> {
 fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
     // Exactly an ndarray: a subclass (numpy.ma above all) is numpy's to
     // convert, or to refuse.
-    if obj.is_exact_instance_of::<PyUntypedArray>() {
-        if let Some(a) = typed(obj) {
-            return Ok(a);
-        }
+    if let Some(a) = typed(obj) {
+        return Ok(a);
     }
     let py = obj.py();
     let convert = AS_FLOAT_ARRAY.import(py, "dangerfield.field", "_as_float_array")?;
@@ -141,23 +246,11 @@ fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
         return Ok(a);
     }
     let arr = arr.cast::<PyUntypedArray>()?;
-    Ok(Arg::Other(arr.shape().to_vec()))
-}
-
-/// A read-only view of a float64 array without numpy's borrow tracking.
-///
-/// The array stays alive for the call (its caller holds it), but other
-/// Python threads may write to it while the view is read, with or without
-/// the GIL, as they may while any of numpy's own GIL-free loops reads it.
-/// So each number is read once, into a copy, and only the copy is checked
-/// and used (`Points::copy_checked`, `LinkRows`, `rows3`). Every argument is
-/// converted (the only Python code a call runs) before the first view is
-/// taken. Skipping the borrow table saves the bookkeeping that dominates a
-/// small call.
-fn view2<'a>(a: &'a Bound<'_, PyArray2<f64>>) -> ArrayView2<'a, f64> {
-    // SAFETY: the array outlives the view (see above); its elements are
-    // plain f64s, which a concurrent write cannot make invalid.
-    unsafe { a.as_array() }
+    let view = View::Other(arr.shape().to_vec());
+    Ok(Arg {
+        _array: arr.clone().into_any(),
+        view,
+    })
 }
 
 /// Where a non-finite number was found: (i,) of a vector, (i, j) of rows,
@@ -262,18 +355,11 @@ fn copy_rows(a: ArrayView2<'_, f64>, out: &mut Vec<[f64; 3]>) {
     }
 }
 
-/// A (3,) array, copied (unchecked).
-fn vec3_of(a: &Bound<'_, PyArray1<f64>>) -> Option<[f64; 3]> {
-    // SAFETY: as for `view2`.
-    let a = unsafe { a.as_array() };
-    (a.len() == 3).then(|| [a[0], a[1], a[2]])
-}
-
 /// A finite 3-vector argument.
 fn vec3(obj: &Bound<'_, PyAny>, name: &'static str) -> PyResult<[f64; 3]> {
     let a = arg(obj, name)?;
-    match &a {
-        Arg::One(v) => match vec3_of(v) {
+    match &a.view {
+        View::One(v) => match v.vec3() {
             Some(v) => {
                 check_rows(&[v], name, 0, true)?;
                 Ok(v)
@@ -295,7 +381,7 @@ const BLOCK: usize = 1 << 16;
 /// The field points of a call, read where numpy holds them: (N, 3) rows,
 /// or one (3,) point (the result is then a float or a (3,) array).
 enum Points<'a> {
-    Rows(ArrayView2<'a, f64>),
+    Rows(&'a Raw<'a, 2>),
     One([f64; 3]),
 }
 
@@ -307,25 +393,20 @@ impl Points<'_> {
                 a.shape()
             ))
         };
-        match a {
-            Arg::Two(m) => {
-                let v = view2(m);
-                if v.ncols() != 3 {
-                    return bad();
-                }
-                Ok(Points::Rows(v))
-            }
-            Arg::One(v) => match vec3_of(v) {
+        match &a.view {
+            View::Two(m) if m.shape[1] == 3 => Ok(Points::Rows(m)),
+            View::Two(_) => bad(),
+            View::One(v) => match v.vec3() {
                 Some(p) => Ok(Points::One(p)),
                 None => bad(),
             },
-            Arg::Other(_) => bad(),
+            View::Other(_) => bad(),
         }
     }
 
     fn len(&self) -> usize {
         match self {
-            Points::Rows(v) => v.nrows(),
+            Points::Rows(v) => v.shape[0],
             Points::One(_) => 1,
         }
     }
@@ -339,7 +420,7 @@ impl Points<'_> {
         buf.clear();
         match self {
             Points::One(p) => buf.push(*p),
-            Points::Rows(v) => copy_rows(v.slice(s![lo..hi, ..]), buf),
+            Points::Rows(v) => buf.extend((lo..hi).map(|i| v.row3(i))),
         }
         check_rows(buf, "points", lo, self.single())
     }
@@ -361,9 +442,7 @@ impl Points<'_> {
 /// (one link) or a (0,) array (no link). Its numbers are checked once
 /// copied (`link_rows`).
 enum LinkRows<'a> {
-    /// C-contiguous rows, three numbers each (the common case).
-    Flat(&'a [f64]),
-    Rows(ArrayView2<'a, f64>),
+    Rows(&'a Raw<'a, 2>),
     One([f64; 3]),
     Empty,
 }
@@ -371,43 +450,36 @@ enum LinkRows<'a> {
 impl LinkRows<'_> {
     fn new<'a>(a: &'a Arg<'_>, name: &str) -> PyResult<LinkRows<'a>> {
         let bad = || value_error(format!("{name} must have shape (L, 3), got {}", a.shape()));
-        match a {
-            Arg::Two(m) => {
-                let v = view2(m);
-                if v.ncols() != 3 {
-                    return bad();
-                }
-                Ok(match v.to_slice() {
-                    Some(flat) => LinkRows::Flat(flat),
-                    None => LinkRows::Rows(v),
-                })
-            }
-            Arg::One(v) if v.len() == 0 => Ok(LinkRows::Empty),
-            Arg::One(v) => match vec3_of(v) {
+        match &a.view {
+            View::Two(m) if m.shape[1] == 3 => Ok(LinkRows::Rows(m)),
+            View::Two(_) => bad(),
+            View::One(v) if v.shape[0] == 0 => Ok(LinkRows::Empty),
+            View::One(v) => match v.vec3() {
                 Some(v) => Ok(LinkRows::One(v)),
                 None => bad(),
             },
-            Arg::Other(_) => bad(),
+            View::Other(_) => bad(),
         }
     }
 
     fn len(&self) -> usize {
         match self {
-            LinkRows::Flat(f) => f.len() / 3,
-            LinkRows::Rows(v) => v.nrows(),
+            LinkRows::Rows(v) => v.shape[0],
             LinkRows::One(_) => 1,
             LinkRows::Empty => 0,
         }
     }
 
-    /// Row i (< len).
-    #[inline(always)]
-    fn row(&self, i: usize) -> [f64; 3] {
+    /// Its rows into column `k` of `out` (one per row).
+    fn copy_into(&self, out: &mut [[[f64; 3]; 4]], k: usize) {
         match self {
-            LinkRows::Flat(f) => [f[3 * i], f[3 * i + 1], f[3 * i + 2]],
-            LinkRows::Rows(v) => [v[[i, 0]], v[[i, 1]], v[[i, 2]]],
-            LinkRows::One(r) => *r,
-            LinkRows::Empty => [0.0; 3], // no row: len() is 0
+            LinkRows::Rows(v) => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    o[k] = v.row3(i);
+                }
+            }
+            LinkRows::One(r) => out[0][k] = *r,
+            LinkRows::Empty => {}
         }
     }
 }
@@ -432,16 +504,14 @@ fn link_rows(args: &[Arg<'_>; 4]) -> PyResult<Vec<[[f64; 3]; 4]>> {
             ));
         }
     }
-    let copy: Vec<[[f64; 3]; 4]> = (0..n)
-        .map(|i| {
-            [
-                rows[0].row(i),
-                rows[1].row(i),
-                rows[2].row(i),
-                rows[3].row(i),
-            ]
-        })
-        .collect();
+    // An argument at a time: one test of its kind, then a loop over rows.
+    // (Not `vec![0.0; n]`: a zeroed allocation is calloc's, which glibc
+    // serves from its slow path, ~300 instructions more than malloc's.)
+    let mut copy = Vec::with_capacity(n);
+    copy.resize(n, [[0.0; 3]; 4]);
+    for (k, r) in rows.iter().enumerate() {
+        r.copy_into(&mut copy, k);
+    }
     // One pass over all the numbers: a row at a time (check, then a result
     // per row) cost a single call more than its links' set-up.
     if !all_finite(copy.as_flattened().as_flattened()) {
@@ -569,7 +639,7 @@ fn params(k1: &Number, k2: &Number, gamma: &Number, weighting: &Weighting) -> Py
 }
 
 /// The five arguments of a chain function, converted: all of them before
-/// any is read (see `view2`).
+/// any is read (see `Raw`).
 fn chain_args<'py>(
     points: &Bound<'py, PyAny>,
     r_a: &Bound<'py, PyAny>,
@@ -1335,7 +1405,7 @@ fn arg_dyn<'py>(
 /// checked finite (the error names the index of the first non-finite number).
 fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResult<Vec<[f64; 3]>> {
     use numpy::ndarray::{Ix2, Ix3};
-    // SAFETY: as for `view2`: read once into the copy, and only the copy is
+    // SAFETY: as for `Raw`: read once into the copy, and only the copy is
     // checked and used.
     let v = unsafe { a.as_array() };
     let shape = v.shape().to_vec();

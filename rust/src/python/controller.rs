@@ -18,7 +18,7 @@ use crate::simulation::{self, Plant, Record, Stop};
 
 /// A read-only view without numpy's borrow tracking, which costs more than
 /// a step's small arrays: every view is copied at once (see
-/// rust/src/python.rs, `view2`, for why that is safe).
+/// rust/src/python.rs, `Raw`, for why that is safe).
 fn view1<'a>(a: &'a Bound<'_, PyArray1<f64>>) -> numpy::ndarray::ArrayView1<'a, f64> {
     // SAFETY: the array outlives the view; it is read once, into a copy.
     unsafe { a.as_array() }
