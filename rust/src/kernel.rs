@@ -426,6 +426,13 @@ impl Link {
         Link::from_setup(&[ra, va, rb, vb], &setup::<f64>(ra, va, rb, vb), |x| *x)
     }
 
+    /// Its [`speed_moments`], computed on first use.
+    #[inline]
+    pub(crate) fn speed_moments(&self) -> &[f64; FAR_TERMS + 1] {
+        self.moments
+            .get_or_init(|| speed_moments(&self.va, &self.vb))
+    }
+
     /// Whether the vector lanes evaluate this link (else every point goes
     /// to the scalar kernel): its length in [[`LANE_MIN_LEN`], [`LANE_MAX`]]
     /// (so not a point source), and its speed in range.
@@ -975,7 +982,7 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
 /// The speed moments ∫ τ^k |v| dτ belong to the link (see `speed_moments`).
 #[inline(always)]
 fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
-    let mu = link.moments.get_or_init(|| speed_moments(link));
+    let mu = link.speed_moments();
     let vm = mid(&link.va, &link.vb);
     let wv = sub(&link.vb, &link.va);
     let far = FarLink {
@@ -1028,7 +1035,7 @@ where
     let (mut b_prev, mut b) = (T::c(0.0), T::c(1.0));
     let mut s2 = T::c(0.0);
     let mut s3 = T::c(0.0);
-    for k in 0..=FAR_TERMS {
+    for k in 0..FAR_TERMS + 1 {
         s2 = s2 + a * mu[k];
         s3 = s3 + b * (c0 * TAU_MOMENT[k] + c1 * TAU_MOMENT[k + 1] + link.c2 * TAU_MOMENT[k + 2]);
         // α = 1: (−1 − k)/(k + 1) = −1. The constant factors are applied to
@@ -1111,7 +1118,8 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS.
+/// μ_k = ∫_{−½}^{½} τ^k |v_m + τ w| dτ for k ≤ FAR_TERMS: the speed moments
+/// of a link whose ends move at `va` and `vb` (v_m their mean, w = vb − va).
 ///
 /// With A = |w|², B = v_m·w, C = |v_m|² (so |v|² = C + 2Bτ + Aτ²), by one
 /// of two routes (docs/derivation.md §6):
@@ -1126,9 +1134,9 @@ fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 ///   (k−1) C μ_{k−2}. Its rounding errors grow like (|v_m|/|w|)^k < 2^k,
 ///   while the far-field series weighs μ_k by at most ~(k+1)² 8⁻ᵏ (its
 ///   poles lie at |τ| ≥ 8): each term's error stays below ~60 ε μ_0 (k+1)² 4⁻ᵏ.
-pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
-    let vm = mid(&link.va, &link.vb);
-    let w = sub(&link.vb, &link.va);
+pub(crate) fn speed_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
+    let vm = mid(va, vb);
+    let w = sub(vb, va);
     let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
     let mut mu = [0.0; FAR_TERMS + 1];
     if c >= 4.0 * a {
@@ -1181,12 +1189,12 @@ pub(crate) fn speed_moments(link: &Link) -> [f64; FAR_TERMS + 1] {
         }
         return mu;
     }
-    let (sa, sb) = (norm(&link.va), norm(&link.vb));
+    let (sa, sb) = (norm(va), norm(vb));
     let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
     let inv_a = 1.0 / a;
-    mu[0] = mean_speed(&link.va, &link.vb);
+    mu[0] = mean_speed(va, vb);
     let mut p = 1.0; // (½)^(k−1)
-    for k in 1..=FAR_TERMS {
+    for k in 1..FAR_TERMS + 1 {
         let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
         let mut rhs = p * cube_hi - p * sign * cube_lo - (2 * k + 1) as f64 * b * mu[k - 1];
         if k >= 2 {

@@ -698,7 +698,7 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
             // side instead, and so evaluating one closed form without the
             // masks, made this path 8 % slower (it did not for the gradient).
             let kl = KL::<N>::gather(std::slice::from_ref(k));
-            let moments = |_| link.moments.get_or_init(|| speed_moments(link)).map(V::s);
+            let moments = |_| link.speed_moments().map(V::s);
             for (blk, _) in g.blocks::<N>() {
                 let (v, redo) =
                     field_block::<N, V<N>>(&kl, p, &g.lanes::<N>(blk), None, Some(moments));
@@ -1229,9 +1229,11 @@ fn field_block<const N: usize, T: Lane<N>>(
 
 /// The field at a few points against links given as rows (r_a, v_a, r_b,
 /// v_b), N links at a time in lanes, without building the `Link`s: a
-/// control loop's single call. Each point's sum runs over the links in
-/// order, and a lane `field_block` cannot take goes to the scalar kernel
-/// (its link built once, on first need), so every value has the bits of
+/// control loop's single call. The far field is taken in the lanes too,
+/// with the speed moments of the links a point is far from (each computed
+/// once, on first need). Each point's sum runs over the links in order, and
+/// a lane `field_block` cannot take goes to the scalar kernel (its link
+/// built once, on first need), so every value has the bits of
 /// `batch::field_at`.
 #[inline(always)]
 fn field_rows_lanes<const N: usize>(
@@ -1245,9 +1247,11 @@ fn field_rows_lanes<const N: usize>(
         let b = LinkBlock::<N>::new(blk);
         let k = KL::new(&b, p);
         let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
+        let mut moments: [Option<[f64; FAR_TERMS + 1]>; N] = [None; N];
         for (o, r) in out.iter_mut().zip(points) {
             let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
-            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, None, None::<fn(M<N>) -> _>);
+            let far_moments = |far: M<N>| block_moments(blk, far, &mut moments);
+            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, None, Some(far_moments));
             for (l, row) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
                     let link = scalar[l].get_or_insert_with(|| b.link(l, row));
@@ -1258,6 +1262,25 @@ fn field_rows_lanes<const N: usize>(
             }
         }
     }
+}
+
+/// The speed moments of the links of `blk` in the lanes of `far` (zero in
+/// the others), each link's computed once into `cache`.
+fn block_moments<const N: usize>(
+    blk: &[[[f64; 3]; 4]],
+    far: M<N>,
+    cache: &mut [Option<[f64; FAR_TERMS + 1]>; N],
+) -> [V<N>; FAR_TERMS + 1] {
+    let mut mu = [V::s(0.0); FAR_TERMS + 1];
+    for (l, (row, c)) in blk.iter().zip(cache.iter_mut()).enumerate() {
+        if far.0[l] != 0 {
+            let m = c.get_or_insert_with(|| speed_moments(&row[1], &row[3]));
+            for (v, m) in mu.iter_mut().zip(m.iter()) {
+                v.0[l] = *m;
+            }
+        }
+    }
+    mu
 }
 
 /// The field at `points` against the links of `rows`, links in lanes (see

@@ -18,7 +18,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use super::{field_block, integrals_block, pick, Group, Isa, Lane, GROUP, K, KL, M, V};
 use crate::batch::gradient_over;
-use crate::kernel::{link_term, speed_moments, Link, Params};
+use crate::kernel::{link_term, Link, Params};
 use crate::real::{atan2_lanes, ln1p_lanes, Dual3, Num};
 
 /// N lanes of [`Dual3`]: values and the three partials.
@@ -359,7 +359,7 @@ fn gradient_lanes<const N: usize>(
             g.split(k);
             let kl = KL::<N>::gather(std::slice::from_ref(k));
             let moments = |_| {
-                let mu = link.moments.get_or_init(|| speed_moments(link));
+                let mu = link.speed_moments();
                 mu.map(V::s)
             };
             for (blk, far) in g.blocks::<N>() {
@@ -431,9 +431,7 @@ fn integrals_links<const N: usize>(r: &[f64; 3], ks: &[K], out: &mut [Option<[Du
         let moments = |far: M<N>| {
             std::array::from_fn(|t| {
                 V(std::array::from_fn(|l| match blk.get(l) {
-                    Some(kl) if far.0[l] != 0 => {
-                        kl.link.moments.get_or_init(|| speed_moments(kl.link))[t]
-                    }
+                    Some(kl) if far.0[l] != 0 => kl.link.speed_moments()[t],
                     _ => 0.0,
                 }))
             })
