@@ -176,6 +176,25 @@ impl Raw<'_, 2> {
             [self.at([i, 0]), self.at([i, 1]), self.at([i, 2])]
         }
     }
+
+    /// Rows lo..hi (≤ shape[0]) of an (n, 3) array appended to `out`.
+    fn copy_rows(&self, lo: usize, hi: usize, out: &mut Vec<[f64; 3]>) {
+        const ROW: isize = 3 * 8;
+        if self.strides != [ROW, 8] {
+            out.extend((lo..hi).map(|i| self.row3(i)));
+            return;
+        }
+        out.reserve(hi - lo);
+        // SAFETY: C-contiguous rows: rows lo..hi are the (hi − lo)·24 bytes
+        // from row lo, copied as bytes (the array may be unaligned) into
+        // the room just reserved, which then holds hi − lo rows.
+        unsafe {
+            let src = self.data.offset(lo as isize * ROW);
+            let dst = out.as_mut_ptr().add(out.len()).cast::<u8>();
+            std::ptr::copy_nonoverlapping(src, dst, (hi - lo) * ROW as usize);
+            out.set_len(out.len() + hi - lo);
+        }
+    }
 }
 
 static AS_FLOAT_ARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
@@ -420,7 +439,7 @@ impl Points<'_> {
         buf.clear();
         match self {
             Points::One(p) => buf.push(*p),
-            Points::Rows(v) => buf.extend((lo..hi).map(|i| v.row3(i))),
+            Points::Rows(v) => v.copy_rows(lo, hi, buf),
         }
         check_rows(buf, "points", lo, self.single())
     }
