@@ -118,18 +118,17 @@ impl Arg<'_> {
 
 /// A float64 ndarray of D dimensions, read where numpy holds it: its data
 /// pointer, shape and byte strides, taken from the array object itself.
-/// Neither numpy's borrow table nor an ndarray view is built: that
-/// bookkeeping, and numpy's dtype comparison, cost a control loop's single
-/// call more than its links' set-up.
+/// Neither numpy's borrow table nor an ndarray view is built, nor numpy's
+/// dtype comparison made: for a control loop's single call that bookkeeping
+/// was a large part of the call.
 ///
 /// The array stays alive while the `Arg` holding this lives (and this is
 /// only lent out of it), but other Python threads may write to it while it
-/// is read, with or without the GIL, as they may while
-/// any of numpy's own GIL-free loops reads it. So each number is read once,
-/// into a copy, and only the copy is checked and used
-/// (`Points::copy_checked`, `link_rows`, `vec3`). Every argument is
-/// converted (the only Python code a call runs) before the first number is
-/// read.
+/// is read, with or without the GIL, as they may while any of numpy's own
+/// GIL-free loops reads it. So each number is read once, into a copy, and
+/// only the copy is checked and used (`Points::copy_checked`, `link_rows`,
+/// `vec3`). Every argument is converted (the only Python code a call runs)
+/// before the first number is read.
 struct Raw<'py, const D: usize> {
     data: *const u8,
     shape: [usize; D],
@@ -264,11 +263,10 @@ fn arg<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Arg<'py>> {
     if let Some(a) = typed(&arr) {
         return Ok(a);
     }
-    let arr = arr.cast::<PyUntypedArray>()?;
-    let view = View::Other(arr.shape().to_vec());
+    let shape = arr.cast::<PyUntypedArray>()?.shape().to_vec();
     Ok(Arg {
-        _array: arr.clone().into_any(),
-        view,
+        _array: arr,
+        view: View::Other(shape),
     })
 }
 
@@ -524,8 +522,8 @@ fn link_rows(args: &[Arg<'_>; 4]) -> PyResult<Vec<[[f64; 3]; 4]>> {
         }
     }
     // An argument at a time: one test of its kind, then a loop over rows.
-    // (Not `vec![0.0; n]`: a zeroed allocation is calloc's, which glibc
-    // serves from its slow path, ~300 instructions more than malloc's.)
+    // (Not `vec![zeros; n]`: a zeroed allocation is calloc's, which glibc
+    // serves from its slow path.)
     let mut copy = Vec::with_capacity(n);
     copy.resize(n, [[0.0; 3]; 4]);
     for (k, r) in rows.iter().enumerate() {
