@@ -444,7 +444,7 @@ impl Link {
     /// The link of these ends and end velocities from their [`Setup`], of
     /// which `lane` picks this link's lane.
     #[inline(always)]
-    pub(crate) fn from_setup<L: Copy>(
+    pub(crate) fn from_setup<L: Lanes>(
         row: &[[f64; 3]; 4],
         s: &Setup<L>,
         lane: impl Fn(&L) -> f64,
@@ -485,18 +485,7 @@ impl Link {
             speed_scale: na + nb,
             omega,
             kappa,
-            speed: SpeedK {
-                om: omega,
-                kap2: kappa * kappa,
-                om2: omega * omega,
-                two_om: 2.0 * omega,
-                sp0: lane(&s.sp0),
-                sp1: lane(&s.sp1),
-                sm0: lane(&s.sm0),
-                sm1: lane(&s.sm1),
-                len,
-                omega2_j0: lane(&s.omega2_j0),
-            },
+            speed: SpeedK::from_setup(s).map(&lane),
             // Per point only a zero-length link needs it (point_source); the
             // far-field moments compute it once themselves.
             mean_speed: if len == 0.0 {
@@ -1257,6 +1246,45 @@ pub(crate) struct SpeedK<C> {
     pub sm1: C,
     pub len: C,
     pub omega2_j0: C,
+}
+
+impl<C: Lanes> SpeedK<C> {
+    /// The constants of a link's [`Setup`] (or of the links' in lanes).
+    #[inline(always)]
+    pub(crate) fn from_setup(s: &Setup<C>) -> SpeedK<C> {
+        let om = s.omega;
+        SpeedK {
+            om,
+            kap2: s.kappa * s.kappa,
+            om2: om * om,
+            two_om: C::splat(2.0) * om,
+            sp0: s.sp0,
+            sp1: s.sp1,
+            sm0: s.sm0,
+            sm1: s.sm1,
+            len: s.len,
+            omega2_j0: s.omega2_j0,
+        }
+    }
+}
+
+impl<C> SpeedK<C> {
+    /// `f` of each constant: a lane of constants set up in lanes.
+    #[inline(always)]
+    pub(crate) fn map<D>(&self, f: impl Fn(&C) -> D) -> SpeedK<D> {
+        SpeedK {
+            om: f(&self.om),
+            kap2: f(&self.kap2),
+            om2: f(&self.om2),
+            two_om: f(&self.two_om),
+            sp0: f(&self.sp0),
+            sp1: f(&self.sp1),
+            sm0: f(&self.sm0),
+            sm1: f(&self.sm1),
+            len: f(&self.len),
+            omega2_j0: f(&self.omega2_j0),
+        }
+    }
 }
 
 /// L·I2 by the general closed form of [`speed_integral`], for one point
