@@ -218,6 +218,24 @@ def test_non_finite_values_in_any_state(name, which, bad):
         _call(name, points, links)
 
 
+@pytest.mark.parametrize("name", sorted(STATE_FUNCTIONS))
+def test_the_first_non_finite_value_is_named(name):
+    """The arrays in argument order, each in C order (a strided one too)."""
+    links = [x.copy() for x in chains(8, 3)]
+    links[3][1, 0, 0] = np.nan
+    links[0][6, 2, 1] = np.inf
+    links[0][6, 2, 2] = np.nan
+    with pytest.raises(ValueError, match=r"r_a must be finite, got inf at index \(6, 2, 1\)"):
+        _call(name, np.zeros((2, 3)), links)
+    links = [x.copy() for x in chains(8, 3)]
+    links[2][7, 0, 0] = -np.inf
+    links[2][3, 1, 2] = np.nan
+    links[2][3, 1, 1] = np.inf
+    links[2] = np.asfortranarray(links[2])
+    with pytest.raises(ValueError, match=r"r_b must be finite, got inf at index \(3, 1, 1\)"):
+        _call(name, np.zeros((2, 3)), links)
+
+
 @pytest.mark.parametrize(
     "shape", [(3,), (7, 3), (2, 7, 2), (2, 7, 3, 1)], ids=lambda s: "x".join(map(str, s))
 )

@@ -20,6 +20,7 @@
 //!   `except Exception` does not catch.
 
 use std::any::Any;
+use std::borrow::Cow;
 use std::marker::PhantomData;
 use std::panic::{self, AssertUnwindSafe};
 
@@ -1418,49 +1419,111 @@ fn arg_dyn<'py>(
         .cast_into::<numpy::PyArrayDyn<f64>>()?)
 }
 
-/// The rows of a float64 array whose last axis has length 3, in C order,
-/// checked finite (the error names the index of the first non-finite number).
-fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResult<Vec<[f64; 3]>> {
+/// The numbers of a float64 array in C order: the array's own memory where
+/// it is C-contiguous, else copied through a view of fixed dimension (a
+/// dynamic-dimension iterator costs ~100 ns a number). As for `Raw`, its
+/// numbers are to be read once, into a copy, and only the copy checked and
+/// used.
+fn c_order<'a>(v: &'a numpy::ndarray::ArrayViewD<'a, f64>) -> Cow<'a, [f64]> {
     use numpy::ndarray::{Ix2, Ix3};
-    // SAFETY: as for `Raw`: read once into the copy, and only the copy is
-    // checked and used.
-    let v = unsafe { a.as_array() };
-    let shape = v.shape().to_vec();
-    // In C order, through a view of fixed dimension when the array is not
-    // contiguous: a dynamic-dimension iterator costs ~100 ns a number.
-    let flat: Vec<f64> = match v.as_slice() {
-        Some(f) => f.to_vec(),
-        None => match shape.len() {
-            2 => v
-                .into_dimensionality::<Ix2>()
-                .expect("2-D")
-                .iter()
-                .copied()
-                .collect(),
-            3 => v
-                .into_dimensionality::<Ix3>()
-                .expect("3-D")
-                .iter()
-                .copied()
-                .collect(),
-            _ => v.iter().copied().collect(),
-        },
-    };
-    if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
-        let mut at = vec![0; shape.len()];
-        let mut rest = i;
-        for (a, d) in at.iter_mut().zip(&shape).rev() {
-            *a = rest % d;
-            rest /= d;
-        }
-        return Err(NonFinite {
-            name,
-            at: At::Index(at),
-            value: flat[i],
-        }
-        .into());
+    if let Some(f) = v.as_slice() {
+        return Cow::Borrowed(f);
     }
-    Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    let v = v.view();
+    Cow::Owned(match v.ndim() {
+        2 => v
+            .into_dimensionality::<Ix2>()
+            .expect("2-D")
+            .iter()
+            .copied()
+            .collect(),
+        3 => v
+            .into_dimensionality::<Ix3>()
+            .expect("3-D")
+            .iter()
+            .copied()
+            .collect(),
+        _ => v.iter().copied().collect(),
+    })
+}
+
+/// The error for the non-finite `value` at C-order position `i` of the
+/// array `name` of this shape.
+#[cold]
+fn non_finite_at(name: &'static str, shape: &[usize], i: usize, value: f64) -> PyErr {
+    let mut at = vec![0; shape.len()];
+    let mut rest = i;
+    for (a, d) in at.iter_mut().zip(shape).rev() {
+        *a = rest % d;
+        rest /= d;
+    }
+    NonFinite {
+        name,
+        at: At::Index(at),
+        value,
+    }
+    .into()
+}
+
+/// The rows of a float64 array whose last axis has length 3, in C order,
+/// copied once and checked finite (the error names the index of the first
+/// non-finite number).
+fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResult<Vec<[f64; 3]>> {
+    // SAFETY: read once, into `rows`, and only `rows` is checked and used.
+    let v = unsafe { a.as_array() };
+    let rows: Vec<[f64; 3]> = c_order(&v).as_chunks::<3>().0.to_vec();
+    if let Some(i) = rows.as_flattened().iter().position(|x| !x.is_finite()) {
+        return Err(non_finite_at(name, v.shape(), i, rows.as_flattened()[i]));
+    }
+    Ok(rows)
+}
+
+/// The K·L link rows (r_a, v_a, r_b, v_b) of four (K, L, 3) arrays of one
+/// shape, each number copied once, straight into its row, and the rows
+/// checked finite (the error names the first array, and the index in it, of
+/// a non-finite number).
+fn link_rows_dyn(
+    links: &[Bound<'_, numpy::PyArrayDyn<f64>>; 4],
+    names: [&'static str; 4],
+) -> PyResult<Vec<states::LinkRow>> {
+    // SAFETY: read once, into `rows`, and only `rows` is checked and used.
+    let views = links.each_ref().map(|a| unsafe { a.as_array() });
+    let rows: Vec<states::LinkRow> = {
+        let flat = views.each_ref().map(|v| c_order(v));
+        let [a, b, c, d] = flat.each_ref().map(|f| f.as_chunks::<3>().0);
+        let mut rows = Vec::with_capacity(a.len());
+        rows.extend(
+            a.iter()
+                .zip(b)
+                .zip(c)
+                .zip(d)
+                .map(|(((a, b), c), d)| [*a, *b, *c, *d]),
+        );
+        rows
+    };
+    if !rows
+        .as_flattened()
+        .as_flattened()
+        .iter()
+        .all(|x| x.is_finite())
+    {
+        for (j, name) in names.into_iter().enumerate() {
+            let bad = |r: &states::LinkRow| r[j].iter().position(|x| !x.is_finite());
+            if let Some((i, c)) = rows
+                .iter()
+                .enumerate()
+                .find_map(|(i, r)| Some((i, bad(r)?)))
+            {
+                return Err(non_finite_at(
+                    name,
+                    views[j].shape(),
+                    3 * i + c,
+                    rows[i][j][c],
+                ));
+            }
+        }
+    }
+    Ok(rows)
 }
 
 /// The arguments of a state-batched function, converted and validated.
@@ -1549,15 +1612,8 @@ fn states_call(
         }
     };
     let params = params(k1, k2, gamma, weighting)?;
-    let cols: Vec<Vec<[f64; 3]>> = NAMES
-        .iter()
-        .zip(&links)
-        .map(|(name, a)| rows_dyn(a, name))
-        .collect::<PyResult<_>>()?;
+    let rows = link_rows_dyn(&links, NAMES)?;
     let points = rows_dyn(&pts, "points")?;
-    let rows = (0..k * l)
-        .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
-        .collect();
     Ok(StatesCall {
         states: k,
         links: l,
