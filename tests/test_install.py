@@ -158,6 +158,10 @@ def test_same_bits_on_a_cpu_without_avx512_or_avx(cpu):
     of this machine's widest lanes."""
     native = _run(sys.executable, "-c", _ISA_SCRIPT)
     assert native.returncode == 0, native.stderr
-    emulated = _run("qemu-x86_64", "-cpu", cpu, sys.executable, "-c", _ISA_SCRIPT)
+    # Without the host's OpenBLAS core type, if one is set (OPENBLAS_CORETYPE=Haswell
+    # on some machines): numpy's OpenBLAS would run that core's code on the emulated
+    # CPU, which lacks it, and numpy's import die of an illegal instruction.
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    emulated = _run("qemu-x86_64", "-cpu", cpu, sys.executable, "-c", _ISA_SCRIPT, env=env)
     assert emulated.returncode == 0, emulated.stderr[-2000:]
     assert emulated.stdout == native.stdout
