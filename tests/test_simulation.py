@@ -466,8 +466,13 @@ def test_ctrl_c_during_simulate_leaves_nothing_and_exits_130(tmp_path):
         signal.signal(signal.SIGINT, signal.default_int_handler)
         from dangerfield import cli, simulation
         real = simulation._run
+        once = threading.Lock()
         def run(*a, **k):
-            threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+            # One Ctrl-C, 0.3 s after the first of the runs (which run side by
+            # side) starts: a timer per run sent a second one, at times after
+            # the first had ended the program, into the interpreter's shutdown.
+            if once.acquire(blocking=False):
+                threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
             return real(*a, **k)
         simulation._run = run
         sys.exit(cli.main(["simulate", "crossing", "--robot", "panda", "--out", {str(out)!r},
