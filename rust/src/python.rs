@@ -544,10 +544,26 @@ fn link_rows(args: &[Arg<'_>; 4]) -> PyResult<Vec<[[f64; 3]; 4]>> {
 #[cold]
 fn first_non_finite_link(rows: &[[[f64; 3]; 4]], vector: [bool; 4]) -> Result<(), NonFinite> {
     for (k, name) in LINK_NAMES.iter().enumerate() {
-        let column: Vec<[f64; 3]> = rows.iter().map(|r| r[k]).collect();
-        first_non_finite(&column, name, 0, vector[k])?;
+        if let Some((i, value)) = first_non_finite_of(rows, k) {
+            let at = if vector[k] {
+                At::Vector(i)
+            } else {
+                At::Row(i / 3, i % 3)
+            };
+            return Err(NonFinite { name, at, value });
+        }
     }
     Ok(())
+}
+
+/// The first non-finite number of argument `k` (r_a, v_a, r_b or v_b) in
+/// a copy of link rows: its position among that argument's numbers, in C
+/// order, and its value.
+fn first_non_finite_of(rows: &[[[f64; 3]; 4]], k: usize) -> Option<(usize, f64)> {
+    rows.iter().enumerate().find_map(|(i, r)| {
+        let c = r[k].iter().position(|x| !x.is_finite())?;
+        Some((3 * i + c, r[k][c]))
+    })
 }
 
 /// A real-number parameter as Python gave it: anything Python's float() of
@@ -1472,8 +1488,11 @@ fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResu
     // SAFETY: read once, into `rows`, and only `rows` is checked and used.
     let v = unsafe { a.as_array() };
     let rows: Vec<[f64; 3]> = c_order(&v).as_chunks::<3>().0.to_vec();
-    if let Some(i) = rows.as_flattened().iter().position(|x| !x.is_finite()) {
-        return Err(non_finite_at(name, v.shape(), i, rows.as_flattened()[i]));
+    let flat = rows.as_flattened();
+    if !all_finite(flat) {
+        if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
+            return Err(non_finite_at(name, v.shape(), i, flat[i]));
+        }
     }
     Ok(rows)
 }
@@ -1482,10 +1501,7 @@ fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResu
 /// shape, each number copied once, straight into its row, and the rows
 /// checked finite (the error names the first array, and the index in it, of
 /// a non-finite number).
-fn link_rows_dyn(
-    links: &[Bound<'_, numpy::PyArrayDyn<f64>>; 4],
-    names: [&'static str; 4],
-) -> PyResult<Vec<states::LinkRow>> {
+fn link_rows_dyn(links: &[Bound<'_, numpy::PyArrayDyn<f64>>; 4]) -> PyResult<Vec<states::LinkRow>> {
     // SAFETY: read once, into `rows`, and only `rows` is checked and used.
     let views = links.each_ref().map(|a| unsafe { a.as_array() });
     let rows: Vec<states::LinkRow> = {
@@ -1501,25 +1517,10 @@ fn link_rows_dyn(
         );
         rows
     };
-    if !rows
-        .as_flattened()
-        .as_flattened()
-        .iter()
-        .all(|x| x.is_finite())
-    {
-        for (j, name) in names.into_iter().enumerate() {
-            let bad = |r: &states::LinkRow| r[j].iter().position(|x| !x.is_finite());
-            if let Some((i, c)) = rows
-                .iter()
-                .enumerate()
-                .find_map(|(i, r)| Some((i, bad(r)?)))
-            {
-                return Err(non_finite_at(
-                    name,
-                    views[j].shape(),
-                    3 * i + c,
-                    rows[i][j][c],
-                ));
+    if !all_finite(rows.as_flattened().as_flattened()) {
+        for (k, name) in LINK_NAMES.into_iter().enumerate() {
+            if let Some((i, value)) = first_non_finite_of(&rows, k) {
+                return Err(non_finite_at(name, views[k].shape(), i, value));
             }
         }
     }
@@ -1568,12 +1569,11 @@ fn states_call(
     gamma: &Number,
     weighting: &Weighting,
 ) -> PyResult<StatesCall> {
-    const NAMES: [&str; 4] = ["r_a", "v_a", "r_b", "v_b"];
     let links = [
-        arg_dyn(r_a, NAMES[0])?,
-        arg_dyn(v_a, NAMES[1])?,
-        arg_dyn(r_b, NAMES[2])?,
-        arg_dyn(v_b, NAMES[3])?,
+        arg_dyn(r_a, LINK_NAMES[0])?,
+        arg_dyn(v_a, LINK_NAMES[1])?,
+        arg_dyn(r_b, LINK_NAMES[2])?,
+        arg_dyn(v_b, LINK_NAMES[3])?,
     ];
     let pts = arg_dyn(points, "points")?;
     let shape = links[0].shape().to_vec();
@@ -1590,7 +1590,7 @@ fn states_call(
             shape_repr(&shape)
         ));
     }
-    for (name, a) in NAMES.iter().zip(&links).skip(1) {
+    for (name, a) in LINK_NAMES.iter().zip(&links).skip(1) {
         if a.shape() != shape.as_slice() {
             return value_error(format!(
                 "{name} must have the shape of r_a, {} (K = {k} states of L = {l} links), got {}",
@@ -1612,7 +1612,7 @@ fn states_call(
         }
     };
     let params = params(k1, k2, gamma, weighting)?;
-    let rows = link_rows_dyn(&links, NAMES)?;
+    let rows = link_rows_dyn(&links)?;
     let points = rows_dyn(&pts, "points")?;
     Ok(StatesCall {
         states: k,
