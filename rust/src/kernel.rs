@@ -150,29 +150,23 @@ pub struct Link {
     pub(crate) e: [f64; 3],
     pub len: f64,
     pub(crate) u: [f64; 3],
-    /// Velocity gradient along the link, (v_b − v_a)/L (zero for L = 0).
-    pub(crate) omega_vec: [f64; 3],
     /// v_b − v_a exactly, its direction, and |v_a| + |v_b|.
     pub(crate) w_dd: [dd::DD; 3],
     pub(crate) w_hat: [f64; 3],
     pub(crate) speed_scale: f64,
-    pub(crate) omega: f64,
-    pub(crate) kappa: f64,
-    /// What the general closed form of I2 reads (Ω, κ², σ ± a at both ends,
-    /// Ω² ∫ ds/σ, …): r-independent, computed without cancellation.
-    pub(crate) speed: SpeedK<f64>,
+    /// What the near field's closed forms read ([`near_integrals`]): 1/L,
+    /// the velocity gradient ω, Ω and κ², σ ± a at both ends, …
+    pub(crate) near: NearK<f64>,
     /// ∫₀¹ |v| dt for a zero-length link (0 for the others, which do not
     /// need it per point).
     pub(crate) mean_speed: f64,
     pub(crate) at_rest: bool,
     /// The link's speed is in the range of `speed_as_written`.
     pub(crate) speed_as_written: bool,
-    /// 1/L, 1/L² and 1/Ω (zero where L or Ω vanishes): the kernel multiplies
-    /// by these instead of dividing (a division costs as much as ten
-    /// multiplications in the vector lanes of batch/simd.rs).
-    pub(crate) inv_len: f64,
+    /// 1/L² (zero for L = 0; 1/L and 1/Ω are in `near`): the kernel
+    /// multiplies by these instead of dividing (a division costs as much as
+    /// ten multiplications in the vector lanes of batch/simd.rs).
     pub(crate) inv_l2: f64,
-    pub(crate) inv_omega: f64,
     /// The midpoint, and the squared distance from it at which a point is
     /// in the far field, (FAR_RATIO L)².
     pub(crate) mid: [f64; 3],
@@ -222,16 +216,6 @@ fn norm_in_range(a: &[f64; 3]) -> f64 {
     scalbn(norm(&a.map(|c| scalbn(c, -e))), e)
 }
 
-/// ρ0 + ρ1 − L for a point at distances ρ0, ρ1 from the ends of a segment of
-/// length L, whose foot has arc coordinates s0, s1 relative to the ends and
-/// whose perpendicular distance squared is h2. Each term is non-negative, so
-/// nothing cancels: ρ − |s| = h²/(ρ + |s|) and |s0| + |s1| − L = 2 max(s0, 0)
-/// + 2 max(−s1, 0).
-#[inline(always)]
-fn triangle_gap<T: Real>(rho0: T, rho1: T, s0: T, s1: T, h2: T) -> T {
-    h2 / (rho0 + s0.abs()) + h2 / (rho1 + s1.abs()) + (s0.max0() + (-s1).max0()) * 2.0
-}
-
 /// ∫ ds/√(s²+h²) over the segment: ln((ρ0+ρ1+L)/(ρ0+ρ1−L)) = ln1p(2L/gap).
 #[inline(always)]
 fn potential<T: Real>(len: f64, gap: T) -> T {
@@ -239,16 +223,24 @@ fn potential<T: Real>(len: f64, gap: T) -> T {
 }
 
 /// ∫ ds/√(s²+h²) over the segment for a field point: ln1p(2L/gap) with the
-/// gap of [`triangle_gap`] over a common denominator, so that one division
+/// gap of [`triangle_gap_l`] over a common denominator, so that one division
 /// gives 2L/gap: gap = [h²(d0 + d1) + 2(max(s0,0) + max(−s1,0)) d0 d1]/(d0 d1),
-/// d_i = ρ_i + |s_i|. Every term is non-negative: nothing cancels.
+/// d_i = ρ_i + |s_i|. Every term is non-negative: nothing cancels. One
+/// source for the scalar kernel and the lanes, over [`Num`].
 #[inline(always)]
-fn point_potential<T: Real>(len: f64, rho0: T, rho1: T, s0: T, s1: T, h2: T) -> T {
+pub(crate) fn point_potential<C: Lanes, T: Num<C>>(
+    len: C,
+    rho0: T,
+    rho1: T,
+    s0: T,
+    s1: T,
+    h2: T,
+) -> T {
     let d0 = rho0 + s0.abs();
     let d1 = rho1 + s1.abs();
     let m = (s0.max0() + (-s1).max0()) * 2.0;
     let d01 = d0 * d1;
-    (d01 * (2.0 * len) / (h2 * (d0 + d1) + m * d01)).ln_1p()
+    (d01 * (len * C::splat(2.0)) / (h2 * (d0 + d1) + m * d01)).ln_1p()
 }
 
 /// ln(m1/m0) for positive m0, m1 given their difference m1 − m0, accurate
@@ -275,6 +267,9 @@ pub(crate) struct Setup<L> {
     pub inv_len: L,
     pub u: [L; 3],
     pub omega_vec: [L; 3],
+    /// γ₃ = −û·ω and û·v_a, the link's parts of I3's coefficients (§4).
+    pub gam: L,
+    pub u_va: L,
     /// v_b − v_a exactly, as hi + lo.
     pub w_hi: [L; 3],
     pub w_lo: [L; 3],
@@ -340,7 +335,12 @@ fn hyp_pm<L: Lanes>(a: L, k: L) -> (L, L, L) {
     )
 }
 
-/// `triangle_gap` over `Lanes` (the same operations as `Real` does them).
+/// ρ0 + ρ1 − L for a point at distances ρ0, ρ1 from the ends of a segment of
+/// length L, whose foot has arc coordinates s0, s1 relative to the ends and
+/// whose perpendicular distance squared is h2. Each term is non-negative, so
+/// nothing cancels: ρ − |s| = h²/(ρ + |s|) and
+/// |s0| + |s1| − L = 2 max(s0, 0) + 2 max(−s1, 0). Over `Lanes`: for one
+/// link (`mean_speed`) or in lanes (`setup`).
 #[inline(always)]
 fn triangle_gap_l<L: Lanes>(rho0: L, rho1: L, s0: L, s1: L, h2: L) -> L {
     let zero = L::splat(0.0);
@@ -403,6 +403,8 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
         e,
         len,
         inv_len,
+        gam: -dot_l(&u, &omega_vec),
+        u_va: dot_l(&u, &va),
         u,
         omega_vec,
         w_hi,
@@ -468,7 +470,6 @@ impl Link {
             ]
         };
         let (len, na, nb, inv_len) = (lane(&s.len), lane(&s.na), lane(&s.nb), lane(&s.inv_len));
-        let (omega, kappa) = (lane(&s.omega), lane(&s.kappa));
         let [ra, va, rb, vb] = *row;
         Link {
             ra,
@@ -479,13 +480,10 @@ impl Link {
             e: f3(&s.e),
             len,
             u: f3(&s.u),
-            omega_vec: f3(&s.omega_vec),
             w_dd: dd3(&s.w_hi, &s.w_lo),
             w_hat: f3(&s.w_hat),
             speed_scale: na + nb,
-            omega,
-            kappa,
-            speed: SpeedK::from_setup(s).map(&lane),
+            near: NearK::from_setup(s).map(&lane),
             // Per point only a zero-length link needs it (point_source); the
             // far-field moments compute it once themselves.
             mean_speed: if len == 0.0 {
@@ -495,9 +493,7 @@ impl Link {
             },
             at_rest: na == 0.0 && nb == 0.0,
             speed_as_written: speed_as_written(&va, &vb),
-            inv_len,
             inv_l2: inv_len * inv_len,
-            inv_omega: lane(&s.inv_omega),
             mid: mid(&ra, &rb),
             far2: (FAR_RATIO * len) * (FAR_RATIO * len),
             far_max: SCALE_MAX.min(len / SHORT_LINK),
@@ -518,7 +514,7 @@ fn mean_speed(va: &[f64; 3], vb: &[f64; 3]) -> f64 {
     let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
     // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
     let kap = norm(&cross(va, &wh));
-    let gap = triangle_gap(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
+    let gap = triangle_gap_l(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
     0.5 * na
         + dot(&wh, vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
             / (2.0 * (na + nb))
@@ -530,17 +526,99 @@ fn mean_speed(va: &[f64; 3], vb: &[f64; 3]) -> f64 {
 }
 
 /// What the closed forms need of the field point, each with its gradient.
-struct Geometry<T> {
-    s0: T,
-    s1: T,
-    h: T,
-    rho0: T,
-    rho1: T,
+pub(crate) struct Geometry<T> {
+    pub s0: T,
+    pub s1: T,
+    pub h: T,
+    pub rho0: T,
+    pub rho1: T,
     /// Perpendicular vector from the line to the point, |n| = h.
-    n: [T; 3],
+    pub n: [T; 3],
     /// n·v_f and v_f·ŵ, v_f the velocity at the foot of the perpendicular.
-    alpha: T,
-    beta_re: T,
+    pub alpha: T,
+    pub beta_re: T,
+}
+
+/// The point's geometry (§2) as plain numbers, from which
+/// [`seeded_geometry`] makes the [`Geometry`]: as the scalar kernel computes
+/// it (`geometry`, with the compensated cross product and foot velocity where
+/// they are needed) or the lanes (`simd::integrals_block`, which leave the
+/// lanes that need them to the scalar kernel).
+pub(crate) struct Frame<C> {
+    /// r − r_a and r − r_b.
+    pub dv: [C; 3],
+    pub d1v: [C; 3],
+    /// n, h = |n|, ρ0 = |r − r_a|, ρ1 = |r − r_b| and the foot velocity v_f.
+    pub n: [C; 3],
+    pub h: C,
+    pub rho0: C,
+    pub rho1: C,
+    pub vf: [C; 3],
+}
+
+/// The [`Geometry`] of a [`Frame`], each quantity seeded with its gradient
+/// (§7): ∇s0 = ∇s1 = −û, ∇h = n/h, ∇ρ_i = (r − r_i)/ρ_i, ∇n = I − ûûᵀ,
+/// ∇(n·v_f) = (I − ûûᵀ) v_f + (n·ω) û and ∇(v_f·ŵ) = Ω û. On the line
+/// (h = 0) the direction n/h is seeded as zero, and so is r − r_i over
+/// ρ_i = 0. One source for the scalar kernel and the lanes, over [`Num`];
+/// `u`, `w_hat`: û and ŵ.
+#[inline(always)]
+pub(crate) fn seeded_geometry<C: Lanes, T: Num<C>>(
+    f: &Frame<C>,
+    u: &[C; 3],
+    w_hat: &[C; 3],
+    k: &NearK<C>,
+) -> Geometry<T> {
+    // (Functions, not closures: in the lanes a closure is compiled without
+    // the caller's target features and may be left out of line.)
+    #[inline(always)]
+    fn over<C: Lanes>(x: &[C; 3], d: C) -> [C; 3] {
+        let zero = C::splat(0.0);
+        let pos = d.gt(zero);
+        [
+            C::select(pos, x[0] / d, zero),
+            C::select(pos, x[1] / d, zero),
+            C::select(pos, x[2] / d, zero),
+        ]
+    }
+    #[inline(always)]
+    fn proj<C: Lanes>(u: &[C; 3], i: usize) -> [C; 3] {
+        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
+        g[i] = g[i] + C::splat(1.0);
+        g
+    }
+    let Frame {
+        ref dv,
+        ref d1v,
+        ref n,
+        h,
+        rho0,
+        rho1,
+        ref vf,
+    } = *f;
+    let mu = [-u[0], -u[1], -u[2]];
+    let uvf = dot_l(vf, u);
+    let n_om = dot_l(n, &k.omega_vec);
+    let alpha_g = [
+        vf[0] - uvf * u[0] + n_om * u[0],
+        vf[1] - uvf * u[1] + n_om * u[1],
+        vf[2] - uvf * u[2] + n_om * u[2],
+    ];
+    let om = k.speed.om;
+    Geometry {
+        alpha: T::seeded(dot_l(n, vf), alpha_g),
+        beta_re: T::seeded(dot_l(vf, w_hat), [om * u[0], om * u[1], om * u[2]]),
+        s0: T::seeded(-dot_l(dv, u), mu),
+        s1: T::seeded(-dot_l(d1v, u), mu),
+        h: T::seeded(h, over(n, h)),
+        rho0: T::seeded(rho0, over(dv, rho0)),
+        rho1: T::seeded(rho1, over(d1v, rho1)),
+        n: [
+            T::seeded(n[0], proj(u, 0)),
+            T::seeded(n[1], proj(u, 1)),
+            T::seeded(n[2], proj(u, 2)),
+        ],
+    }
 }
 
 impl<T: Real> Geometry<T> {
@@ -554,7 +632,6 @@ impl<T: Real> Geometry<T> {
 
 /// Seeds a value and its gradient into the generic number type.
 pub trait Seed: Real {
-    fn seed(v: f64, g: [f64; 3]) -> Self;
     /// The value times 2^e, its gradient times 2^(e + de).
     fn ldexp(self, e: i32, de: i32) -> Self;
     /// a·2^ea + b·2^eb (their gradients a further 2^da, 2^db) as m·2^e
@@ -562,10 +639,6 @@ pub trait Seed: Real {
     fn sum_scaled(a: Term<Self>, b: Term<Self>) -> Term<Self>;
 }
 impl Seed for f64 {
-    #[inline(always)]
-    fn seed(v: f64, _g: [f64; 3]) -> Self {
-        v
-    }
     fn ldexp(self, e: i32, _de: i32) -> Self {
         scalbn(self, e)
     }
@@ -575,10 +648,6 @@ impl Seed for f64 {
     }
 }
 impl Seed for Dual3 {
-    #[inline(always)]
-    fn seed(v: f64, g: [f64; 3]) -> Self {
-        Dual3::new(v, g)
-    }
     fn ldexp(self, e: i32, de: i32) -> Self {
         Dual3::new(scalbn(self.v, e), self.g.map(|c| scalbn(c, e + de)))
     }
@@ -631,7 +700,6 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // rounds to them) only where the two rare paths below need them.
     let dv = sub(r, &link.ra);
     let d1v = sub(r, &link.rb);
-    let u = link.u;
     // |d × e| = h L. Its rounding error is eps·|d|·L, negligible unless
     // h ≪ |d|; there the compensated product is needed (see dd.rs).
     let c = {
@@ -646,31 +714,9 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
         let t = cross(&link.e, &c);
         [t[0] * link.inv_l2, t[1] * link.inv_l2, t[2] * link.inv_l2]
     };
-    let h = norm_in_range(&c) * link.inv_len;
-    let hg = if h > 0.0 {
-        [nvec[0] / h, nvec[1] / h, nvec[2] / h]
-    } else {
-        [0.0; 3]
-    };
+    let h = norm_in_range(&c) * link.near.inv_len;
     let rho0 = norm_in_range(&dv);
     let rho1 = norm_in_range(&d1v);
-    let g0 = if rho0 > 0.0 {
-        [dv[0] / rho0, dv[1] / rho0, dv[2] / rho0]
-    } else {
-        [0.0; 3]
-    };
-    let g1 = if rho1 > 0.0 {
-        [d1v[0] / rho1, d1v[1] / rho1, d1v[2] / rho1]
-    } else {
-        [0.0; 3]
-    };
-    let mu = [-u[0], -u[1], -u[2]];
-    // ∂n/∂r = I − ûûᵀ.
-    let proj = |i: usize| {
-        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
-        g[i] += 1.0;
-        g
-    };
     // The velocity at the foot, v_f = v_a + t0 (v_b − v_a). Next to the
     // point where the link's velocity vanishes it is the small difference
     // of large numbers, and I2, I3 depend on it divided by h: recompute it
@@ -689,33 +735,23 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
             *v = t0dd.mul(*w).add(dd::DD::from(*a)).to_f64();
         }
     }
-    // ∇(n·v_f) = (I − ûûᵀ) v_f + (n·ω) û, ∇(v_f·ŵ) = Ω û.
-    let n_om = dot(&nvec, &link.omega_vec);
-    let uvf = dot(&u, &vf);
-    let alpha_g = [
-        vf[0] - u[0] * uvf + n_om * u[0],
-        vf[1] - u[1] * uvf + n_om * u[1],
-        vf[2] - u[2] * uvf + n_om * u[2],
-    ];
-    let om = link.omega;
-    Geometry {
-        alpha: T::seed(dot(&nvec, &vf), alpha_g),
-        beta_re: T::seed(dot(&vf, &link.w_hat), [om * u[0], om * u[1], om * u[2]]),
-        s0: T::seed(-dot(&dv, &u), mu),
-        s1: T::seed(-dot(&d1v, &u), mu),
-        h: T::seed(h, hg),
-        rho0: T::seed(rho0, g0),
-        rho1: T::seed(rho1, g1),
-        n: [
-            T::seed(nvec[0], proj(0)),
-            T::seed(nvec[1], proj(1)),
-            T::seed(nvec[2], proj(2)),
-        ],
-    }
+    let frame = Frame {
+        dv,
+        d1v,
+        n: nvec,
+        h,
+        rho0,
+        rho1,
+        vf,
+    };
+    seeded_geometry(&frame, &link.u, &link.w_hat, &link.near)
 }
 
+/// a·b for a point's vector `a` and a link's `b`, over [`Num`]. (A
+/// function, not a closure: in the lanes a closure is compiled without the
+/// caller's target features.)
 #[inline(always)]
-fn dot_t<T: Real>(a: &[T; 3], b: &[f64; 3]) -> T {
+pub(crate) fn dot_c<C: Lanes, T: Num<C>>(a: &[T; 3], b: &[C; 3]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -835,14 +871,14 @@ fn split<T: Seed>(link: &Link, r: &[f64; 3], g: &Geometry<T>) -> [Term<T>; 3] {
         (sub(&link.rb, r), len, -len, 0.0)
     };
     let delta = g.near();
-    let t = xi * link.inv_len;
+    let t = xi * link.near.inv_len;
     let w = sub(&link.vb, &link.va);
     let v_anchor = [
         link.va[0] + t * w[0],
         link.va[1] + t * w[1],
         link.va[2] + t * w[2],
     ];
-    let om = link.omega_vec;
+    let om = link.near.omega_vec;
     let at = |sigma: f64| {
         let x = [0, 1, 2].map(|i| anchor[i] + sigma * u[i]);
         let v = [0, 1, 2].map(|i| v_anchor[i] + sigma * om[i]);
@@ -881,7 +917,7 @@ fn split<T: Seed>(link: &Link, r: &[f64; 3], g: &Geometry<T>) -> [Term<T>; 3] {
     for pair in cuts[..=k].windows(2) {
         let (a, b) = (at(pair[0]), at(pair[1]));
         let piece = Link::new(a.0, a.1, b.0, b.1);
-        let weight = (pair[1] - pair[0]) * link.inv_len;
+        let weight = (pair[1] - pair[0]) * link.near.inv_len;
         // No piece is near (by its cuts), so it is not split again; it may
         // be rescaled, and its terms overflow alone (summed in range).
         for (s, i) in sum.iter_mut().zip(integrals_scaled::<T>(&piece, &origin)) {
@@ -923,7 +959,7 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
     }
     let h2 = g.h * g.h;
     let pot = point_potential(len, rho0, rho1, s0, s1, h2);
-    let i1 = pot * link.inv_len;
+    let i1 = pot * link.near.inv_len;
     if link.at_rest {
         return [i1, T::cst(0.0), T::cst(0.0)];
     }
@@ -937,26 +973,21 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
         let (i2, i3) = far_field(link, &dc);
         return [i1, i2, i3];
     }
-
-    // I3: (α + βs + γs²)/ρ³ = γ/ρ + βs/ρ³ + (α − γh²)/ρ³.
-    let om = link.omega_vec;
-    let gam = -dot(&link.u, &om);
-    let n_om = dot_t(&g.n, &om);
-    let alpha = g.alpha;
-    let beta = n_om - s0 * gam - dot(&link.u, &link.va);
-    // 1/ρ0 − 1/ρ1 = (s1² − s0²)/(ρ0 ρ1 (ρ0 + ρ1)), s1 − s0 = L.
-    let inv_rho_diff = (s0 + s1) * len / (rho0 * rho1 * (rho0 + rho1));
-    // ∫ ds/ρ³ = [s/(h²ρ)]: divided by h² only where the two ends do not
-    // cancel. Inside, s1/ρ1 − s0/ρ0 = (s1ρ0 − s0ρ1)/(ρ0ρ1), a sum of
-    // non-negative terms (s0 ≤ 0 ≤ s1): one division either way.
-    let inv_rho3 = if foot_inside {
-        (s1 * rho0 - s0 * rho1) / (rho0 * rho1 * h2)
-    } else {
-        (s0 + s1) * len / ((s1 * rho0 + s0 * rho1) * rho0 * rho1)
+    let q = NearPoint {
+        s0,
+        s1,
+        rho0,
+        rho1,
+        h: g.h,
+        h2,
+        pot,
+        alpha: g.alpha,
+        beta_re: g.beta_re,
+        n: g.n,
+        foot_inside,
     };
-    let i3 = (pot * gam + beta * inv_rho_diff + (alpha - h2 * gam) * inv_rho3) * link.inv_len;
-
-    let i2 = speed_integral(link, &g, g.h.recip()) * link.inv_len;
+    let turning = link.near.speed.om > 0.0;
+    let (i2, i3) = near_integrals(&link.near, &q, true, turning, turning);
     [i1, i2, i3]
 }
 
@@ -1006,12 +1037,6 @@ where
     C: Lanes + Mul<f64, Output = C>,
     T: Num<C>,
 {
-    // (A function, not a closure: in the lanes a closure is compiled
-    // without the caller's target features.)
-    #[inline(always)]
-    fn dot_c<C: Lanes, T: Num<C>>(a: &[T; 3], b: &[C; 3]) -> T {
-        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    }
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
     let inv = rho2.recip();
@@ -1195,40 +1220,158 @@ pub(crate) fn speed_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1
     mu
 }
 
-/// L·I2 = ∫ σ(s)/(s² + h²) ds over [s0, s1].
+/// What the near field's closed forms ([`near_integrals`]) read of a link
+/// besides its length: one link's (`f64`, [`Link`]'s, also for a block of
+/// points in lanes) or one link per lane (a block of links), from its
+/// [`Setup`] by [`NearK::from_setup`] either way.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct NearK<C> {
+    /// 1/L and 1/Ω (zero where L or Ω vanishes).
+    pub inv_len: C,
+    pub inv_omega: C,
+    /// Velocity gradient along the link, ω = (v_b − v_a)/L (zero for L = 0).
+    pub omega_vec: [C; 3],
+    /// γ₃ = −û·ω and û·v_a (§4).
+    pub gam: C,
+    pub u_va: C,
+    /// KAPPA_NEGLIGIBLE Ω², the factor of the vanishing-speed test.
+    pub abs_thr: C,
+    /// What the general closed form of I2 reads (Ω, κ², σ ± a at both ends,
+    /// Ω² ∫ ds/σ, …): r-independent, computed without cancellation.
+    pub speed: SpeedK<C>,
+}
+
+impl<C: Lanes> NearK<C> {
+    /// The constants of a link's [`Setup`] (or of the links' in lanes).
+    #[inline(always)]
+    pub(crate) fn from_setup(s: &Setup<C>) -> NearK<C> {
+        NearK {
+            inv_len: s.inv_len,
+            inv_omega: s.inv_omega,
+            omega_vec: s.omega_vec,
+            gam: s.gam,
+            u_va: s.u_va,
+            abs_thr: C::splat(KAPPA_NEGLIGIBLE) * s.omega * s.omega,
+            speed: SpeedK::from_setup(s),
+        }
+    }
+}
+
+impl<C> NearK<C> {
+    /// `f` of each constant: a lane of constants set up in lanes.
+    #[inline(always)]
+    pub(crate) fn map<D>(&self, f: impl Fn(&C) -> D) -> NearK<D> {
+        NearK {
+            inv_len: f(&self.inv_len),
+            inv_omega: f(&self.inv_omega),
+            omega_vec: [
+                f(&self.omega_vec[0]),
+                f(&self.omega_vec[1]),
+                f(&self.omega_vec[2]),
+            ],
+            gam: f(&self.gam),
+            u_va: f(&self.u_va),
+            abs_thr: f(&self.abs_thr),
+            speed: self.speed.map(f),
+        }
+    }
+}
+
+/// What the near field's closed forms read of the point (§2), with its
+/// gradient if `T` carries one; `foot_inside`: s0 ≤ 0 ≤ s1.
+#[derive(Clone, Copy)]
+pub(crate) struct NearPoint<M, T> {
+    pub s0: T,
+    pub s1: T,
+    pub rho0: T,
+    pub rho1: T,
+    pub h: T,
+    pub h2: T,
+    /// L·I1 (`point_potential`).
+    pub pot: T,
+    pub alpha: T,
+    pub beta_re: T,
+    pub n: [T; 3],
+    pub foot_inside: M,
+}
+
+/// (I2, I3) by the closed forms of §4 and §5, for one point (`f64`, `Dual3`,
+/// `near` and `turning` then `bool`s) or in lanes (one source over [`Num`]):
+/// in the lanes `near`; `turning` those whose link turns (Ω > 0), and
+/// `any_turning` whether any does.
 ///
-/// With z = ih, 1/(s²+h²) = Im[1/(s − z)]/h, and since σ² is a quadratic Q,
+/// L·I2 = ∫ σ(s)/(s² + h²) ds over [s0, s1]. With z = ih,
+/// 1/(s²+h²) = Im[1/(s − z)]/h, and since σ² is a quadratic Q,
 /// ∫ σ/(s − z) ds = σ + (Ω² z + p) J0 + Q(z) ∫ ds/((s − z) σ). The last
 /// integral is −ln N(s)/λ with λ = √Q(z) and N(s) = P₊(s) P₋(s)/(s − z),
 /// P± = σ ± Ω(s − z) + λ. Hence
 ///
-///   L·I2 = Ω² J0 − Im[λ (ln N(s1) − ln N(s0))]/h.
+///   L·I2 = Ω² J0 − Im[λ (ln N(s1) − ln N(s0))]/h
 ///
-/// Each P± is evaluated as (σ ± a) + (λ ∓ β), a = Ω(s − s_v),
-/// β = Ω(z − s_v), both sums of terms with non-negative real parts; the small
-/// one of σ ± a (and of λ ± β) is the squared least speed over the large one.
-/// The imaginary part of P± does not depend on s, so arg(P±(s1)/P±(s0)) and
-/// ln|P±(s1)/P±(s0)| follow from the real difference ΔP± without
-/// cancellation, and every imaginary part is a multiple of h, which is how
-/// the division by h stays exact as h → 0 (a point on the line through the
-/// link, outside it).
+/// ([`general_speed_integral`]), except where the least speed κ is
+/// negligible at the point's distance from where the speed vanishes on the
+/// line through the link (parallel end velocities, an end at rest, a link
+/// turning about an axis that crosses it): there σ = Ω|s − s_v| exactly
+/// ([`abs_linear_integral`]).
 #[inline(always)]
-fn speed_integral<T: Seed>(link: &Link, g: &Geometry<T>, inv_h: T) -> T {
-    let (s0, s1, h) = (g.s0, g.s1, g.h);
-    let om = link.omega;
-    let kap = link.kappa;
-    if om > 0.0 {
-        // A speed that vanishes on the line through the link (parallel end
-        // velocities, an end at rest, a link turning about an axis that
-        // crosses it): if the least speed κ is negligible at the point's
-        // distance from where the speed vanishes, σ = Ω|s − s_v| exactly.
-        let sv = -g.beta_re * link.inv_omega;
-        let dist2 = h.val() * h.val() + sv.val() * sv.val();
-        if kap * kap <= KAPPA_NEGLIGIBLE * om * om * dist2 {
-            return abs_linear_integral(T::cst(link.len), s0, s1, h, h * h, inv_h, sv) * om;
-        }
+pub(crate) fn near_integrals<C: Lanes, T: Num<C>>(
+    k: &NearK<C>,
+    q: &NearPoint<C::Mask, T>,
+    near: C::Mask,
+    turning: C::Mask,
+    any_turning: bool,
+) -> (T, T) {
+    let NearPoint {
+        s0,
+        s1,
+        rho0,
+        rho1,
+        h,
+        h2,
+        pot,
+        alpha,
+        beta_re,
+        ref n,
+        foot_inside,
+    } = *q;
+    let len = k.speed.len;
+    // I3: (α + βs + γs²)/ρ³ = γ/ρ + βs/ρ³ + (α − γh²)/ρ³.
+    let beta = dot_c(n, &k.omega_vec) - s0 * k.gam - k.u_va;
+    // 1/ρ0 − 1/ρ1 = (s1² − s0²)/(ρ0 ρ1 (ρ0 + ρ1)), s1 − s0 = L.
+    let sum_l = (s0 + s1) * len;
+    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
+    // ∫ ds/ρ³ = [s/(h²ρ)]: divided by h² only where the two ends do not
+    // cancel. Inside, s1/ρ1 − s0/ρ0 = (s1ρ0 − s0ρ1)/(ρ0ρ1), a sum of
+    // non-negative terms (s0 ≤ 0 ≤ s1): one division either way.
+    let inv_rho3 = T::sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
+        / T::sel(
+            foot_inside,
+            rho0 * rho1 * h2,
+            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
+        );
+    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
+    let inv_h = h.recip();
+    // I2 (the vanishing-speed form only where the link turns, Ω > 0).
+    let mut abs_lin = C::Mask::none();
+    let mut sv = T::c(0.0);
+    if any_turning {
+        sv = T::sel(turning, -beta_re * k.inv_omega, sv);
+        let dist2 = h2.val() + sv.val() * sv.val();
+        abs_lin = turning.and(k.speed.kap2.le(dist2 * k.abs_thr)).and(near);
     }
-    general_speed_integral(&link.speed, h, h * h, inv_h, s0, s1, g.beta_re)
+    let general = near.and(abs_lin.not());
+    let mut li2 = T::c(0.0);
+    if general.any() {
+        li2 = general_speed_integral(&k.speed, h, h2, inv_h, s0, s1, beta_re);
+    }
+    if abs_lin.any() {
+        li2 = T::sel(
+            abs_lin,
+            abs_linear_integral(T::cv(len), s0, s1, h, h2, inv_h, sv) * k.speed.om,
+            li2,
+        );
+    }
+    (li2 * k.inv_len, i3)
 }
 
 /// The link constants [`general_speed_integral`] reads: one link's (`f64`,
@@ -1585,7 +1728,7 @@ fn point_source<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
     [
         rho.recip(),
         rho2.recip() * link.mean_speed,
-        dot_t(&x, &vm) / (rho2 * rho),
+        dot_c(&x, &vm) / (rho2 * rho),
     ]
 }
 

@@ -25,6 +25,9 @@ pub trait Real:
     + Div<f64, Output = Self>
 {
     fn cst(v: f64) -> Self;
+    /// A quantity from its value `v` and its gradient `g` with respect to
+    /// the field point (`f64` drops `g`).
+    fn seed(v: f64, g: [f64; 3]) -> Self;
     fn val(self) -> f64;
     fn sqrt(self) -> Self;
     fn ln(self) -> Self;
@@ -78,6 +81,10 @@ pub(crate) trait Num<C: Lanes>:
     fn c(x: f64) -> Self;
     /// A constant of type `C` (one per lane for lanes).
     fn cv(x: C) -> Self;
+    /// [`Real::seed`]: a quantity of the closed forms' geometry from its
+    /// value `v` and its partials `g` (docs/derivation.md §7); values drop
+    /// `g`, and the compiler then removes what computed it.
+    fn seeded(v: C, g: [C; 3]) -> Self;
     /// The value (for a dual number, without its partials): tests read it,
     /// and [`Num::sel`] picks by the `C::Mask` they give, a `bool` for a
     /// scalar and a lane mask for lanes.
@@ -88,6 +95,9 @@ pub(crate) trait Num<C: Lanes>:
     fn ln_1p(self) -> Self;
     /// atan2(self, x).
     fn atan2(self, x: Self) -> Self;
+    /// [`Real::abs`] and [`Real::max0`]: the sign of the value decides.
+    fn abs(self) -> Self;
+    fn max0(self) -> Self;
     /// `a` where `m`, else `b`: a branch for a scalar, a blend for lanes.
     fn sel(m: C::Mask, a: Self, b: Self) -> Self;
 }
@@ -100,6 +110,8 @@ pub trait Mask: Copy {
     /// Whether it holds anywhere, everywhere (for a scalar: whether it holds).
     fn any(self) -> bool;
     fn all(self) -> bool;
+    /// Holds nowhere.
+    fn none() -> Self;
 }
 
 impl Mask for bool {
@@ -123,6 +135,10 @@ impl Mask for bool {
     fn all(self) -> bool {
         self
     }
+    #[inline(always)]
+    fn none() -> bool {
+        false
+    }
 }
 
 impl<T: Real> Num<f64> for T {
@@ -134,6 +150,10 @@ impl<T: Real> Num<f64> for T {
     #[inline(always)]
     fn cv(x: f64) -> T {
         T::cst(x)
+    }
+    #[inline(always)]
+    fn seeded(v: f64, g: [f64; 3]) -> T {
+        T::seed(v, g)
     }
     #[inline(always)]
     fn val(self) -> f64 {
@@ -156,6 +176,14 @@ impl<T: Real> Num<f64> for T {
         Real::atan2(self, x)
     }
     #[inline(always)]
+    fn abs(self) -> T {
+        Real::abs(self)
+    }
+    #[inline(always)]
+    fn max0(self) -> T {
+        Real::max0(self)
+    }
+    #[inline(always)]
     fn sel(m: bool, a: T, b: T) -> T {
         if m {
             a
@@ -168,6 +196,10 @@ impl<T: Real> Num<f64> for T {
 impl Real for f64 {
     #[inline(always)]
     fn cst(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn seed(v: f64, _g: [f64; 3]) -> Self {
         v
     }
     #[inline(always)]
@@ -313,6 +345,10 @@ impl Real for Dual3 {
     #[inline(always)]
     fn cst(v: f64) -> Self {
         Dual3 { v, g: [0.0; 3] }
+    }
+    #[inline(always)]
+    fn seed(v: f64, g: [f64; 3]) -> Self {
+        Dual3::new(v, g)
     }
     #[inline(always)]
     fn val(self) -> f64 {

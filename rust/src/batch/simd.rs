@@ -30,9 +30,10 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    abs_linear_integral, far_series, general_speed_integral, lanes_take, link_field, setup,
-    speed_as_written, speed_moments, FarLink, Link, Params, Setup, SpeedK, CROSS_TRUSTED,
-    FAR_RATIO, FAR_TERMS, FOOT_SPEED, KAPPA_NEGLIGIBLE, LANE_MAX, LANE_MIN_LEN, LANE_NEAR,
+    dot_c, far_series, lanes_take, link_field, near_integrals, point_potential, seeded_geometry,
+    setup, speed_as_written, speed_moments, FarLink, Frame, Geometry, Link, NearK, NearPoint,
+    Params, Setup, SpeedK, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, LANE_MAX, LANE_MIN_LEN,
+    LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -376,14 +377,6 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// by lane, the one the scalar kernel runs on `f64` or on `Dual3`, so
 /// either gives the kernel's bits.
 pub(crate) trait Lane<const N: usize>: Num<V<N>> {
-    /// `Real::abs`.
-    fn abs(self) -> Self;
-    /// `Real::max0`.
-    fn max0(self) -> Self;
-    /// A quantity of the closed forms' geometry from its value `v` and its
-    /// partials `g` (docs/derivation.md §7); values drop `g`, and the
-    /// compiler then removes what computed it.
-    fn seeded(v: V<N>, g: [V<N>; 3]) -> Self;
     /// The lanes whose result `kernel::link_field` returns as it is.
     fn kept(self) -> M<N>;
 }
@@ -409,6 +402,10 @@ impl<const N: usize> Mask for M<N> {
     fn all(self) -> bool {
         M::all(self)
     }
+    #[inline(always)]
+    fn none() -> M<N> {
+        M::none()
+    }
 }
 
 impl<const N: usize> Num<V<N>> for V<N> {
@@ -419,6 +416,10 @@ impl<const N: usize> Num<V<N>> for V<N> {
     }
     #[inline(always)]
     fn cv(v: V<N>) -> V<N> {
+        v
+    }
+    #[inline(always)]
+    fn seeded(v: V<N>, _: [V<N>; 3]) -> V<N> {
         v
     }
     #[inline(always)]
@@ -442,13 +443,6 @@ impl<const N: usize> Num<V<N>> for V<N> {
         atan2_lanes(self, x)
     }
     #[inline(always)]
-    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
-        sel(m, a, b)
-    }
-}
-
-impl<const N: usize> Lane<N> for V<N> {
-    #[inline(always)]
     fn abs(self) -> V<N> {
         self.rabs()
     }
@@ -457,19 +451,16 @@ impl<const N: usize> Lane<N> for V<N> {
         V::max0(self)
     }
     #[inline(always)]
-    fn seeded(v: V<N>, _: [V<N>; 3]) -> V<N> {
-        v
+    fn sel(m: M<N>, a: V<N>, b: V<N>) -> V<N> {
+        sel(m, a, b)
     }
+}
+
+impl<const N: usize> Lane<N> for V<N> {
     #[inline(always)]
     fn kept(self) -> M<N> {
         kept(self)
     }
-}
-
-/// `kernel::dot_t`, with a link constant per lane.
-#[inline(always)]
-fn dot_t<const N: usize, T: Lane<N>>(a: &[T; 3], b: &[V<N>; 3]) -> T {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Per-link constants, in the form the scalar kernel computes them.
@@ -481,11 +472,6 @@ struct K<'a> {
     speed_thr: f64,
     /// 2⁻⁹⁶ L, the `floor` of `kernel::lanes_take`.
     near_floor: f64,
-    gam: f64,
-    u_va: f64,
-    /// KAPPA_NEGLIGIBLE Ω² (as the kernel multiplies it).
-    abs_thr: f64,
-    sk: SpeedK<f64>,
     vm: [f64; 3],
     c1k: f64,
     c2: f64,
@@ -494,7 +480,6 @@ struct K<'a> {
 impl<'a> K<'a> {
     fn new(link: &'a Link, p: &Params) -> K<'a> {
         let len = link.len;
-        let om = link.omega;
         let sub = |a: &[f64; 3], b: &[f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         let mid = |a: &[f64; 3], b: &[f64; 3]| {
             [
@@ -511,10 +496,6 @@ impl<'a> K<'a> {
             wv,
             speed_thr: FOOT_SPEED * link.speed_scale,
             near_floor: LANE_NEAR * len,
-            gam: -dot3(&link.u, &link.omega_vec),
-            u_va: dot3(&link.u, &link.va),
-            abs_thr: KAPPA_NEGLIGIBLE * om * om,
-            sk: link.speed,
             vm,
             c1k: dot3(&link.e, &vm),
             c2: -dot3(&link.e, &wv),
@@ -767,20 +748,14 @@ struct KL<const N: usize> {
     u: [V<N>; 3],
     wv: [V<N>; 3],
     w_hat: [V<N>; 3],
-    omega_vec: [V<N>; 3],
     mid: [V<N>; 3],
     len: V<N>,
-    inv_len: V<N>,
     inv_l2: V<N>,
-    inv_omega: V<N>,
     speed_thr: V<N>,
     near_floor: V<N>,
     far2: V<N>,
-    gam: V<N>,
-    u_va: V<N>,
-    abs_thr: V<N>,
     w: V<N>,
-    sk: SpeedK<V<N>>,
+    near: NearK<V<N>>,
     /// The far-field series' constants (`K`'s `vm`, `c1k`, `c2`).
     vm: [V<N>; 3],
     c1k: V<N>,
@@ -852,22 +827,16 @@ impl<const N: usize> KL<N> {
             u: s.u,
             wv,
             w_hat: s.w_hat,
-            omega_vec: s.omega_vec,
             mid: half_sum(&ra, &rb),
             len,
-            inv_len: s.inv_len,
             inv_l2: s.inv_len * s.inv_len,
-            inv_omega: s.inv_omega,
             speed_thr: V::s(FOOT_SPEED) * (s.na + s.nb),
             near_floor: V::s(LANE_NEAR) * len,
             far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
-            gam: -dot_t(&s.u, &s.omega_vec),
-            u_va: dot_t(&s.u, &va),
-            abs_thr: V::s(KAPPA_NEGLIGIBLE) * om * om,
             w,
-            sk: SpeedK::from_setup(s),
-            c1k: dot_t(&s.e, &vm),
-            c2: -dot_t(&s.e, &wv),
+            near: NearK::from_setup(s),
+            c1k: dot_c(&s.e, &vm),
+            c2: -dot_c(&s.e, &wv),
             vm,
             kinds: Kinds::new(at_rest, turning, scalar),
         }
@@ -901,7 +870,7 @@ impl<const N: usize> KL<N> {
             };
         }
         let at_rest = m!(|k: &K| k.link.at_rest);
-        let turning = m!(|k: &K| k.link.omega > 0.0);
+        let turning = m!(|k: &K| k.link.near.speed.om > 0.0);
         let scalar = m!(|k: &K| k.w == 0.0 || !k.link.in_lanes());
         KL {
             ra: v3!(link.ra),
@@ -911,30 +880,32 @@ impl<const N: usize> KL<N> {
             u: v3!(link.u),
             wv: v3!(wv),
             w_hat: v3!(link.w_hat),
-            omega_vec: v3!(link.omega_vec),
             mid: v3!(link.mid),
             len: v!(link.len),
-            inv_len: v!(link.inv_len),
             inv_l2: v!(link.inv_l2),
-            inv_omega: v!(link.inv_omega),
             speed_thr: v!(speed_thr),
             near_floor: v!(near_floor),
             far2: v!(link.far2),
-            gam: v!(gam),
-            u_va: v!(u_va),
-            abs_thr: v!(abs_thr),
             w: v!(w),
-            sk: SpeedK {
-                om: v!(sk.om),
-                kap2: v!(sk.kap2),
-                om2: v!(sk.om2),
-                two_om: v!(sk.two_om),
-                sp0: v!(sk.sp0),
-                sp1: v!(sk.sp1),
-                sm0: v!(sk.sm0),
-                sm1: v!(sk.sm1),
-                len: v!(sk.len),
-                omega2_j0: v!(sk.omega2_j0),
+            near: NearK {
+                inv_len: v!(link.near.inv_len),
+                inv_omega: v!(link.near.inv_omega),
+                omega_vec: v3!(link.near.omega_vec),
+                gam: v!(link.near.gam),
+                u_va: v!(link.near.u_va),
+                abs_thr: v!(link.near.abs_thr),
+                speed: SpeedK {
+                    om: v!(link.near.speed.om),
+                    kap2: v!(link.near.speed.kap2),
+                    om2: v!(link.near.speed.om2),
+                    two_om: v!(link.near.speed.two_om),
+                    sp0: v!(link.near.speed.sp0),
+                    sp1: v!(link.near.speed.sp1),
+                    sm0: v!(link.near.speed.sm0),
+                    sm1: v!(link.near.speed.sm1),
+                    len: v!(link.near.speed.len),
+                    omega2_j0: v!(link.near.speed.omega2_j0),
+                },
             },
             vm: v3!(vm),
             c1k: v!(c1k),
@@ -942,77 +913,6 @@ impl<const N: usize> KL<N> {
             kinds: Kinds::new(at_rest, turning, scalar),
         }
     }
-}
-
-/// What the near field's closed forms need of the point, per lane.
-#[derive(Clone, Copy)]
-struct NearPoint<const N: usize, T> {
-    s0: T,
-    s1: T,
-    rho0: T,
-    rho1: T,
-    h: T,
-    h2: T,
-    pot: T,
-    alpha: T,
-    beta_re: T,
-    n: [T; 3],
-    foot_inside: M<N>,
-}
-
-/// (I2, I3) by the closed forms (`kernel::link_integrals`), in the lanes
-/// `near`.
-#[inline(always)]
-fn near_field<const N: usize, T: Lane<N>>(k: &KL<N>, q: &NearPoint<N, T>, near: M<N>) -> (T, T) {
-    let NearPoint {
-        s0,
-        s1,
-        rho0,
-        rho1,
-        h,
-        h2,
-        pot,
-        alpha,
-        beta_re,
-        ref n,
-        foot_inside,
-    } = *q;
-    let len = k.len;
-    // I3
-    let n_om = dot_t(n, &k.omega_vec);
-    let beta = n_om - s0 * k.gam - k.u_va;
-    let sum_l = (s0 + s1) * len;
-    let inv_rho_diff = sum_l / (rho0 * rho1 * (rho0 + rho1));
-    let inv_rho3 = T::sel(foot_inside, s1 * rho0 - s0 * rho1, sum_l)
-        / T::sel(
-            foot_inside,
-            rho0 * rho1 * h2,
-            (s1 * rho0 + s0 * rho1) * rho0 * rho1,
-        );
-    let i3 = (pot * k.gam + beta * inv_rho_diff + (alpha - h2 * k.gam) * inv_rho3) * k.inv_len;
-    let inv_h = h.recip();
-    // I2 (the vanishing-speed form only where the link turns, Ω > 0)
-    let mut abs_lin = M::none();
-    let mut sv = T::c(0.0);
-    if k.kinds.any_turning {
-        let turning = k.kinds.turning;
-        sv = T::sel(turning, -beta_re * k.inv_omega, sv);
-        let dist2 = h2.val() + sv.val() * sv.val();
-        abs_lin = turning.and(k.sk.kap2.le_(dist2 * k.abs_thr)).and(near);
-    }
-    let general = near.and(abs_lin.not());
-    let mut li2 = T::c(0.0);
-    if general.any() {
-        li2 = general_speed_integral(&k.sk, h, h2, inv_h, s0, s1, beta_re);
-    }
-    if abs_lin.any() {
-        li2 = T::sel(
-            abs_lin,
-            abs_linear_integral(T::cv(len), s0, s1, h, h2, inv_h, sv) * k.sk.om,
-            li2,
-        );
-    }
-    (li2 * k.inv_len, i3)
 }
 
 /// The integrals (I1, I2, I3) of the links of `k` at the points `r` in N
@@ -1049,8 +949,8 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         dv[2] * e[0] - dv[0] * e[2],
         dv[0] * e[1] - dv[1] * e[0],
     ];
-    let dd = dot_t(&dv, &dv);
-    let cc = dot_t(&c, &c);
+    let dd = dot_c(&dv, &dv);
+    let cc = dot_c(&c, &c);
     let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
     let il2 = k.inv_l2;
     let nvec = [
@@ -1058,60 +958,35 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         (c[0] * e[2] - c[2] * e[0]) * il2,
         (c[1] * e[0] - c[0] * e[1]) * il2,
     ];
-    let hv = cc.sqrt() * k.inv_len;
+    let hv = cc.sqrt() * k.near.inv_len;
     let rho0v = dd.sqrt();
-    let rho1v = dot_t(&d1v, &d1v).sqrt();
-    let t0 = dot_t(&dv, e) * il2;
+    let rho1v = dot_c(&d1v, &d1v).sqrt();
+    let t0 = dot_c(&dv, e) * il2;
     let vf = [
         t0 * k.wv[0] + k.va[0],
         t0 * k.wv[1] + k.va[1],
         t0 * k.wv[2] + k.va[2],
     ];
-    let vf_ok = dot_t(&vf, &vf).sqrt().ge(k.speed_thr);
-    let u = &k.u;
-    // The seeds of docs/derivation.md §7; on the line (h = 0) the direction
-    // n/h is seeded as zero, and so is r − r_a over ρ0 = 0.
-    // A function, not a closure: a closure is compiled without the caller's
-    // target features and, as large as this, left out of line.
-    #[inline(always)]
-    fn over<const N: usize>(x: &[V<N>; 3], d: V<N>) -> [V<N>; 3] {
-        let zero = V::s(0.0);
-        let pos = d.gt(zero);
-        [
-            sel(pos, x[0] / d, zero),
-            sel(pos, x[1] / d, zero),
-            sel(pos, x[2] / d, zero),
-        ]
-    }
-    let mu = || [-u[0], -u[1], -u[2]];
-    let s0 = T::seeded(-dot_t(&dv, u), mu());
-    let s1 = T::seeded(-dot_t(&d1v, u), mu());
-    let h = T::seeded(hv, over(&nvec, hv));
-    let rho0 = T::seeded(rho0v, over(&dv, rho0v));
-    let rho1 = T::seeded(rho1v, over(&d1v, rho1v));
-    let alpha = T::seeded(dot_t(&nvec, &vf), {
-        let uvf = vf[0] * u[0] + vf[1] * u[1] + vf[2] * u[2];
-        let n_om = dot_t(&nvec, &k.omega_vec);
-        [
-            vf[0] - uvf * u[0] + n_om * u[0],
-            vf[1] - uvf * u[1] + n_om * u[1],
-            vf[2] - uvf * u[2] + n_om * u[2],
-        ]
-    });
-    let omg = k.sk.om;
-    let beta_re = T::seeded(dot_t(&vf, &k.w_hat), {
-        [omg * u[0], omg * u[1], omg * u[2]]
-    });
-    let proj = |i: usize| {
-        let mut g = [-u[i] * u[0], -u[i] * u[1], -u[i] * u[2]];
-        g[i] = g[i] + 1.0;
-        g
+    let vf_ok = dot_c(&vf, &vf).sqrt().ge(k.speed_thr);
+    let frame = Frame {
+        dv,
+        d1v,
+        n: nvec,
+        h: hv,
+        rho0: rho0v,
+        rho1: rho1v,
+        vf,
     };
-    let n = [
-        T::seeded(nvec[0], proj(0)),
-        T::seeded(nvec[1], proj(1)),
-        T::seeded(nvec[2], proj(2)),
-    ];
+    let Geometry {
+        s0,
+        s1,
+        h,
+        rho0,
+        rho1,
+        n,
+        alpha,
+        beta_re,
+    } = seeded_geometry::<V<N>, T>(&frame, &k.u, &k.w_hat, &k.near);
     // --- link_integrals ---
     let foot_inside = s0.val().le_(zero).and(s1.val().ge(zero));
     let singular = rho0v
@@ -1127,13 +1002,8 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         redo = redo.or(k.kinds.scalar);
     }
     let h2 = h * h;
-    // kernel::point_potential
-    let d0 = rho0 + s0.abs();
-    let d1 = rho1 + s1.abs();
-    let mx = (s0.max0() + (-s1).max0()) * 2.0;
-    let d01 = d0 * d1;
-    let pot = (d01 * (len * 2.0) / (h2 * (d0 + d1) + mx * d01)).ln_1p();
-    let i1 = pot * k.inv_len;
+    let pot = point_potential(len, rho0, rho1, s0, s1, h2);
+    let i1 = pot * k.near.inv_len;
     // (No closures for the two closed forms: a closure is compiled without
     // the caller's target features and, this large, not inlined: 3× slower.)
     let (i2, i3) = if k.kinds.all_at_rest {
@@ -1141,7 +1011,7 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     } else {
         let dcv = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
         let far = far.unwrap_or_else(|| {
-            let far = dot_t(&dcv, &dcv).ge(k.far2);
+            let far = dot_c(&dcv, &dcv).ge(k.far2);
             if k.kinds.any_at_rest {
                 far.and(k.kinds.at_rest.not())
             } else {
@@ -1177,7 +1047,13 @@ fn integrals_block<const N: usize, T: Lane<N>>(
                 n,
                 foot_inside,
             };
-            Some(near_field(k, &q, far.not()))
+            Some(near_integrals(
+                &k.near,
+                &q,
+                far.not(),
+                k.kinds.turning,
+                k.kinds.any_turning,
+            ))
         };
         let (i2, i3) = match (far_part, near_part) {
             (Some(f), None) => f,

@@ -238,6 +238,10 @@ impl<const N: usize> Num<V<N>> for D<N> {
         D::cv(v)
     }
     #[inline(always)]
+    fn seeded(v: V<N>, g: [V<N>; 3]) -> D<N> {
+        D { v, g }
+    }
+    #[inline(always)]
     fn val(self) -> V<N> {
         self.v
     }
@@ -258,13 +262,6 @@ impl<const N: usize> Num<V<N>> for D<N> {
         D::atan2(self, x)
     }
     #[inline(always)]
-    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
-        dsel(m, a, b)
-    }
-}
-
-impl<const N: usize> Lane<N> for D<N> {
-    #[inline(always)]
     fn abs(self) -> D<N> {
         D::abs(self)
     }
@@ -273,9 +270,12 @@ impl<const N: usize> Lane<N> for D<N> {
         D::max0(self)
     }
     #[inline(always)]
-    fn seeded(v: V<N>, g: [V<N>; 3]) -> D<N> {
-        D { v, g }
+    fn sel(m: M<N>, a: D<N>, b: D<N>) -> D<N> {
+        dsel(m, a, b)
     }
+}
+
+impl<const N: usize> Lane<N> for D<N> {
     /// As `simd::kept`, and every partial finite.
     #[inline(always)]
     fn kept(self) -> M<N> {
