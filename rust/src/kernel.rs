@@ -157,6 +157,8 @@ pub struct Link {
     /// What the near field's closed forms read ([`near_integrals`]): 1/L,
     /// the velocity gradient ω, Ω and κ², σ ± a at both ends, …
     pub(crate) near: NearK<f64>,
+    /// What the far field's series reads of it besides e and L.
+    pub(crate) far: FarLink<f64>,
     /// ∫₀¹ |v| dt for a zero-length link (0 for the others, which do not
     /// need it per point).
     pub(crate) mean_speed: f64,
@@ -484,6 +486,7 @@ impl Link {
             w_hat: f3(&s.w_hat),
             speed_scale: na + nb,
             near: NearK::from_setup(s).map(&lane),
+            far: FarLink::new(&va, &vb, &f3(&s.e)),
             // Per point only a zero-length link needs it (point_source); the
             // far-field moments compute it once themselves.
             mean_speed: if len == 0.0 {
@@ -526,6 +529,7 @@ fn mean_speed(va: &[f64; 3], vb: &[f64; 3]) -> f64 {
 }
 
 /// What the closed forms need of the field point, each with its gradient.
+#[derive(Clone, Copy)]
 pub(crate) struct Geometry<T> {
     pub s0: T,
     pub s1: T,
@@ -722,7 +726,7 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // of large numbers, and I2, I3 depend on it divided by h: recompute it
     // from the exact differences in double-double there.
     let t0 = dot(&dv, &link.e) * link.inv_l2;
-    let w = sub(&link.vb, &link.va);
+    let w = link.far.wv;
     let mut vf = [
         link.va[0] + t0 * w[0],
         link.va[1] + t0 * w[1],
@@ -872,7 +876,7 @@ fn split<T: Seed>(link: &Link, r: &[f64; 3], g: &Geometry<T>) -> [Term<T>; 3] {
     };
     let delta = g.near();
     let t = xi * link.near.inv_len;
-    let w = sub(&link.vb, &link.va);
+    let w = link.far.wv;
     let v_anchor = [
         link.va[0] + t * w[0],
         link.va[1] + t * w[1],
@@ -974,16 +978,9 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
         return [i1, i2, i3];
     }
     let q = NearPoint {
-        s0,
-        s1,
-        rho0,
-        rho1,
-        h: g.h,
+        g,
         h2,
         pot,
-        alpha: g.alpha,
-        beta_re: g.beta_re,
-        n: g.n,
         foot_inside,
     };
     let turning = link.near.speed.om > 0.0;
@@ -1002,37 +999,52 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
 /// The speed moments ∫ τ^k |v| dτ belong to the link (see `speed_moments`).
 #[inline(always)]
 fn far_field<T: Seed>(link: &Link, dc: &[T; 3]) -> (T, T) {
-    let mu = link.speed_moments();
-    let vm = mid(&link.va, &link.vb);
-    let wv = sub(&link.vb, &link.va);
-    let far = FarLink {
-        e: link.e,
-        vm,
-        wv,
-        c1k: dot(&link.e, &vm),
-        c2: -dot(&link.e, &wv),
-        len: link.len,
-    };
-    far_series(dc, &far, mu)
+    far_series(dc, &link.e, link.len, &link.far, link.speed_moments())
 }
 
-/// What the far-field series needs of a link, for one link (`C = f64`) or
-/// one link per lane (`C = V<N>`): its direction e, the mean velocity vm and
-/// the velocity difference wv = v_b − v_a of its ends, e·vm, −e·wv, and L.
+/// What the far-field series needs of a link besides e and L, for one link
+/// (`C = f64`, [`Link`]'s) or one link per lane (`C = V<N>`): the mean
+/// velocity vm and the velocity difference wv = v_b − v_a of its ends,
+/// e·vm and −e·wv.
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct FarLink<C> {
-    pub(crate) e: [C; 3],
     pub(crate) vm: [C; 3],
     pub(crate) wv: [C; 3],
     pub(crate) c1k: C,
     pub(crate) c2: C,
-    pub(crate) len: C,
+}
+
+impl<C: Lanes> FarLink<C> {
+    /// The constants of a link from its end velocities and e = r_b − r_a.
+    #[inline(always)]
+    pub(crate) fn new(va: &[C; 3], vb: &[C; 3], e: &[C; 3]) -> FarLink<C> {
+        let half = C::splat(0.5);
+        let vm = [
+            half * (va[0] + vb[0]),
+            half * (va[1] + vb[1]),
+            half * (va[2] + vb[2]),
+        ];
+        let wv = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+        FarLink {
+            c1k: dot_l(e, &vm),
+            c2: -dot_l(e, &wv),
+            vm,
+            wv,
+        }
+    }
 }
 
 /// The series of [`far_field`] at `dc` (the point relative to the link's
 /// midpoint) with the link's speed moments `mu`, (I2, I3): one source for
 /// the scalar kernel and the lanes (`simd::far_field`), over [`Num`].
 #[inline(always)]
-pub(crate) fn far_series<C, T>(dc: &[T; 3], link: &FarLink<C>, mu: &[C; FAR_TERMS + 1]) -> (T, T)
+pub(crate) fn far_series<C, T>(
+    dc: &[T; 3],
+    e: &[C; 3],
+    len: C,
+    link: &FarLink<C>,
+    mu: &[C; FAR_TERMS + 1],
+) -> (T, T)
 where
     C: Lanes + Mul<f64, Output = C>,
     T: Num<C>,
@@ -1040,8 +1052,8 @@ where
     let rho2 = dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2];
     let rho = rho2.sqrt();
     let inv = rho2.recip();
-    let p1 = dot_c(dc, &link.e) * inv * (-2.0);
-    let p2 = inv * (link.len * link.len);
+    let p1 = dot_c(dc, e) * inv * (-2.0);
+    let p2 = inv * (len * len);
     let c0 = dot_c(dc, &link.vm);
     let c1 = dot_c(dc, &link.wv) - link.c1k;
     // y_{k+1} = [(−α − k) p1 y_k + (−2α − k + 1) p2 y_{k−1}]/(k + 1) for (1+p)^(−α).
@@ -1278,20 +1290,13 @@ impl<C> NearK<C> {
 }
 
 /// What the near field's closed forms read of the point (§2), with its
-/// gradient if `T` carries one; `foot_inside`: s0 ≤ 0 ≤ s1.
+/// gradient if `T` carries one: its [`Geometry`], h², L·I1
+/// (`point_potential`), and whether s0 ≤ 0 ≤ s1.
 #[derive(Clone, Copy)]
 pub(crate) struct NearPoint<M, T> {
-    pub s0: T,
-    pub s1: T,
-    pub rho0: T,
-    pub rho1: T,
-    pub h: T,
+    pub g: Geometry<T>,
     pub h2: T,
-    /// L·I1 (`point_potential`).
     pub pot: T,
-    pub alpha: T,
-    pub beta_re: T,
-    pub n: [T; 3],
     pub foot_inside: M,
 }
 
@@ -1322,18 +1327,21 @@ pub(crate) fn near_integrals<C: Lanes, T: Num<C>>(
     any_turning: bool,
 ) -> (T, T) {
     let NearPoint {
-        s0,
-        s1,
-        rho0,
-        rho1,
-        h,
+        g,
         h2,
         pot,
-        alpha,
-        beta_re,
-        ref n,
         foot_inside,
     } = *q;
+    let Geometry {
+        s0,
+        s1,
+        h,
+        rho0,
+        rho1,
+        ref n,
+        alpha,
+        beta_re,
+    } = g;
     let len = k.speed.len;
     // I3: (α + βs + γs²)/ρ³ = γ/ρ + βs/ρ³ + (α − γh²)/ρ³.
     let beta = dot_c(n, &k.omega_vec) - s0 * k.gam - k.u_va;
@@ -1720,11 +1728,7 @@ fn point_source<T: Seed>(link: &Link, r: &[f64; 3]) -> [T; 3] {
         ];
     }
     let rho = rho2.sqrt();
-    let vm = [
-        0.5 * (link.va[0] + link.vb[0]),
-        0.5 * (link.va[1] + link.vb[1]),
-        0.5 * (link.va[2] + link.vb[2]),
-    ];
+    let vm = link.far.vm;
     [
         rho.recip(),
         rho2.recip() * link.mean_speed,

@@ -364,11 +364,6 @@ impl<const N: usize> Lanes for V<N> {
     }
 }
 
-#[inline(always)]
-fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 /// A number in N lanes: `V<N>`, values, or `grad::D<N>`, values with
 /// their three partials. Its arithmetic, constants, tests (on `val`),
 /// selects and functions are those of `real::Num` over a constant per lane,
@@ -468,37 +463,18 @@ struct K<'a> {
     link: &'a Link,
     /// Weight of the link (1, or L under length weighting).
     w: f64,
-    wv: [f64; 3],
     speed_thr: f64,
     /// 2⁻⁹⁶ L, the `floor` of `kernel::lanes_take`.
     near_floor: f64,
-    vm: [f64; 3],
-    c1k: f64,
-    c2: f64,
 }
 
 impl<'a> K<'a> {
     fn new(link: &'a Link, p: &Params) -> K<'a> {
-        let len = link.len;
-        let sub = |a: &[f64; 3], b: &[f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        let mid = |a: &[f64; 3], b: &[f64; 3]| {
-            [
-                0.5 * (a[0] + b[0]),
-                0.5 * (a[1] + b[1]),
-                0.5 * (a[2] + b[2]),
-            ]
-        };
-        let wv = sub(&link.vb, &link.va);
-        let vm = mid(&link.va, &link.vb);
         K {
             link,
             w: p.weight(link),
-            wv,
             speed_thr: FOOT_SPEED * link.speed_scale,
-            near_floor: LANE_NEAR * len,
-            vm,
-            c1k: dot3(&link.e, &vm),
-            c2: -dot3(&link.e, &wv),
+            near_floor: LANE_NEAR * link.len,
         }
     }
 }
@@ -534,15 +510,7 @@ fn far_field<const N: usize, T: Lane<N>>(
     dc: &[T; 3],
     mu: &[V<N>; FAR_TERMS + 1],
 ) -> (T, T) {
-    let far = FarLink {
-        e: k.e,
-        vm: k.vm,
-        wv: k.wv,
-        c1k: k.c1k,
-        c2: k.c2,
-        len: k.len,
-    };
-    far_series(dc, &far, mu)
+    far_series(dc, &k.e, k.len, &k.far, mu)
 }
 
 /// A group of points in structure-of-arrays form (one array per coordinate,
@@ -746,7 +714,6 @@ struct KL<const N: usize> {
     va: [V<N>; 3],
     e: [V<N>; 3],
     u: [V<N>; 3],
-    wv: [V<N>; 3],
     w_hat: [V<N>; 3],
     mid: [V<N>; 3],
     len: V<N>,
@@ -756,10 +723,7 @@ struct KL<const N: usize> {
     far2: V<N>,
     w: V<N>,
     near: NearK<V<N>>,
-    /// The far-field series' constants (`K`'s `vm`, `c1k`, `c2`).
-    vm: [V<N>; 3],
-    c1k: V<N>,
-    c2: V<N>,
+    far: FarLink<V<N>>,
     kinds: Kinds<N>,
 }
 
@@ -801,7 +765,6 @@ impl<const N: usize> KL<N> {
     fn new(b: &LinkBlock<N>, p: &Params) -> KL<N> {
         let ([ra, va, rb, vb], s) = (b.ends, &b.setup);
         let zero = V::s(0.0);
-        let sub = |a: &[V<N>; 3], b: &[V<N>; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
         let half_sum = |a: &[V<N>; 3], b: &[V<N>; 3]| {
             [
                 V::s(0.5) * (a[0] + b[0]),
@@ -811,7 +774,6 @@ impl<const N: usize> KL<N> {
         };
         let (len, om) = (s.len, s.omega);
         let w = if p.length_weighted { len } else { V::s(1.0) };
-        let (wv, vm) = (sub(&vb, &va), half_sum(&va, &vb));
         let at_rest = s.na.eq_(zero).and(s.nb.eq_(zero));
         let turning = om.gt(zero);
         let scalar = len
@@ -825,7 +787,6 @@ impl<const N: usize> KL<N> {
             va,
             e: s.e,
             u: s.u,
-            wv,
             w_hat: s.w_hat,
             mid: half_sum(&ra, &rb),
             len,
@@ -835,9 +796,7 @@ impl<const N: usize> KL<N> {
             far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
             w,
             near: NearK::from_setup(s),
-            c1k: dot_c(&s.e, &vm),
-            c2: -dot_c(&s.e, &wv),
-            vm,
+            far: FarLink::new(&va, &vb, &s.e),
             kinds: Kinds::new(at_rest, turning, scalar),
         }
     }
@@ -878,7 +837,6 @@ impl<const N: usize> KL<N> {
             va: v3!(link.va),
             e: v3!(link.e),
             u: v3!(link.u),
-            wv: v3!(wv),
             w_hat: v3!(link.w_hat),
             mid: v3!(link.mid),
             len: v!(link.len),
@@ -907,9 +865,12 @@ impl<const N: usize> KL<N> {
                     omega2_j0: v!(link.near.speed.omega2_j0),
                 },
             },
-            vm: v3!(vm),
-            c1k: v!(c1k),
-            c2: v!(c2),
+            far: FarLink {
+                vm: v3!(link.far.vm),
+                wv: v3!(link.far.wv),
+                c1k: v!(link.far.c1k),
+                c2: v!(link.far.c2),
+            },
             kinds: Kinds::new(at_rest, turning, scalar),
         }
     }
@@ -963,9 +924,9 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     let rho1v = dot_c(&d1v, &d1v).sqrt();
     let t0 = dot_c(&dv, e) * il2;
     let vf = [
-        t0 * k.wv[0] + k.va[0],
-        t0 * k.wv[1] + k.va[1],
-        t0 * k.wv[2] + k.va[2],
+        t0 * k.far.wv[0] + k.va[0],
+        t0 * k.far.wv[1] + k.va[1],
+        t0 * k.far.wv[2] + k.va[2],
     ];
     let vf_ok = dot_c(&vf, &vf).sqrt().ge(k.speed_thr);
     let frame = Frame {
@@ -977,16 +938,8 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         rho1: rho1v,
         vf,
     };
-    let Geometry {
-        s0,
-        s1,
-        h,
-        rho0,
-        rho1,
-        n,
-        alpha,
-        beta_re,
-    } = seeded_geometry::<V<N>, T>(&frame, &k.u, &k.w_hat, &k.near);
+    let g: Geometry<T> = seeded_geometry(&frame, &k.u, &k.w_hat, &k.near);
+    let (s0, s1, h, rho0, rho1) = (g.s0, g.s1, g.h, g.rho0, g.rho1);
     // --- link_integrals ---
     let foot_inside = s0.val().le_(zero).and(s1.val().ge(zero));
     let singular = rho0v
@@ -1035,16 +988,9 @@ fn integrals_block<const N: usize, T: Lane<N>>(
             None
         } else {
             let q = NearPoint {
-                s0,
-                s1,
-                rho0,
-                rho1,
-                h,
+                g,
                 h2,
                 pot,
-                alpha,
-                beta_re,
-                n,
                 foot_inside,
             };
             Some(near_integrals(
