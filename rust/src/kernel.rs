@@ -634,7 +634,8 @@ impl<T: Real> Geometry<T> {
     }
 }
 
-/// Seeds a value and its gradient into the generic number type.
+/// What the scalar kernel's numbers add to [`Real`]: the powers of two of
+/// the rescaled range (§13), value and gradient scaled apart.
 pub trait Seed: Real {
     /// The value times 2^e, its gradient times 2^(e + de).
     fn ldexp(self, e: i32, de: i32) -> Self;
@@ -1233,7 +1234,7 @@ pub(crate) fn speed_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1
 }
 
 /// What the near field's closed forms ([`near_integrals`]) read of a link
-/// besides its length: one link's (`f64`, [`Link`]'s, also for a block of
+/// (its length is `speed.len`): one link's (`f64`, [`Link`]'s, also for a block of
 /// points in lanes) or one link per lane (a block of links), from its
 /// [`Setup`] by [`NearK::from_setup`] either way.
 #[derive(Clone, Copy, Debug)]
