@@ -368,7 +368,8 @@ impl<const N: usize> Lanes for V<N> {
 /// their three partials. Its arithmetic, constants, tests (on `val`),
 /// selects and functions are those of `real::Num` over a constant per lane,
 /// over which the closed forms of `kernel.rs` are written once; this adds
-/// what only the lanes' geometry and assembly use. Each operation is, lane
+/// what only the lanes' assembly uses, the test of the lanes whose result
+/// stands. Each operation is, lane
 /// by lane, the one the scalar kernel runs on `f64` or on `Dual3`, so
 /// either gives the kernel's bits.
 pub(crate) trait Lane<const N: usize>: Num<V<N>> {
