@@ -1019,12 +1019,7 @@ impl<C: Lanes> FarLink<C> {
     /// The constants of a link from its end velocities and e = r_b − r_a.
     #[inline(always)]
     pub(crate) fn new(va: &[C; 3], vb: &[C; 3], e: &[C; 3]) -> FarLink<C> {
-        let half = C::splat(0.5);
-        let vm = [
-            half * (va[0] + vb[0]),
-            half * (va[1] + vb[1]),
-            half * (va[2] + vb[2]),
-        ];
+        let vm = mid(va, vb);
         let wv = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
         FarLink {
             c1k: dot_l(e, &vm),
@@ -1136,12 +1131,14 @@ const fn tau_moments<const N: usize>() -> [f64; N] {
     m
 }
 
+/// (a + b)/2, for one link's ends (`f64`) or the links' in lanes.
 #[inline(always)]
-fn mid(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+pub(crate) fn mid<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
+    let half = L::splat(0.5);
     [
-        0.5 * (a[0] + b[0]),
-        0.5 * (a[1] + b[1]),
-        0.5 * (a[2] + b[2]),
+        half * (a[0] + b[0]),
+        half * (a[1] + b[1]),
+        half * (a[2] + b[2]),
     ]
 }
 

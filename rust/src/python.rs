@@ -1507,15 +1507,12 @@ fn link_rows_dyn(links: &[Bound<'_, numpy::PyArrayDyn<f64>>; 4]) -> PyResult<Vec
     let rows: Vec<states::LinkRow> = {
         let flat = views.each_ref().map(|v| c_order(v));
         let [a, b, c, d] = flat.each_ref().map(|f| f.as_chunks::<3>().0);
-        let mut rows = Vec::with_capacity(a.len());
-        rows.extend(
-            a.iter()
-                .zip(b)
-                .zip(c)
-                .zip(d)
-                .map(|(((a, b), c), d)| [*a, *b, *c, *d]),
-        );
-        rows
+        a.iter()
+            .zip(b)
+            .zip(c)
+            .zip(d)
+            .map(|(((a, b), c), d)| [*a, *b, *c, *d])
+            .collect()
     };
     if !all_finite(rows.as_flattened().as_flattened()) {
         for (k, name) in LINK_NAMES.into_iter().enumerate() {

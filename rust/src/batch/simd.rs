@@ -30,10 +30,10 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    dot_c, far_series, lanes_take, link_field, near_integrals, point_potential, seeded_geometry,
-    setup, speed_as_written, speed_moments, FarLink, Frame, Geometry, Link, NearK, NearPoint,
-    Params, Setup, SpeedK, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, LANE_MAX, LANE_MIN_LEN,
-    LANE_NEAR,
+    dot_c, far_series, lanes_take, link_field, mid, near_integrals, point_potential,
+    seeded_geometry, setup, speed_as_written, speed_moments, FarLink, Frame, Geometry, Link, NearK,
+    NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, LANE_MAX,
+    LANE_MIN_LEN, LANE_NEAR,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -766,13 +766,6 @@ impl<const N: usize> KL<N> {
     fn new(b: &LinkBlock<N>, p: &Params) -> KL<N> {
         let ([ra, va, rb, vb], s) = (b.ends, &b.setup);
         let zero = V::s(0.0);
-        let half_sum = |a: &[V<N>; 3], b: &[V<N>; 3]| {
-            [
-                V::s(0.5) * (a[0] + b[0]),
-                V::s(0.5) * (a[1] + b[1]),
-                V::s(0.5) * (a[2] + b[2]),
-            ]
-        };
         let (len, om) = (s.len, s.omega);
         let w = if p.length_weighted { len } else { V::s(1.0) };
         let at_rest = s.na.eq_(zero).and(s.nb.eq_(zero));
@@ -789,7 +782,7 @@ impl<const N: usize> KL<N> {
             e: s.e,
             u: s.u,
             w_hat: s.w_hat,
-            mid: half_sum(&ra, &rb),
+            mid: mid(&ra, &rb),
             len,
             inv_l2: s.inv_len * s.inv_len,
             speed_thr: V::s(FOOT_SPEED) * (s.na + s.nb),
