@@ -150,10 +150,9 @@ pub struct Link {
     pub(crate) e: [f64; 3],
     pub len: f64,
     pub(crate) u: [f64; 3],
-    /// v_b − v_a exactly, its direction, and |v_a| + |v_b|.
+    /// v_b − v_a exactly, and its direction.
     pub(crate) w_dd: [dd::DD; 3],
     pub(crate) w_hat: [f64; 3],
-    pub(crate) speed_scale: f64,
     /// What the near field's closed forms read ([`near_integrals`]): 1/L,
     /// the velocity gradient ω, Ω and κ², σ ± a at both ends, …
     pub(crate) near: NearK<f64>,
@@ -165,14 +164,8 @@ pub struct Link {
     pub(crate) at_rest: bool,
     /// The link's speed is in the range of `speed_as_written`.
     pub(crate) speed_as_written: bool,
-    /// 1/L² (zero for L = 0; 1/L and 1/Ω are in `near`): the kernel
-    /// multiplies by these instead of dividing (a division costs as much as
-    /// ten multiplications in the vector lanes of batch/simd.rs).
-    pub(crate) inv_l2: f64,
-    /// The midpoint, and the squared distance from it at which a point is
-    /// in the far field, (FAR_RATIO L)².
-    pub(crate) mid: [f64; 3],
-    pub(crate) far2: f64,
+    /// What a point's geometry and regime tests read besides the ends.
+    pub(crate) geom: GeomK<f64>,
     /// The bounds of [`as_written`]: min(SCALE_MAX, L / SHORT_LINK) on the
     /// distances from the ends, L · NEAR_LINK on the distance from the link.
     pub(crate) far_max: f64,
@@ -484,7 +477,6 @@ impl Link {
             u: f3(&s.u),
             w_dd: dd3(&s.w_hi, &s.w_lo),
             w_hat: f3(&s.w_hat),
-            speed_scale: na + nb,
             near: NearK::from_setup(s).map(&lane),
             far: FarLink::new(&va, &vb, &f3(&s.e)),
             // Per point only a zero-length link needs it (point_source); the
@@ -496,9 +488,7 @@ impl Link {
             },
             at_rest: na == 0.0 && nb == 0.0,
             speed_as_written: speed_as_written(&va, &vb),
-            inv_l2: inv_len * inv_len,
-            mid: mid(&ra, &rb),
-            far2: (FAR_RATIO * len) * (FAR_RATIO * len),
+            geom: GeomK::new(&ra, &rb, len, inv_len, na, nb),
             far_max: SCALE_MAX.min(len / SHORT_LINK),
             near_floor: len * NEAR_LINK,
             moments: OnceLock::new(),
@@ -717,7 +707,8 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     };
     let nvec = {
         let t = cross(&link.e, &c);
-        [t[0] * link.inv_l2, t[1] * link.inv_l2, t[2] * link.inv_l2]
+        let il2 = link.geom.inv_l2;
+        [t[0] * il2, t[1] * il2, t[2] * il2]
     };
     let h = norm_in_range(&c) * link.near.inv_len;
     let rho0 = norm_in_range(&dv);
@@ -726,14 +717,14 @@ fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // point where the link's velocity vanishes it is the small difference
     // of large numbers, and I2, I3 depend on it divided by h: recompute it
     // from the exact differences in double-double there.
-    let t0 = dot(&dv, &link.e) * link.inv_l2;
+    let t0 = dot(&dv, &link.e) * link.geom.inv_l2;
     let w = link.far.wv;
     let mut vf = [
         link.va[0] + t0 * w[0],
         link.va[1] + t0 * w[1],
         link.va[2] + t0 * w[2],
     ];
-    if norm(&vf) < FOOT_SPEED * link.speed_scale {
+    if norm(&vf) < link.geom.foot_speed {
         let t0dd =
             dd::dot3(&dd::diff3(r, &link.ra), &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));
         for ((v, w), a) in vf.iter_mut().zip(&link.w_dd).zip(&link.va) {
@@ -968,8 +959,8 @@ fn segment_integrals<T: Seed>(link: &Link, r: &[f64; 3], g: Geometry<T>) -> [T; 
     if link.at_rest {
         return [i1, T::cst(0.0), T::cst(0.0)];
     }
-    let dc = sub(r, &link.mid);
-    if dot(&dc, &dc) >= link.far2 {
+    let dc = sub(r, &link.geom.mid);
+    if dot(&dc, &dc) >= link.geom.far2 {
         let dc = [
             T::seed(dc[0], [1.0, 0.0, 0.0]),
             T::seed(dc[1], [0.0, 1.0, 0.0]),
@@ -1129,6 +1120,42 @@ const fn tau_moments<const N: usize>() -> [f64; N] {
         n += 1;
     }
     m
+}
+
+/// What the geometry of a point against a link and the tests of its regime
+/// read besides the link's ends, for one link (`C = f64`, [`Link`]'s) or one
+/// link per lane (`C = V<N>`): formed once per link, by one source for both.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GeomK<C> {
+    /// 1/L² (zero for L = 0; 1/L and 1/Ω are in [`NearK`]): the kernel
+    /// multiplies by these instead of dividing (a division costs as much as
+    /// ten multiplications in the vector lanes of batch/simd.rs).
+    pub(crate) inv_l2: C,
+    /// The midpoint, and the squared distance from it at which a point is
+    /// in the far field, (FAR_RATIO L)².
+    pub(crate) mid: [C; 3],
+    pub(crate) far2: C,
+    /// FOOT_SPEED (|v_a| + |v_b|): below it the velocity at the foot is
+    /// recomputed in double-double (the lanes leave such a point to the
+    /// scalar kernel).
+    pub(crate) foot_speed: C,
+    /// 2⁻⁹⁶ L, the `floor` of [`lanes_take`] ([`LANE_NEAR`] L).
+    pub(crate) lane_floor: C,
+}
+
+impl<C: Lanes> GeomK<C> {
+    /// The constants of a link with ends `ra`, `rb`, length `len`, its
+    /// reciprocal `inv_len` and end speeds `na`, `nb` (its [`Setup`]'s).
+    #[inline(always)]
+    pub(crate) fn new(ra: &[C; 3], rb: &[C; 3], len: C, inv_len: C, na: C, nb: C) -> GeomK<C> {
+        GeomK {
+            inv_l2: inv_len * inv_len,
+            mid: mid(ra, rb),
+            far2: (C::splat(FAR_RATIO) * len) * (C::splat(FAR_RATIO) * len),
+            foot_speed: C::splat(FOOT_SPEED) * (na + nb),
+            lane_floor: C::splat(LANE_NEAR) * len,
+        }
+    }
 }
 
 /// (a + b)/2, for one link's ends (`f64`) or the links' in lanes.

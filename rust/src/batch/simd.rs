@@ -30,10 +30,9 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    dot_c, far_series, lanes_take, link_field, mid, near_integrals, point_potential,
-    seeded_geometry, setup, speed_as_written, speed_moments, FarLink, Frame, Geometry, Link, NearK,
-    NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_RATIO, FAR_TERMS, FOOT_SPEED, LANE_MAX,
-    LANE_MIN_LEN, LANE_NEAR,
+    dot_c, far_series, lanes_take, link_field, near_integrals, point_potential, seeded_geometry,
+    setup, speed_as_written, speed_moments, FarLink, Frame, GeomK, Geometry, Link, NearK,
+    NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -464,9 +463,6 @@ struct K<'a> {
     link: &'a Link,
     /// Weight of the link (1, or L under length weighting).
     w: f64,
-    speed_thr: f64,
-    /// 2⁻⁹⁶ L, the `floor` of `kernel::lanes_take`.
-    near_floor: f64,
 }
 
 impl<'a> K<'a> {
@@ -474,8 +470,6 @@ impl<'a> K<'a> {
         K {
             link,
             w: p.weight(link),
-            speed_thr: FOOT_SPEED * link.speed_scale,
-            near_floor: LANE_NEAR * link.len,
         }
     }
 }
@@ -557,7 +551,7 @@ impl Group {
     /// branch took ≈ 10 % of the value path.
     #[inline(always)]
     fn split(&mut self, k: &K) {
-        let (n, mid, far2) = (self.n, k.link.mid, k.link.far2);
+        let (n, mid, far2) = (self.n, k.link.geom.mid, k.link.geom.far2);
         let [x, y, z] = &self.xyz;
         if k.link.at_rest {
             self.is_far[..n].fill(false);
@@ -716,13 +710,9 @@ struct KL<const N: usize> {
     e: [V<N>; 3],
     u: [V<N>; 3],
     w_hat: [V<N>; 3],
-    mid: [V<N>; 3],
     len: V<N>,
-    inv_l2: V<N>,
-    speed_thr: V<N>,
-    near_floor: V<N>,
-    far2: V<N>,
     w: V<N>,
+    geom: GeomK<V<N>>,
     near: NearK<V<N>>,
     far: FarLink<V<N>>,
     kinds: Kinds<N>,
@@ -782,13 +772,9 @@ impl<const N: usize> KL<N> {
             e: s.e,
             u: s.u,
             w_hat: s.w_hat,
-            mid: mid(&ra, &rb),
             len,
-            inv_l2: s.inv_len * s.inv_len,
-            speed_thr: V::s(FOOT_SPEED) * (s.na + s.nb),
-            near_floor: V::s(LANE_NEAR) * len,
-            far2: (V::s(FAR_RATIO) * len) * (V::s(FAR_RATIO) * len),
             w,
+            geom: GeomK::new(&ra, &rb, len, s.inv_len, s.na, s.nb),
             near: NearK::from_setup(s),
             far: FarLink::new(&va, &vb, &s.e),
             kinds: Kinds::new(at_rest, turning, scalar),
@@ -832,13 +818,15 @@ impl<const N: usize> KL<N> {
             e: v3!(link.e),
             u: v3!(link.u),
             w_hat: v3!(link.w_hat),
-            mid: v3!(link.mid),
             len: v!(link.len),
-            inv_l2: v!(link.inv_l2),
-            speed_thr: v!(speed_thr),
-            near_floor: v!(near_floor),
-            far2: v!(link.far2),
             w: v!(w),
+            geom: GeomK {
+                inv_l2: v!(link.geom.inv_l2),
+                mid: v3!(link.geom.mid),
+                far2: v!(link.geom.far2),
+                foot_speed: v!(link.geom.foot_speed),
+                lane_floor: v!(link.geom.lane_floor),
+            },
             near: NearK {
                 inv_len: v!(link.near.inv_len),
                 inv_omega: v!(link.near.inv_omega),
@@ -907,7 +895,7 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     let dd = dot_c(&dv, &dv);
     let cc = dot_c(&c, &c);
     let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
-    let il2 = k.inv_l2;
+    let il2 = k.geom.inv_l2;
     let nvec = [
         (c[2] * e[1] - c[1] * e[2]) * il2,
         (c[0] * e[2] - c[2] * e[0]) * il2,
@@ -922,7 +910,7 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         t0 * k.far.wv[1] + k.va[1],
         t0 * k.far.wv[2] + k.va[2],
     ];
-    let vf_ok = dot_c(&vf, &vf).sqrt().ge(k.speed_thr);
+    let vf_ok = dot_c(&vf, &vf).sqrt().ge(k.geom.foot_speed);
     let frame = Frame {
         dv,
         d1v,
@@ -942,7 +930,7 @@ fn integrals_block<const N: usize, T: Lane<N>>(
         .or(hv.eq_(zero).and(foot_inside));
     let mut redo = cross_ok
         .and(vf_ok)
-        .and(lanes_take(rho0v, k.near_floor))
+        .and(lanes_take(rho0v, k.geom.lane_floor))
         .not()
         .or(singular);
     if k.kinds.any_scalar {
@@ -956,9 +944,10 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     let (i2, i3) = if k.kinds.all_at_rest {
         (T::c(0.0), T::c(0.0))
     } else {
-        let dcv = [r[0] - k.mid[0], r[1] - k.mid[1], r[2] - k.mid[2]];
+        let mid = &k.geom.mid;
+        let dcv = [r[0] - mid[0], r[1] - mid[1], r[2] - mid[2]];
         let far = far.unwrap_or_else(|| {
-            let far = dot_c(&dcv, &dcv).ge(k.far2);
+            let far = dot_c(&dcv, &dcv).ge(k.geom.far2);
             if k.kinds.any_at_rest {
                 far.and(k.kinds.at_rest.not())
             } else {
