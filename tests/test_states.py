@@ -139,6 +139,12 @@ def test_list_and_strided_inputs_are_read_like_arrays():
     strided = np.zeros((K, N, 6))
     strided[:, :, ::2] = points
     assert_bits(_core.cumulative_field_states(strided[:, :, ::2], *fortran), ref)
+    shared = np.asfortranarray(points[1])
+    assert not shared.flags.c_contiguous
+    assert_bits(
+        _core.cumulative_field_states(shared, *links),
+        _core.cumulative_field_states(np.ascontiguousarray(shared), *links),
+    )
     assert_bits(_core.cumulative_field_states(points.tolist(), *(x.tolist() for x in links)), ref)
     assert_bits(
         _core.cumulative_field_states(points.astype(np.float32), *links),

@@ -1435,31 +1435,35 @@ fn arg_dyn<'py>(
         .cast_into::<numpy::PyArrayDyn<f64>>()?)
 }
 
-/// The numbers of a float64 array in C order: the array's own memory where
-/// it is C-contiguous, else copied through a view of fixed dimension (a
-/// dynamic-dimension iterator costs ~100 ns a number). As for `Raw`, its
-/// numbers are to be read once, into a copy, and only the copy checked and
-/// used.
-fn c_order<'a>(v: &'a numpy::ndarray::ArrayViewD<'a, f64>) -> Cow<'a, [f64]> {
+/// The rows of a float64 array whose last axis has length 3 (the caller has
+/// checked its shape), in C order: the array's own memory where it is
+/// C-contiguous, else copied once, row by row, through a view of fixed
+/// dimension (a dynamic-dimension iterator costs ~100 ns a number). As for
+/// `Raw`, its numbers are to be read once, into a copy, and only the copy
+/// checked and used.
+fn c_order_rows<'a>(v: &'a numpy::ndarray::ArrayViewD<'a, f64>) -> Cow<'a, [[f64; 3]]> {
     use numpy::ndarray::{Ix2, Ix3};
     if let Some(f) = v.as_slice() {
-        return Cow::Borrowed(f);
+        return Cow::Borrowed(f.as_chunks::<3>().0);
     }
+    let row = |r: numpy::ndarray::ArrayView1<'_, f64>| [r[0], r[1], r[2]];
     let v = v.view();
     Cow::Owned(match v.ndim() {
         2 => v
             .into_dimensionality::<Ix2>()
             .expect("2-D")
-            .iter()
-            .copied()
+            .rows()
+            .into_iter()
+            .map(row)
             .collect(),
         3 => v
             .into_dimensionality::<Ix3>()
             .expect("3-D")
-            .iter()
-            .copied()
+            .rows()
+            .into_iter()
+            .map(row)
             .collect(),
-        _ => v.iter().copied().collect(),
+        _ => v.rows().into_iter().map(row).collect(),
     })
 }
 
@@ -1487,7 +1491,7 @@ fn non_finite_at(name: &'static str, shape: &[usize], i: usize, value: f64) -> P
 fn rows_dyn(a: &Bound<'_, numpy::PyArrayDyn<f64>>, name: &'static str) -> PyResult<Vec<[f64; 3]>> {
     // SAFETY: read once, into `rows`, and only `rows` is checked and used.
     let v = unsafe { a.as_array() };
-    let rows: Vec<[f64; 3]> = c_order(&v).as_chunks::<3>().0.to_vec();
+    let rows: Vec<[f64; 3]> = c_order_rows(&v).into_owned();
     let flat = rows.as_flattened();
     if !all_finite(flat) {
         if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
@@ -1505,8 +1509,8 @@ fn link_rows_dyn(links: &[Bound<'_, numpy::PyArrayDyn<f64>>; 4]) -> PyResult<Vec
     // SAFETY: read once, into `rows`, and only `rows` is checked and used.
     let views = links.each_ref().map(|a| unsafe { a.as_array() });
     let rows: Vec<states::LinkRow> = {
-        let flat = views.each_ref().map(|v| c_order(v));
-        let [a, b, c, d] = flat.each_ref().map(|f| f.as_chunks::<3>().0);
+        let ordered = views.each_ref().map(|v| c_order_rows(v));
+        let [a, b, c, d] = ordered.each_ref().map(|f| &f[..]);
         a.iter()
             .zip(b)
             .zip(c)
