@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import conftest as scene  # noqa: E402  (the benches' scene)
-from test_bench_states import _states  # noqa: E402  (its K states of the chain)
+from test_bench_states import FAR_SHIFT, _states  # noqa: E402  (its K states of the chain)
 
 
 def _single(f, point, links):
@@ -42,6 +42,7 @@ def cases(core):
     p2m = scene.workspace_points(2_000_000)
     points, state_links = _states(10_000)
     states = (points, *state_links)
+    far_states = (points + FAR_SHIFT, *state_links)
     return {
         # name: (callable, calls per round)
         "single call 1x7, (1, 3) point": (_single(core.cumulative_field, p1, links), 2000),
@@ -55,6 +56,7 @@ def cases(core):
         "elementary 2e6": (lambda: core.elementary_field(p2m, links[0][0], links[1][0]), 1),
         "states 10000x7x3": (lambda: core.cumulative_field_states(*states), 5),
         "gradient states 10000x7x3": (lambda: core.cumulative_field_gradient_states(*states), 2),
+        "states 10000x7x3 far": (lambda: core.cumulative_field_states(*far_states), 5),
     }
 
 

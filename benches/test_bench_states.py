@@ -2,13 +2,15 @@
 
     pytest benches/test_bench_states.py --benchmark-enable
 
-One group, ``states 10000x7x3``, in one run: ``cumulative_field_states``
+Group ``states 10000x7x3``, in one run: ``cumulative_field_states``
 (one call), a Python loop of single calls (``cumulative_field`` per state)
 and a numba Gauss–Legendre peer over the same states (16 nodes,
 ``@njit(parallel=True, fastmath=True)``, loops over states, points, links and
 nodes; the numba dependency is in the ``bench`` extra). The states are the
 7-link chain of ``conftest.py`` turned about the base and bent, each with its
-own 3 points.
+own 3 points. Group ``states 10000x7x3 far`` times the core and the numba
+peer with the same points 5 m further along x, beyond eight link lengths of
+every link (a person across the cell): the far-field series for every pair.
 """
 
 from __future__ import annotations
@@ -20,7 +22,10 @@ from conftest import PARAMS, numba_states, robot_links, workspace_points
 import dangerfield as df
 
 GROUP = "states 10000x7x3"
+FAR_GROUP = "states 10000x7x3 far"
 K, N = 10_000, 3
+#: Added to the points of the far group: beyond 8 L of every link's midpoint.
+FAR_SHIFT = np.array([5.0, 0.0, 0.0])
 
 
 def _states(k: int, seed: int = 0):
@@ -53,8 +58,14 @@ def states():
     return _states(K)
 
 
-def _tag(benchmark, impl):
-    benchmark.extra_info.update(case=GROUP, implementation=impl, link_points=K * N * 7)
+@pytest.fixture(scope="module")
+def far_states(states):
+    points, links = states
+    return points + FAR_SHIFT, links
+
+
+def _tag(benchmark, impl, group=GROUP):
+    benchmark.extra_info.update(case=group, implementation=impl, link_points=K * N * 7)
 
 
 @pytest.mark.benchmark(group=GROUP)
@@ -79,6 +90,26 @@ def test_states_python_loop(benchmark, states):
 def test_states_numba_gl16(benchmark, states):
     _tag(benchmark, "numba Gauss-Legendre 16")
     points, links = states
+    if numba_states is None:
+        pytest.skip("numba is not installed (pip install '.[bench]')")
+    numba_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile
+    out = benchmark(numba_states, points, *links, **PARAMS)
+    ref = df.cumulative_field_states(points, *links, **PARAMS)
+    assert np.median(np.abs(out - ref) / ref) < 1e-6
+
+
+@pytest.mark.benchmark(group=FAR_GROUP)
+def test_states_far_dangerfield(benchmark, far_states):
+    _tag(benchmark, "dangerfield.cumulative_field_states", FAR_GROUP)
+    points, links = far_states
+    out = benchmark(df.cumulative_field_states, points, *links, **PARAMS)
+    assert out.shape == (K, N) and np.all(np.isfinite(out))
+
+
+@pytest.mark.benchmark(group=FAR_GROUP)
+def test_states_far_numba_gl16(benchmark, far_states):
+    _tag(benchmark, "numba Gauss-Legendre 16", FAR_GROUP)
+    points, links = far_states
     if numba_states is None:
         pytest.skip("numba is not installed (pip install '.[bench]')")
     numba_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile

@@ -211,12 +211,6 @@ fn norm_in_range(a: &[f64; 3]) -> f64 {
     scalbn(norm(&a.map(|c| scalbn(c, -e))), e)
 }
 
-/// ∫ ds/√(s²+h²) over the segment: ln((ρ0+ρ1+L)/(ρ0+ρ1−L)) = ln1p(2L/gap).
-#[inline(always)]
-fn potential<T: Real>(len: f64, gap: T) -> T {
-    (gap.recip() * (2.0 * len)).ln_1p()
-}
-
 /// ∫ ds/√(s²+h²) over the segment for a field point: ln1p(2L/gap) with the
 /// gap of [`triangle_gap_l`] over a common denominator, so that one division
 /// gives 2L/gap: gap = [h²(d0 + d1) + 2(max(s0,0) + max(−s1,0)) d0 d1]/(d0 d1),
@@ -496,26 +490,31 @@ impl Link {
     }
 }
 
-/// ∫₀¹ |v_a + t (v_b − v_a)| dt in closed form.
-fn mean_speed(va: &[f64; 3], vb: &[f64; 3]) -> f64 {
-    let w = sub(vb, va);
-    let wn = norm(&w);
-    let (na, nb) = (norm(va), norm(vb));
-    if wn == 0.0 {
-        return na;
-    }
+/// ∫₀¹ |v_a + t (v_b − v_a)| dt in closed form, for one link (`f64`) or
+/// the links in lanes (their speed moments, [`speed_moments`]).
+#[inline(always)]
+fn mean_speed<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L {
+    let zero = L::splat(0.0);
+    let w = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+    let wn = dot_l(&w, &w).sqrt();
+    let (na, nb) = (dot_l(va, va).sqrt(), dot_l(vb, vb).sqrt());
     let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
     // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
-    let kap = norm(&cross(va, &wh));
-    let gap = triangle_gap_l(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
-    0.5 * na
-        + dot(&wh, vb) * dot(&wh, &[va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]])
-            / (2.0 * (na + nb))
-        + if kap > 0.0 {
-            0.5 * kap * kap * potential(wn, gap) / wn
-        } else {
-            0.0
-        }
+    let c = [
+        va[1] * wh[2] - va[2] * wh[1],
+        va[2] * wh[0] - va[0] * wh[2],
+        va[0] * wh[1] - va[1] * wh[0],
+    ];
+    let kap = dot_l(&c, &c).sqrt();
+    let gap = triangle_gap_l(na, nb, dot_l(va, &wh), dot_l(vb, &wh), kap * kap);
+    let sum = [va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]];
+    // ∫ dt/√Q, I1's potential of the "velocity segment" seen from the origin.
+    let pot = ln1p_lanes(L::splat(1.0) / gap * (L::splat(2.0) * wn));
+    let turning = L::select(kap.gt(zero), L::splat(0.5) * kap * kap * pot / wn, zero);
+    let v = L::splat(0.5) * na
+        + dot_l(&wh, vb) * dot_l(&wh, &sum) / (L::splat(2.0) * (na + nb))
+        + turning;
+    L::select(wn.eq(zero), na, v)
 }
 
 /// What the closed forms need of the field point, each with its gradient.
@@ -1185,73 +1184,111 @@ pub(crate) fn mid<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
 ///   (k−1) C μ_{k−2}. Its rounding errors grow like (|v_m|/|w|)^k < 2^k,
 ///   while the far-field series weighs μ_k by at most ~(k+1)² 8⁻ᵏ (its
 ///   poles lie at |τ| ≥ 8): each term's error stays below ~60 ε μ_0 (k+1)² 4⁻ᵏ.
-pub(crate) fn speed_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
+#[inline(always)]
+pub(crate) fn speed_moments<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> [L; FAR_TERMS + 1] {
+    let zero = L::splat(0.0);
     let vm = mid(va, vb);
-    let w = sub(vb, va);
-    let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
-    let mut mu = [0.0; FAR_TERMS + 1];
-    if c >= 4.0 * a {
-        if c == 0.0 {
-            return mu; // at rest
+    let w = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+    let (a, b, c) = (dot_l(&w, &w), dot_l(&vm, &w), dot_l(&vm, &vm));
+    let series = c.ge(L::splat(4.0) * a);
+    // The others of `series` have c = 0: at rest, every moment zero.
+    let by_series = series.and(c.eq(zero).not());
+    let by_recurrence = series.not();
+    let mut mu = [zero; FAR_TERMS + 1];
+    if by_series.any() {
+        let m = moments_by_series(a, b, c, by_series);
+        for (mu, m) in mu.iter_mut().zip(m) {
+            *mu = L::select(by_series, m, zero);
         }
-        const J: usize = 64;
-        let mut t = [0.0; J];
-        t[0] = c.sqrt();
-        let (bc, ac) = (b / c, a / c);
-        // c (j+1) t_{j+1} = b (1 − 2j) t_j + a (2 − j) t_{j−1}; coefficients
-        // until their contribution on |τ| ≤ ½ is below 1e-18 of the first
-        // for two in a row (at most ~30 terms for |v_m| ≥ 2|w|). The factors
-        // of t_j, t_{j−1} depend on j only: off the chain from t_j to t_{j+1}.
-        t[1] = bc * t[0];
-        let mut used = 2;
-        let mut quiet = 0;
-        let mut scale = 0.5;
-        while used < J && quiet < 2 {
-            let j = used - 1;
-            let jf = j as f64;
-            let q = INV_INT[j + 1];
-            t[used] = (bc * ((1.0 - 2.0 * jf) * q)) * t[j] + (ac * ((2.0 - jf) * q)) * t[j - 1];
-            scale *= 0.5;
-            quiet = if (t[used] * scale).abs() <= MOMENT_QUIET * t[0] {
-                quiet + 1
-            } else {
-                0
-            };
-            used += 1;
-        }
-        // μ_k = Σ_j t_j ν_{j+k}, where ν_n vanishes for odd n: only j of k's
-        // parity contribute, summed from the small terms up (j descending).
-        // With j outermost, each t_j goes to the moments of its parity at
-        // once (ν_{j+k} = TAU_MOMENT_EVEN[(j + p)/2 + i] for k = 2i + p, p the
-        // parity: contiguous in i, so the inner loop vectorises), and each
-        // moment still adds its terms in the same order.
-        const HALF: usize = FAR_TERMS / 2 + 1;
-        let mut acc = [[0.0; HALF]; 2];
-        for j in (0..used).rev() {
-            let par = j % 2;
-            let tj = t[j];
-            let nu = &TAU_MOMENT_EVEN[(j + par) / 2..(j + par) / 2 + HALF];
-            for (a, n) in acc[par].iter_mut().zip(nu) {
-                *a += tj * n;
-            }
-        }
-        for (k, m) in mu.iter_mut().enumerate() {
-            *m = acc[k % 2][k / 2];
-        }
-        return mu;
     }
-    let (sa, sb) = (norm(va), norm(vb));
+    if by_recurrence.any() {
+        let m = moments_by_recurrence(va, vb, a, b, c);
+        for (mu, m) in mu.iter_mut().zip(m) {
+            *mu = L::select(by_recurrence, m, *mu);
+        }
+    }
+    mu
+}
+
+/// [`speed_moments`] by the Taylor series of |v| (|v_m| ≥ 2|w|, v_m ≠ 0) in
+/// the lanes of `lanes`. Each lane stops where its own terms fall quiet;
+/// past that its coefficients are zero, and adding them to its sums (zero
+/// until its first term) changes no bit: every lane has the bits of one
+/// link's loop (`f64`).
+#[inline(always)]
+fn moments_by_series<L: Lanes>(a: L, b: L, c: L, lanes: L::Mask) -> [L; FAR_TERMS + 1] {
+    const J: usize = 64;
+    let zero = L::splat(0.0);
+    let mut t = [zero; J];
+    t[0] = c.sqrt();
+    let (bc, ac) = (b / c, a / c);
+    // c (j+1) t_{j+1} = b (1 − 2j) t_j + a (2 − j) t_{j−1}; coefficients
+    // until their contribution on |τ| ≤ ½ is below 1e-18 of the first
+    // for two in a row (at most ~30 terms for |v_m| ≥ 2|w|). The factors
+    // of t_j, t_{j−1} depend on j only: off the chain from t_j to t_{j+1}.
+    t[1] = bc * t[0];
+    let quiet_below = L::splat(MOMENT_QUIET) * t[0];
+    let mut used = 2;
+    let mut active = lanes;
+    // The lanes whose last term was quiet: a second in a row ends them.
+    let mut quiet_once = <L::Mask as Mask>::none();
+    let mut scale = 0.5;
+    while used < J && active.any() {
+        let j = used - 1;
+        let jf = j as f64;
+        let q = INV_INT[j + 1];
+        let next = (bc * L::splat((1.0 - 2.0 * jf) * q)) * t[j]
+            + (ac * L::splat((2.0 - jf) * q)) * t[j - 1];
+        scale *= 0.5;
+        let quiet = (next * L::splat(scale)).abs_bits().le(quiet_below);
+        t[used] = L::select(active, next, zero);
+        active = active.and(quiet.and(quiet_once).not());
+        quiet_once = quiet.and(quiet_once.not());
+        used += 1;
+    }
+    // μ_k = Σ_j t_j ν_{j+k}, where ν_n vanishes for odd n: only j of k's
+    // parity contribute, summed from the small terms up (j descending).
+    // With j outermost, each t_j goes to the moments of its parity at
+    // once (ν_{j+k} = TAU_MOMENT_EVEN[(j + p)/2 + i] for k = 2i + p, p the
+    // parity: contiguous in i, so the inner loop vectorises), and each
+    // moment still adds its terms in the same order.
+    const HALF: usize = FAR_TERMS / 2 + 1;
+    let mut acc = [[zero; HALF]; 2];
+    for j in (0..used).rev() {
+        let par = j % 2;
+        let tj = t[j];
+        let nu = &TAU_MOMENT_EVEN[(j + par) / 2..(j + par) / 2 + HALF];
+        for (a, n) in acc[par].iter_mut().zip(nu) {
+            *a = *a + tj * L::splat(*n);
+        }
+    }
+    std::array::from_fn(|k| acc[k % 2][k / 2])
+}
+
+/// [`speed_moments`] upwards from μ_0 (|v_m| < 2|w|, so A > 0).
+#[inline(always)]
+fn moments_by_recurrence<L: Lanes>(
+    va: &[L; 3],
+    vb: &[L; 3],
+    a: L,
+    b: L,
+    c: L,
+) -> [L; FAR_TERMS + 1] {
+    let mut mu = [L::splat(0.0); FAR_TERMS + 1];
+    let (sa, sb) = (dot_l(va, va).sqrt(), dot_l(vb, vb).sqrt());
     let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
-    let inv_a = 1.0 / a;
+    let inv_a = L::splat(1.0) / a;
     mu[0] = mean_speed(va, vb);
     let mut p = 1.0; // (½)^(k−1)
     for k in 1..FAR_TERMS + 1 {
         let sign = if (k - 1) % 2 == 0 { 1.0 } else { -1.0 };
-        let mut rhs = p * cube_hi - p * sign * cube_lo - (2 * k + 1) as f64 * b * mu[k - 1];
+        let mut rhs = L::splat(p) * cube_hi
+            - L::splat(p * sign) * cube_lo
+            - L::splat((2 * k + 1) as f64) * b * mu[k - 1];
         if k >= 2 {
-            rhs -= (k - 1) as f64 * c * mu[k - 2];
+            rhs = rhs - L::splat((k - 1) as f64) * c * mu[k - 2];
         }
-        mu[k] = rhs * (inv_a * INV_INT[k + 2]);
+        mu[k] = rhs * (inv_a * L::splat(INV_INT[k + 2]));
         p *= 0.5;
     }
     mu

@@ -944,16 +944,8 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     let (i2, i3) = if k.kinds.all_at_rest {
         (T::c(0.0), T::c(0.0))
     } else {
-        let mid = &k.geom.mid;
-        let dcv = [r[0] - mid[0], r[1] - mid[1], r[2] - mid[2]];
-        let far = far.unwrap_or_else(|| {
-            let far = dot_c(&dcv, &dcv).ge(k.geom.far2);
-            if k.kinds.any_at_rest {
-                far.and(k.kinds.at_rest.not())
-            } else {
-                far
-            }
-        });
+        let dcv = from_mid(k, r);
+        let far = far.unwrap_or_else(|| far_lanes(k, &dcv));
         let mut far_part = None;
         match moments {
             Some(mu) if far.any() => {
@@ -1004,6 +996,26 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     ([i1, i2, i3], redo)
 }
 
+/// The point relative to the links' midpoints.
+#[inline(always)]
+fn from_mid<const N: usize>(k: &KL<N>, r: &[V<N>; 3]) -> [V<N>; 3] {
+    let mid = &k.geom.mid;
+    [r[0] - mid[0], r[1] - mid[1], r[2] - mid[2]]
+}
+
+/// The lanes in the far field of their link (`kernel::segment_integrals`'
+/// test), `dcv` the point from its midpoint; never a link at rest's, which
+/// has no I2 or I3.
+#[inline(always)]
+fn far_lanes<const N: usize>(k: &KL<N>, dcv: &[V<N>; 3]) -> M<N> {
+    let far = dot_c(dcv, dcv).ge(k.geom.far2);
+    if k.kinds.any_at_rest {
+        far.and(k.kinds.at_rest.not())
+    } else {
+        far
+    }
+}
+
 /// The links' contribution to the field at the points (see
 /// [`integrals_block`]), values or values with gradients, and the lanes to
 /// redo in scalar (those of `integrals_block`, and any lane whose result
@@ -1024,8 +1036,9 @@ fn field_block<const N: usize, T: Lane<N>>(
 /// The field at a few points against links given as rows (r_a, v_a, r_b,
 /// v_b), N links at a time in lanes, without building the `Link`s: a
 /// control loop's single call. The far field is taken in the lanes too,
-/// with the speed moments of the links a point is far from (each computed
-/// once, on first need). Each point's sum runs over the links in order, and
+/// with the links' speed moments (`kernel::speed_moments` in lanes, once a
+/// block, on first need: a state batch's every state is a new block). Each
+/// point's sum runs over the links in order, and
 /// a lane `field_block` cannot take goes to the scalar kernel (its link
 /// built once, on first need), so every value has the bits of
 /// `batch::field_at`.
@@ -1041,11 +1054,23 @@ fn field_rows_lanes<const N: usize>(
         let b = LinkBlock::<N>::new(blk);
         let k = KL::new(&b, p);
         let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
-        let mut moments: [Option<[f64; FAR_TERMS + 1]>; N] = [None; N];
+        let mut moments = [V::s(0.0); FAR_TERMS + 1];
+        let mut have = M::none();
         for (o, r) in out.iter_mut().zip(points) {
             let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
-            let far_moments = |far: M<N>| block_moments(blk, far, &mut moments);
-            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, None, Some(far_moments));
+            let far = if k.kinds.all_at_rest {
+                M::none()
+            } else {
+                far_lanes(&k, &from_mid(&k, &rl))
+            };
+            // Here, not in a closure for `field_block` to call: a closure is
+            // compiled without this function's target features, and this
+            // one would not be inlined (2× the state batch's time).
+            let need = far.and(have.not());
+            if need.any() {
+                have = have.or(block_moments(&b, blk, need, &mut moments));
+            }
+            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, Some(far), Some(|_| moments));
             for (l, row) in blk.iter().enumerate() {
                 *o += if redo.0[l] != 0 {
                     let link = scalar[l].get_or_insert_with(|| b.link(l, row));
@@ -1058,23 +1083,41 @@ fn field_rows_lanes<const N: usize>(
     }
 }
 
-/// The speed moments of the links of `blk` in the lanes of `far` (zero in
-/// the others), each link's computed once into `cache`.
+/// From this many links of a block that need their speed moments, they are
+/// computed in lanes, for all of the block's links at once; below it, link
+/// by link. Both give the same bits; in lanes they cost about as much as
+/// for three links one by one (the series runs as long as its slowest lane
+/// needs, and both routes are taken where lanes differ).
+const MOMENTS_IN_LANES: usize = 4;
+
+/// The speed moments (`kernel::speed_moments`) of the links of `blk` in the
+/// lanes of `need`, written to `mu`; the lanes written.
+#[inline(always)]
 fn block_moments<const N: usize>(
+    b: &LinkBlock<N>,
     blk: &[[[f64; 3]; 4]],
-    far: M<N>,
-    cache: &mut [Option<[f64; FAR_TERMS + 1]>; N],
-) -> [V<N>; FAR_TERMS + 1] {
-    let mut mu = [V::s(0.0); FAR_TERMS + 1];
-    for (l, (row, c)) in blk.iter().zip(cache.iter_mut()).enumerate() {
-        if far.0[l] != 0 {
-            let m = c.get_or_insert_with(|| speed_moments(&row[1], &row[3]));
-            for (v, m) in mu.iter_mut().zip(m.iter()) {
-                v.0[l] = *m;
+    need: M<N>,
+    mu: &mut [V<N>; FAR_TERMS + 1],
+) -> M<N> {
+    if (0..blk.len()).filter(|&l| need.0[l] != 0).count() >= MOMENTS_IN_LANES {
+        *mu = speed_moments(&b.ends[1], &b.ends[3]);
+        return M::none().not();
+    }
+    for (l, row) in blk.iter().enumerate() {
+        if need.0[l] != 0 {
+            for (v, m) in mu.iter_mut().zip(link_moments(&row[1], &row[3])) {
+                v.0[l] = m;
             }
         }
     }
-    mu
+    need
+}
+
+/// One link's `kernel::speed_moments`, out of line (the lane loops stay
+/// small).
+#[inline(never)]
+fn link_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
+    speed_moments(va, vb)
 }
 
 /// The field at `points` against the links of `rows`, links in lanes (see
@@ -1395,6 +1438,40 @@ mod tests {
                 w.map(f64::to_bits),
                 "danger vector {i}"
             );
+        }
+    }
+
+    /// The speed moments of eight links in lanes have each link's own bits
+    /// (`f64`), whichever route each lane takes (at rest, series,
+    /// recurrence) and however long its series runs beside the others'.
+    #[test]
+    fn speed_moments_in_lanes_match_one_link_each() {
+        use super::{FAR_TERMS, V};
+        use crate::kernel::speed_moments;
+        let mut rng = Rng(0xbb67_ae85_84ca_a73b);
+        for _ in 0..30000 {
+            let rows: Vec<[[f64; 3]; 2]> = (0..8)
+                .map(|_| {
+                    let (_, va, _, vb) = random_link(&mut rng);
+                    let s = [1.0, 1e-150, 1e150, rng.mag(-8.0, 8.0)][rng.pick(4)];
+                    [scale(va, s), scale(vb, s)]
+                })
+                .collect();
+            let lanes =
+                |end: usize| [0, 1, 2].map(|c| V::<8>(std::array::from_fn(|l| rows[l][end][c])));
+            let mu = speed_moments(&lanes(0), &lanes(1));
+            for (l, [va, vb]) in rows.iter().enumerate() {
+                let one = speed_moments(va, vb);
+                for k in 0..=FAR_TERMS {
+                    assert_eq!(
+                        mu[k].0[l].to_bits(),
+                        one[k].to_bits(),
+                        "μ_{k} of v_a = {va:?}, v_b = {vb:?}: {} in lanes, {} alone",
+                        mu[k].0[l],
+                        one[k]
+                    );
+                }
+            }
         }
     }
 
