@@ -421,7 +421,7 @@ impl Link {
     #[inline]
     pub(crate) fn speed_moments(&self) -> &[f64; FAR_TERMS + 1] {
         self.moments
-            .get_or_init(|| speed_moments(&self.va, &self.vb))
+            .get_or_init(|| link_moments(&self.va, &self.vb))
     }
 
     /// Whether the vector lanes evaluate this link (else every point goes
@@ -1208,6 +1208,13 @@ pub(crate) fn speed_moments<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> [L; FAR_TERMS
         }
     }
     mu
+}
+
+/// One link's [`speed_moments`], out of line (as they are needed once a
+/// link, the loops that need them stay small).
+#[inline(never)]
+pub(crate) fn link_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
+    speed_moments(va, vb)
 }
 
 /// [`speed_moments`] by the Taylor series of |v| (|v_m| ≥ 2|w|, v_m ≠ 0) in

@@ -30,9 +30,9 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
-    dot_c, far_series, lanes_take, link_field, near_integrals, point_potential, seeded_geometry,
-    setup, speed_as_written, speed_moments, FarLink, Frame, GeomK, Geometry, Link, NearK,
-    NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
+    dot_c, far_series, lanes_take, link_field, link_moments, near_integrals, point_potential,
+    seeded_geometry, setup, speed_as_written, speed_moments, FarLink, Frame, GeomK, Geometry, Link,
+    NearK, NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -1111,13 +1111,6 @@ fn block_moments<const N: usize>(
         }
     }
     need
-}
-
-/// One link's `kernel::speed_moments`, out of line (the lane loops stay
-/// small).
-#[inline(never)]
-fn link_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
-    speed_moments(va, vb)
 }
 
 /// The field at `points` against the links of `rows`, links in lanes (see
