@@ -68,12 +68,27 @@ def _tag(benchmark, impl, group=GROUP):
     benchmark.extra_info.update(case=group, implementation=impl, link_points=K * N * 7)
 
 
-@pytest.mark.benchmark(group=GROUP)
-def test_states_dangerfield(benchmark, states):
-    _tag(benchmark, "dangerfield.cumulative_field_states")
+def _dangerfield(benchmark, states, group):
+    _tag(benchmark, "dangerfield.cumulative_field_states", group)
     points, links = states
     out = benchmark(df.cumulative_field_states, points, *links, **PARAMS)
     assert out.shape == (K, N) and np.all(np.isfinite(out))
+
+
+def _numba(benchmark, states, group):
+    _tag(benchmark, "numba Gauss-Legendre 16", group)
+    points, links = states
+    if numba_states is None:
+        pytest.skip("numba is not installed (pip install '.[bench]')")
+    numba_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile
+    out = benchmark(numba_states, points, *links, **PARAMS)
+    ref = df.cumulative_field_states(points, *links, **PARAMS)
+    assert np.median(np.abs(out - ref) / ref) < 1e-6
+
+
+@pytest.mark.benchmark(group=GROUP)
+def test_states_dangerfield(benchmark, states):
+    _dangerfield(benchmark, states, GROUP)
 
 
 @pytest.mark.benchmark(group=GROUP)
@@ -88,31 +103,14 @@ def test_states_python_loop(benchmark, states):
 
 @pytest.mark.benchmark(group=GROUP)
 def test_states_numba_gl16(benchmark, states):
-    _tag(benchmark, "numba Gauss-Legendre 16")
-    points, links = states
-    if numba_states is None:
-        pytest.skip("numba is not installed (pip install '.[bench]')")
-    numba_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile
-    out = benchmark(numba_states, points, *links, **PARAMS)
-    ref = df.cumulative_field_states(points, *links, **PARAMS)
-    assert np.median(np.abs(out - ref) / ref) < 1e-6
+    _numba(benchmark, states, GROUP)
 
 
 @pytest.mark.benchmark(group=FAR_GROUP)
 def test_states_far_dangerfield(benchmark, far_states):
-    _tag(benchmark, "dangerfield.cumulative_field_states", FAR_GROUP)
-    points, links = far_states
-    out = benchmark(df.cumulative_field_states, points, *links, **PARAMS)
-    assert out.shape == (K, N) and np.all(np.isfinite(out))
+    _dangerfield(benchmark, far_states, FAR_GROUP)
 
 
 @pytest.mark.benchmark(group=FAR_GROUP)
 def test_states_far_numba_gl16(benchmark, far_states):
-    _tag(benchmark, "numba Gauss-Legendre 16", FAR_GROUP)
-    points, links = far_states
-    if numba_states is None:
-        pytest.skip("numba is not installed (pip install '.[bench]')")
-    numba_states(points[:2], *(x[:2] for x in links), **PARAMS)  # compile
-    out = benchmark(numba_states, points, *links, **PARAMS)
-    ref = df.cumulative_field_states(points, *links, **PARAMS)
-    assert np.median(np.abs(out - ref) / ref) < 1e-6
+    _numba(benchmark, far_states, FAR_GROUP)
