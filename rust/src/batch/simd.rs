@@ -1064,8 +1064,8 @@ fn field_rows_lanes<const N: usize>(
                 far_lanes(&k, &from_mid(&k, &rl))
             };
             // Here, not in a closure for `field_block` to call: a closure is
-            // compiled without this function's target features, and this
-            // one would not be inlined (2× the state batch's time).
+            // compiled without this function's target features, and one
+            // this large is not inlined (README, the state batch).
             let need = far.and(have.not());
             if need.any() {
                 have = have.or(block_moments(&b, blk, need, &mut moments));
