@@ -178,12 +178,14 @@ pub struct Link {
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// a − b, for one link's vectors (`f64`) or the links' in lanes.
 #[inline(always)]
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+pub(crate) fn sub<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
+/// a × b, for one link's vectors (`f64`) or the links' in lanes.
 #[inline(always)]
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+fn cross<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -361,11 +363,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     let inv_wn = ratio_or_0(one, wn);
     let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
     let moving = zero.lt(wn).and(zero.lt(len));
-    let c = [
-        va[1] * wh[2] - va[2] * wh[1],
-        va[2] * wh[0] - va[0] * wh[2],
-        va[0] * wh[1] - va[1] * wh[0],
-    ];
+    let c = cross(&va, &wh);
     let least = dot_l(&c, &c).sqrt();
     let floor = wn * L::splat(KAPPA_FLOOR);
     // max(least, floor) as f64::max gives it (least may be NaN on overflow).
@@ -495,16 +493,12 @@ impl Link {
 #[inline(always)]
 fn mean_speed<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L {
     let zero = L::splat(0.0);
-    let w = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+    let w = sub(vb, va);
     let wn = dot_l(&w, &w).sqrt();
     let (na, nb) = (dot_l(va, va).sqrt(), dot_l(vb, vb).sqrt());
     let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
     // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
-    let c = [
-        va[1] * wh[2] - va[2] * wh[1],
-        va[2] * wh[0] - va[0] * wh[2],
-        va[0] * wh[1] - va[1] * wh[0],
-    ];
+    let c = cross(va, &wh);
     let kap = dot_l(&c, &c).sqrt();
     let gap = triangle_gap_l(na, nb, dot_l(va, &wh), dot_l(vb, &wh), kap * kap);
     let sum = [va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]];
@@ -1010,7 +1004,7 @@ impl<C: Lanes> FarLink<C> {
     #[inline(always)]
     pub(crate) fn new(va: &[C; 3], vb: &[C; 3], e: &[C; 3]) -> FarLink<C> {
         let vm = mid(va, vb);
-        let wv = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+        let wv = sub(vb, va);
         FarLink {
             c1k: dot_l(e, &vm),
             c2: -dot_l(e, &wv),
@@ -1188,7 +1182,7 @@ pub(crate) fn mid<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
 pub(crate) fn speed_moments<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> [L; FAR_TERMS + 1] {
     let zero = L::splat(0.0);
     let vm = mid(va, vb);
-    let w = [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]];
+    let w = sub(vb, va);
     let (a, b, c) = (dot_l(&w, &w), dot_l(&vm, &w), dot_l(&vm, &vm));
     let series = c.ge(L::splat(4.0) * a);
     // The others of `series` have c = 0: at rest, every moment zero.

@@ -31,8 +31,9 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::kernel::{
     dot_c, far_series, lanes_take, link_field, link_moments, near_integrals, point_potential,
-    seeded_geometry, setup, speed_as_written, speed_moments, FarLink, Frame, GeomK, Geometry, Link,
-    NearK, NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
+    seeded_geometry, setup, speed_as_written, speed_moments, sub, FarLink, Frame, GeomK, Geometry,
+    Link, NearK, NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX,
+    LANE_MIN_LEN,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -999,8 +1000,7 @@ fn integrals_block<const N: usize, T: Lane<N>>(
 /// The point relative to the links' midpoints.
 #[inline(always)]
 fn from_mid<const N: usize>(k: &KL<N>, r: &[V<N>; 3]) -> [V<N>; 3] {
-    let mid = &k.geom.mid;
-    [r[0] - mid[0], r[1] - mid[1], r[2] - mid[2]]
+    sub(r, &k.geom.mid)
 }
 
 /// The lanes in the far field of their link (`kernel::segment_integrals`'
