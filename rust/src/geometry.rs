@@ -1,5 +1,8 @@
 //! Small 3-vector helpers and closest points between segments, for the chain
-//! and the obstacles (the field kernel keeps its own, compensated, geometry).
+//! and the obstacles (the field kernel keeps its own, compensated, geometry,
+//! and takes only the plain products from here).
+
+use std::ops::{Add, Mul, Sub};
 
 pub type V3 = [f64; 3];
 
@@ -8,8 +11,9 @@ pub fn add(a: &V3, b: &V3) -> V3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
+/// a − b, for `f64` or for vector lanes (the kernel's links in lanes).
 #[inline(always)]
-pub fn sub(a: &V3, b: &V3) -> V3 {
+pub fn sub<T: Copy + Sub<Output = T>>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
@@ -25,12 +29,13 @@ pub fn axpy(a: &V3, s: f64, b: &V3) -> V3 {
 }
 
 #[inline(always)]
-pub fn dot(a: &V3, b: &V3) -> f64 {
+pub fn dot<T: Copy + Add<Output = T> + Mul<Output = T>>(a: &[T; 3], b: &[T; 3]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// a × b, for `f64` or for vector lanes.
 #[inline(always)]
-pub fn cross(a: &V3, b: &V3) -> V3 {
+pub fn cross<T: Copy + Sub<Output = T> + Mul<Output = T>>(a: &[T; 3], b: &[T; 3]) -> [T; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],

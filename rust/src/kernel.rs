@@ -18,6 +18,7 @@ use std::ops::Mul;
 use std::sync::OnceLock;
 
 use crate::dd;
+use crate::geometry::{cross, dot, sub};
 use crate::real::{exponent, ln1p_lanes, scalbn, Dual3, Lanes, Mask, Num, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
@@ -174,26 +175,9 @@ pub struct Link {
     pub(crate) moments: OnceLock<[f64; FAR_TERMS + 1]>,
 }
 
+/// |a| = √(a·a), for one link's vectors (`f64`) or the links' in lanes.
 #[inline(always)]
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-/// a − b, for one link's vectors (`f64`) or the links' in lanes.
-#[inline(always)]
-pub(crate) fn sub<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-/// a × b, for one link's vectors (`f64`) or the links' in lanes.
-#[inline(always)]
-fn cross<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> [L; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-#[inline(always)]
-fn norm(a: &[f64; 3]) -> f64 {
+pub(crate) fn norm<L: Lanes>(a: &[L; 3]) -> L {
     dot(a, a).sqrt()
 }
 
@@ -682,41 +666,90 @@ pub(crate) fn sum3_in_range(a: [f64; 3], ea: i32, b: [f64; 3], eb: i32) -> ([f64
     (s.map(|(m, ei)| scalbn(m, ei - e)), e)
 }
 
+/// The link constants [`rounded`] reads, one link's (`f64`) or the links'
+/// in lanes.
+pub(crate) struct RoundedLink<'a, L> {
+    pub ra: &'a [L; 3],
+    pub rb: &'a [L; 3],
+    pub e: &'a [L; 3],
+    pub inv_l2: L,
+    pub va: &'a [L; 3],
+    /// v_b − v_a.
+    pub wv: &'a [L; 3],
+}
+
+/// A point's geometry against a link in plain rounded arithmetic, before
+/// any correction: d = r − r_a, d1 = r − r_b, c = d × e (|c| = h·L) and the
+/// velocity at the foot, v_f = v_a + t0 (v_b − v_a) with t0 = d·e/L².
+pub(crate) struct Rounded<L> {
+    pub dv: [L; 3],
+    pub d1v: [L; 3],
+    pub c: [L; 3],
+    pub vf: [L; 3],
+}
+
+/// The [`Rounded`] geometry of the point `r`: one source for the scalar
+/// kernel (`geometry`, which then corrects c and v_f where they are not to
+/// be trusted) and the lanes (`simd::integrals_block`, which leave those
+/// lanes to it).
+#[inline(always)]
+pub(crate) fn rounded<L: Lanes>(k: &RoundedLink<L>, r: &[L; 3]) -> Rounded<L> {
+    let dv = sub(r, k.ra);
+    let t0 = dot(&dv, k.e) * k.inv_l2;
+    let vf = [
+        k.va[0] + t0 * k.wv[0],
+        k.va[1] + t0 * k.wv[1],
+        k.va[2] + t0 * k.wv[2],
+    ];
+    Rounded {
+        d1v: sub(r, k.rb),
+        c: cross(&dv, k.e),
+        dv,
+        vf,
+    }
+}
+
+/// Whether the rounded c = d × e gives h·L to a few eps (`CROSS_TRUSTED`).
+#[inline(always)]
+pub(crate) fn cross_trusted<L: Lanes>(c: &[L; 3], dv: &[L; 3], len: L) -> L::Mask {
+    dot(c, c).gt(L::splat(CROSS_TRUSTED) * dot(dv, dv) * len * len)
+}
+
+/// n = (e × c)/L², the perpendicular from the line to the point.
+#[inline(always)]
+pub(crate) fn foot_normal<L: Lanes>(e: &[L; 3], c: &[L; 3], inv_l2: L) -> [L; 3] {
+    cross(e, c).map(|x| x * inv_l2)
+}
+
 #[inline(always)]
 fn geometry<T: Seed>(link: &Link, r: &[f64; 3]) -> Geometry<T> {
     // The rounded differences: the exact ones (`dd::diff3`, whose hi + lo
     // rounds to them) only where the two rare paths below need them.
-    let dv = sub(r, &link.ra);
-    let d1v = sub(r, &link.rb);
+    let Rounded { dv, d1v, c, mut vf } = rounded(
+        &RoundedLink {
+            ra: &link.ra,
+            rb: &link.rb,
+            e: &link.e,
+            inv_l2: link.geom.inv_l2,
+            va: &link.va,
+            wv: &link.far.wv,
+        },
+        r,
+    );
     // |d × e| = h L. Its rounding error is eps·|d|·L, negligible unless
     // h ≪ |d|; there the compensated product is needed (see dd.rs).
-    let c = {
-        let plain = cross(&dv, &link.e);
-        if dot(&plain, &plain) > CROSS_TRUSTED * dot(&dv, &dv) * link.len * link.len {
-            plain
-        } else {
-            dd::cross(&dd::diff3(r, &link.ra), &link.e_dd)
-        }
+    let c = if cross_trusted(&c, &dv, link.len) {
+        c
+    } else {
+        dd::cross(&dd::diff3(r, &link.ra), &link.e_dd)
     };
-    let nvec = {
-        let t = cross(&link.e, &c);
-        let il2 = link.geom.inv_l2;
-        [t[0] * il2, t[1] * il2, t[2] * il2]
-    };
+    let nvec = foot_normal(&link.e, &c, link.geom.inv_l2);
     let h = norm_in_range(&c) * link.near.inv_len;
     let rho0 = norm_in_range(&dv);
     let rho1 = norm_in_range(&d1v);
-    // The velocity at the foot, v_f = v_a + t0 (v_b − v_a). Next to the
-    // point where the link's velocity vanishes it is the small difference
-    // of large numbers, and I2, I3 depend on it divided by h: recompute it
-    // from the exact differences in double-double there.
-    let t0 = dot(&dv, &link.e) * link.geom.inv_l2;
-    let w = link.far.wv;
-    let mut vf = [
-        link.va[0] + t0 * w[0],
-        link.va[1] + t0 * w[1],
-        link.va[2] + t0 * w[2],
-    ];
+    // Next to the point where the link's velocity vanishes v_f is the small
+    // difference of large numbers, and I2, I3 depend on it divided by h:
+    // recompute it from the exact differences in double-double there.
     if norm(&vf) < link.geom.foot_speed {
         let t0dd =
             dd::dot3(&dd::diff3(r, &link.ra), &link.e_dd).div(dd::dot3(&link.e_dd, &link.e_dd));

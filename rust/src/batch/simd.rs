@@ -29,11 +29,12 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
+use crate::geometry::sub;
 use crate::kernel::{
-    dot_c, far_series, lanes_take, link_field, link_moments, near_integrals, point_potential,
-    seeded_geometry, setup, speed_as_written, speed_moments, sub, FarLink, Frame, GeomK, Geometry,
-    Link, NearK, NearPoint, Params, Setup, SpeedK, CROSS_TRUSTED, FAR_TERMS, LANE_MAX,
-    LANE_MIN_LEN,
+    cross_trusted, dot_c, far_series, foot_normal, lanes_take, link_field, link_moments,
+    near_integrals, norm, point_potential, rounded, seeded_geometry, setup, speed_as_written,
+    speed_moments, FarLink, Frame, GeomK, Geometry, Link, NearK, NearPoint, Params, Rounded,
+    RoundedLink, Setup, SpeedK, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -885,33 +886,23 @@ fn integrals_block<const N: usize, T: Lane<N>>(
     // is hi's exact rounding error), so a plain difference has its bits.
     // Only where r − r_a overflows do they differ (NaN there, ±inf here),
     // and either makes the lane non-finite and so redone in scalar.
-    let dv = [r[0] - k.ra[0], r[1] - k.ra[1], r[2] - k.ra[2]];
-    let d1v = [r[0] - k.rb[0], r[1] - k.rb[1], r[2] - k.rb[2]];
-    let e = &k.e;
-    let c = [
-        dv[1] * e[2] - dv[2] * e[1],
-        dv[2] * e[0] - dv[0] * e[2],
-        dv[0] * e[1] - dv[1] * e[0],
-    ];
-    let dd = dot_c(&dv, &dv);
-    let cc = dot_c(&c, &c);
-    let cross_ok = cc.gt(dd * CROSS_TRUSTED * len * len);
-    let il2 = k.geom.inv_l2;
-    let nvec = [
-        (c[2] * e[1] - c[1] * e[2]) * il2,
-        (c[0] * e[2] - c[2] * e[0]) * il2,
-        (c[1] * e[0] - c[0] * e[1]) * il2,
-    ];
-    let hv = cc.sqrt() * k.near.inv_len;
-    let rho0v = dd.sqrt();
-    let rho1v = dot_c(&d1v, &d1v).sqrt();
-    let t0 = dot_c(&dv, e) * il2;
-    let vf = [
-        t0 * k.far.wv[0] + k.va[0],
-        t0 * k.far.wv[1] + k.va[1],
-        t0 * k.far.wv[2] + k.va[2],
-    ];
-    let vf_ok = dot_c(&vf, &vf).sqrt().ge(k.geom.foot_speed);
+    let Rounded { dv, d1v, c, vf } = rounded(
+        &RoundedLink {
+            ra: &k.ra,
+            rb: &k.rb,
+            e: &k.e,
+            inv_l2: k.geom.inv_l2,
+            va: &k.va,
+            wv: &k.far.wv,
+        },
+        r,
+    );
+    let cross_ok = cross_trusted(&c, &dv, len);
+    let nvec = foot_normal(&k.e, &c, k.geom.inv_l2);
+    let hv = norm(&c) * k.near.inv_len;
+    let rho0v = norm(&dv);
+    let rho1v = norm(&d1v);
+    let vf_ok = norm(&vf).ge(k.geom.foot_speed);
     let frame = Frame {
         dv,
         d1v,
