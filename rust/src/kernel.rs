@@ -1237,8 +1237,10 @@ pub(crate) fn speed_moments<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> [L; FAR_TERMS
     mu
 }
 
-/// One link's [`speed_moments`], out of line (as they are needed once a
-/// link, the loops that need them stay small).
+/// One link's [`speed_moments`] for [`Link::speed_moments`], out of line:
+/// the scalar kernel needs them once a link, so the loops that ask for them
+/// stay small. (The lanes' link-by-link fill, `simd::block_moments`, has
+/// them inline instead, compiled with the lanes' instruction set.)
 #[inline(never)]
 pub(crate) fn link_moments(va: &[f64; 3], vb: &[f64; 3]) -> [f64; FAR_TERMS + 1] {
     speed_moments(va, vb)

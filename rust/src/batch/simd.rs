@@ -31,10 +31,10 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use crate::geometry::sub;
 use crate::kernel::{
-    cross_trusted, dot_c, far_series, foot_normal, lanes_take, link_field, link_moments,
-    near_integrals, norm, point_potential, rounded, seeded_geometry, setup, speed_as_written,
-    speed_moments, FarLink, Frame, GeomK, Geometry, Link, NearK, NearPoint, Params, Rounded,
-    RoundedLink, Setup, SpeedK, FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
+    cross_trusted, dot_c, far_series, foot_normal, lanes_take, link_field, near_integrals, norm,
+    point_potential, rounded, seeded_geometry, setup, speed_as_written, speed_moments, FarLink,
+    Frame, GeomK, Geometry, Link, NearK, NearPoint, Params, Rounded, RoundedLink, Setup, SpeedK,
+    FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
 };
 use crate::real::{
     atan2_lanes, exp_f64_bits, ln1p_lanes, log_split_bits, mid_unscale_bits, unscale_bits, Lanes,
@@ -1082,7 +1082,11 @@ fn field_rows_lanes<const N: usize>(
 const MOMENTS_IN_LANES: usize = 4;
 
 /// The speed moments (`kernel::speed_moments`) of the links of `blk` in the
-/// lanes of `need`, written to `mu`; the lanes written.
+/// lanes of `need`, written to `mu`; the lanes written. Link by link they
+/// are inline here, not `kernel::link_moments`: out of line they are
+/// compiled for the baseline instruction set (2-wide SSE2 where AVX2 has 4
+/// lanes), and the single call takes one far link's moments a call (README,
+/// Speed).
 #[inline(always)]
 fn block_moments<const N: usize>(
     b: &LinkBlock<N>,
@@ -1096,7 +1100,7 @@ fn block_moments<const N: usize>(
     }
     for (l, row) in blk.iter().enumerate() {
         if need.0[l] != 0 {
-            for (v, m) in mu.iter_mut().zip(link_moments(&row[1], &row[3])) {
+            for (v, m) in mu.iter_mut().zip(speed_moments::<f64>(&row[1], &row[3])) {
                 v.0[l] = m;
             }
         }
