@@ -4,6 +4,8 @@
 
 use std::ops::{Add, Mul, Sub};
 
+use crate::real::Lanes;
+
 pub type V3 = [f64; 3];
 
 #[inline(always)]
@@ -43,8 +45,9 @@ pub fn cross<T: Copy + Sub<Output = T> + Mul<Output = T>>(a: &[T; 3], b: &[T; 3]
     ]
 }
 
+/// |a| = √(a·a), for `f64` or for vector lanes.
 #[inline(always)]
-pub fn norm(a: &V3) -> f64 {
+pub fn norm<L: Lanes>(a: &[L; 3]) -> L {
     dot(a, a).sqrt()
 }
 

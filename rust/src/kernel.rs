@@ -18,7 +18,7 @@ use std::ops::Mul;
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::geometry::{cross, dot, sub};
+use crate::geometry::{cross, dot, norm, sub};
 use crate::real::{exponent, ln1p_lanes, scalbn, Dual3, Lanes, Mask, Num, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
@@ -175,12 +175,6 @@ pub struct Link {
     pub(crate) moments: OnceLock<[f64; FAR_TERMS + 1]>,
 }
 
-/// |a| = √(a·a), for one link's vectors (`f64`) or the links' in lanes.
-#[inline(always)]
-pub(crate) fn norm<L: Lanes>(a: &[L; 3]) -> L {
-    dot(a, a).sqrt()
-}
-
 /// |a| also where a·a would underflow or overflow (scaled by a power of
 /// two there; elsewhere the bits of [`norm`]).
 #[inline(always)]
@@ -262,11 +256,6 @@ pub(crate) struct Setup<L> {
     pub inv_omega: L,
 }
 
-#[inline(always)]
-fn dot_l<L: Lanes>(a: &[L; 3], b: &[L; 3]) -> L {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 /// `dd::two_diff` in lanes: a − b = hi + lo exactly.
 #[inline(always)]
 fn two_diff_l<L: Lanes>(a: L, b: L) -> (L, L) {
@@ -330,15 +319,15 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     let zero = L::splat(0.0);
     let (e_hi, e_lo) = two_diff3_l(&rb, &ra);
     let e = [e_hi[0] + e_lo[0], e_hi[1] + e_lo[1], e_hi[2] + e_lo[2]];
-    let len = dot_l(&e, &e).sqrt();
+    let len = dot(&e, &e).sqrt();
     // Reciprocals once, multiplications after (zero where L or |w| is).
     let one = L::splat(1.0);
     let inv_len = ratio_or_0(one, len);
     let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
     let (w_hi, w_lo) = two_diff3_l(&vb, &va);
     let w = w_hi;
-    let wn = dot_l(&w, &w).sqrt();
-    let (na, nb) = (dot_l(&va, &va).sqrt(), dot_l(&vb, &vb).sqrt());
+    let wn = dot(&w, &w).sqrt();
+    let (na, nb) = (dot(&va, &va).sqrt(), dot(&vb, &vb).sqrt());
 
     // The velocity along the line, v(ξ) = v_a + ξ ω: least speed κ at ξ_v.
     // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
@@ -348,7 +337,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
     let moving = zero.lt(wn).and(zero.lt(len));
     let c = cross(&va, &wh);
-    let least = dot_l(&c, &c).sqrt();
+    let least = dot(&c, &c).sqrt();
     let floor = wn * L::splat(KAPPA_FLOOR);
     // max(least, floor) as f64::max gives it (least may be NaN on overflow).
     let kappa = L::select(moving, L::select(floor.lt(least), least, floor), na);
@@ -359,7 +348,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
         L::select(moving, w[2] * inv_len, zero),
     ];
     // a at the ends: Ω(0 − ξ_v) = v_a·ŵ and Ω(L − ξ_v) = v_b·ŵ.
-    let (a0, a1) = (dot_l(&va, &wh), dot_l(&vb, &wh));
+    let (a0, a1) = (dot(&va, &wh), dot(&vb, &wh));
     let (sp0, sm0, sa) = hyp_pm(a0, kappa);
     let (sp1, sm1, sb) = hyp_pm(a1, kappa);
     // ∫₀¹ dt/|v| is the potential of the "velocity segment" v_a → v_b seen
@@ -374,8 +363,8 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
         e,
         len,
         inv_len,
-        gam: -dot_l(&u, &omega_vec),
-        u_va: dot_l(&u, &va),
+        gam: -dot(&u, &omega_vec),
+        u_va: dot(&u, &va),
         u,
         omega_vec,
         w_hi,
@@ -478,20 +467,19 @@ impl Link {
 fn mean_speed<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L {
     let zero = L::splat(0.0);
     let w = sub(vb, va);
-    let wn = dot_l(&w, &w).sqrt();
-    let (na, nb) = (dot_l(va, va).sqrt(), dot_l(vb, vb).sqrt());
+    let wn = dot(&w, &w).sqrt();
+    let (na, nb) = (dot(va, va).sqrt(), dot(vb, vb).sqrt());
     let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
     // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
     let c = cross(va, &wh);
-    let kap = dot_l(&c, &c).sqrt();
-    let gap = triangle_gap_l(na, nb, dot_l(va, &wh), dot_l(vb, &wh), kap * kap);
+    let kap = dot(&c, &c).sqrt();
+    let gap = triangle_gap_l(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
     let sum = [va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]];
     // ∫ dt/√Q, I1's potential of the "velocity segment" seen from the origin.
     let pot = ln1p_lanes(L::splat(1.0) / gap * (L::splat(2.0) * wn));
     let turning = L::select(kap.gt(zero), L::splat(0.5) * kap * kap * pot / wn, zero);
-    let v = L::splat(0.5) * na
-        + dot_l(&wh, vb) * dot_l(&wh, &sum) / (L::splat(2.0) * (na + nb))
-        + turning;
+    let v =
+        L::splat(0.5) * na + dot(&wh, vb) * dot(&wh, &sum) / (L::splat(2.0) * (na + nb)) + turning;
     L::select(wn.eq(zero), na, v)
 }
 
@@ -568,8 +556,8 @@ pub(crate) fn seeded_geometry<C: Lanes, T: Num<C>>(
         ref vf,
     } = *f;
     let mu = [-u[0], -u[1], -u[2]];
-    let uvf = dot_l(vf, u);
-    let n_om = dot_l(n, &k.omega_vec);
+    let uvf = dot(vf, u);
+    let n_om = dot(n, &k.omega_vec);
     let alpha_g = [
         vf[0] - uvf * u[0] + n_om * u[0],
         vf[1] - uvf * u[1] + n_om * u[1],
@@ -577,10 +565,10 @@ pub(crate) fn seeded_geometry<C: Lanes, T: Num<C>>(
     ];
     let om = k.speed.om;
     Geometry {
-        alpha: T::seeded(dot_l(n, vf), alpha_g),
-        beta_re: T::seeded(dot_l(vf, w_hat), [om * u[0], om * u[1], om * u[2]]),
-        s0: T::seeded(-dot_l(dv, u), mu),
-        s1: T::seeded(-dot_l(d1v, u), mu),
+        alpha: T::seeded(dot(n, vf), alpha_g),
+        beta_re: T::seeded(dot(vf, w_hat), [om * u[0], om * u[1], om * u[2]]),
+        s0: T::seeded(-dot(dv, u), mu),
+        s1: T::seeded(-dot(d1v, u), mu),
         h: T::seeded(h, over(n, h)),
         rho0: T::seeded(rho0, over(dv, rho0)),
         rho1: T::seeded(rho1, over(d1v, rho1)),
@@ -1039,8 +1027,8 @@ impl<C: Lanes> FarLink<C> {
         let vm = mid(va, vb);
         let wv = sub(vb, va);
         FarLink {
-            c1k: dot_l(e, &vm),
-            c2: -dot_l(e, &wv),
+            c1k: dot(e, &vm),
+            c2: -dot(e, &wv),
             vm,
             wv,
         }
@@ -1216,7 +1204,7 @@ pub(crate) fn speed_moments<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> [L; FAR_TERMS
     let zero = L::splat(0.0);
     let vm = mid(va, vb);
     let w = sub(vb, va);
-    let (a, b, c) = (dot_l(&w, &w), dot_l(&vm, &w), dot_l(&vm, &vm));
+    let (a, b, c) = (dot(&w, &w), dot(&vm, &w), dot(&vm, &vm));
     let series = c.ge(L::splat(4.0) * a);
     // The others of `series` have c = 0: at rest, every moment zero.
     let by_series = series.and(c.eq(zero).not());
@@ -1311,7 +1299,7 @@ fn moments_by_recurrence<L: Lanes>(
     c: L,
 ) -> [L; FAR_TERMS + 1] {
     let mut mu = [L::splat(0.0); FAR_TERMS + 1];
-    let (sa, sb) = (dot_l(va, va).sqrt(), dot_l(vb, vb).sqrt());
+    let (sa, sb) = (dot(va, va).sqrt(), dot(vb, vb).sqrt());
     let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
     let inv_a = L::splat(1.0) / a;
     mu[0] = mean_speed(va, vb);

@@ -29,9 +29,9 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use crate::geometry::sub;
+use crate::geometry::{norm, sub};
 use crate::kernel::{
-    cross_trusted, dot_c, far_series, foot_normal, lanes_take, link_field, near_integrals, norm,
+    cross_trusted, dot_c, far_series, foot_normal, lanes_take, link_field, near_integrals,
     point_potential, rounded, seeded_geometry, setup, speed_as_written, speed_moments, FarLink,
     Frame, GeomK, Geometry, Link, NearK, NearPoint, Params, Rounded, RoundedLink, Setup, SpeedK,
     FAR_TERMS, LANE_MAX, LANE_MIN_LEN,
@@ -1203,6 +1203,7 @@ mod tests {
 
     use super::{best_isa, grad, has_link_lanes, links_chunk};
     use crate::batch::{self, Isa};
+    use crate::geometry;
     use crate::kernel::{Link, Params};
     use crate::real;
 
@@ -1231,18 +1232,15 @@ mod tests {
         }
     }
 
+    // By value, for the scenes below.
     fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+        geometry::add(&a, &b)
     }
     fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-        [a[0] * s, a[1] * s, a[2] * s]
+        geometry::scale(&a, s)
     }
     fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
+        geometry::cross(&a, &b)
     }
 
     /// A link's rows: r_a, v_a, r_b, v_b.
