@@ -24,9 +24,9 @@ pub fn scale(a: &V3, s: f64) -> V3 {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
-/// a + s b
+/// a + s b, for `f64` or for vector lanes.
 #[inline(always)]
-pub fn axpy(a: &V3, s: f64, b: &V3) -> V3 {
+pub fn axpy<T: Copy + Add<Output = T> + Mul<Output = T>>(a: &[T; 3], s: T, b: &[T; 3]) -> [T; 3] {
     [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
 }
 

@@ -18,7 +18,7 @@ use std::ops::Mul;
 use std::sync::OnceLock;
 
 use crate::dd;
-use crate::geometry::{cross, dot, norm, sub};
+use crate::geometry::{axpy, cross, dot, norm, sub};
 use crate::real::{exponent, ln1p_lanes, scalbn, Dual3, Lanes, Mask, Num, Real};
 
 /// Points farther than this many link lengths from the link's midpoint use
@@ -319,15 +319,15 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     let zero = L::splat(0.0);
     let (e_hi, e_lo) = two_diff3_l(&rb, &ra);
     let e = [e_hi[0] + e_lo[0], e_hi[1] + e_lo[1], e_hi[2] + e_lo[2]];
-    let len = dot(&e, &e).sqrt();
+    let len = norm(&e);
     // Reciprocals once, multiplications after (zero where L or |w| is).
     let one = L::splat(1.0);
     let inv_len = ratio_or_0(one, len);
     let u = [e[0] * inv_len, e[1] * inv_len, e[2] * inv_len];
     let (w_hi, w_lo) = two_diff3_l(&vb, &va);
     let w = w_hi;
-    let wn = dot(&w, &w).sqrt();
-    let (na, nb) = (dot(&va, &va).sqrt(), dot(&vb, &vb).sqrt());
+    let wn = norm(&w);
+    let (na, nb) = (norm(&va), norm(&vb));
 
     // The velocity along the line, v(ξ) = v_a + ξ ω: least speed κ at ξ_v.
     // An exactly vanishing κ makes σ = Ω|s − s_v|, which is not analytic;
@@ -337,7 +337,7 @@ pub(crate) fn setup<L: Lanes>(ra: [L; 3], va: [L; 3], rb: [L; 3], vb: [L; 3]) ->
     let wh = [w[0] * inv_wn, w[1] * inv_wn, w[2] * inv_wn];
     let moving = zero.lt(wn).and(zero.lt(len));
     let c = cross(&va, &wh);
-    let least = dot(&c, &c).sqrt();
+    let least = norm(&c);
     let floor = wn * L::splat(KAPPA_FLOOR);
     // max(least, floor) as f64::max gives it (least may be NaN on overflow).
     let kappa = L::select(moving, L::select(floor.lt(least), least, floor), na);
@@ -467,12 +467,12 @@ impl Link {
 fn mean_speed<L: Lanes>(va: &[L; 3], vb: &[L; 3]) -> L {
     let zero = L::splat(0.0);
     let w = sub(vb, va);
-    let wn = dot(&w, &w).sqrt();
-    let (na, nb) = (dot(va, va).sqrt(), dot(vb, vb).sqrt());
+    let wn = norm(&w);
+    let (na, nb) = (norm(va), norm(vb));
     let wh = [w[0] / wn, w[1] / wn, w[2] / wn];
     // ∫₀¹ √(A t² + B t + C) dt = [(2At + B)√Q]/(4A) + κ²/2 ∫ dt/√Q.
     let c = cross(va, &wh);
-    let kap = dot(&c, &c).sqrt();
+    let kap = norm(&c);
     let gap = triangle_gap_l(na, nb, dot(va, &wh), dot(vb, &wh), kap * kap);
     let sum = [va[0] + vb[0], va[1] + vb[1], va[2] + vb[2]];
     // ∫ dt/√Q, I1's potential of the "velocity segment" seen from the origin.
@@ -684,16 +684,11 @@ pub(crate) struct Rounded<L> {
 pub(crate) fn rounded<L: Lanes>(k: &RoundedLink<L>, r: &[L; 3]) -> Rounded<L> {
     let dv = sub(r, k.ra);
     let t0 = dot(&dv, k.e) * k.inv_l2;
-    let vf = [
-        k.va[0] + t0 * k.wv[0],
-        k.va[1] + t0 * k.wv[1],
-        k.va[2] + t0 * k.wv[2],
-    ];
     Rounded {
         d1v: sub(r, k.rb),
         c: cross(&dv, k.e),
+        vf: axpy(k.va, t0, k.wv),
         dv,
-        vf,
     }
 }
 
@@ -1299,7 +1294,7 @@ fn moments_by_recurrence<L: Lanes>(
     c: L,
 ) -> [L; FAR_TERMS + 1] {
     let mut mu = [L::splat(0.0); FAR_TERMS + 1];
-    let (sa, sb) = (dot(va, va).sqrt(), dot(vb, vb).sqrt());
+    let (sa, sb) = (norm(va), norm(vb));
     let (cube_lo, cube_hi) = (sa * sa * sa, sb * sb * sb);
     let inv_a = L::splat(1.0) / a;
     mu[0] = mean_speed(va, vb);
