@@ -520,6 +520,9 @@ struct Group {
     near: [u16; GROUP],
     far: [u16; GROUP],
     nf: usize,
+    /// Whether `near` and `far` hold the split (the group has points on
+    /// both sides of the link's far-field sphere).
+    sorted: bool,
 }
 
 impl Group {
@@ -531,6 +534,7 @@ impl Group {
             near: [0; GROUP],
             far: [0; GROUP],
             nf: 0,
+            sorted: false,
         }
     }
 
@@ -550,18 +554,28 @@ impl Group {
     /// in lanes over the coordinate arrays; the sort is branch-free (both
     /// lists take each index, one count moves), since near and far points
     /// interleave unpredictably around a short link: a scalar loop with a
-    /// branch took ≈ 10 % of the value path.
+    /// branch took ≈ 10 % of the value path. A group wholly on one side (for
+    /// a long link, every group of a robot's workspace) is not sorted: its
+    /// side's list is the group's own order, `ORDER`.
     #[inline(always)]
     fn split(&mut self, k: &K) {
         let (n, mid, far2) = (self.n, k.link.geom.mid, k.link.geom.far2);
         let [x, y, z] = &self.xyz;
+        let mut nf = 0;
         if k.link.at_rest {
             self.is_far[..n].fill(false);
         } else {
             for i in 0..n {
                 let (dx, dy, dz) = (x[i] - mid[0], y[i] - mid[1], z[i] - mid[2]);
-                self.is_far[i] = dx * dx + dy * dy + dz * dz >= far2;
+                let far = dx * dx + dy * dy + dz * dz >= far2;
+                self.is_far[i] = far;
+                nf += far as usize;
             }
+        }
+        self.nf = nf;
+        self.sorted = 0 < nf && nf < n;
+        if !self.sorted {
+            return;
         }
         let mut nf = 0;
         for i in 0..n {
@@ -571,29 +585,35 @@ impl Group {
             self.far[nf & (GROUP - 1)] = i as u16;
             nf += self.is_far[i] as usize;
         }
-        self.nf = nf;
     }
 
     /// The near points, then the far ones, in blocks of at most N, each
     /// with whether it is far.
     #[inline(always)]
     fn blocks<const N: usize>(&self) -> impl Iterator<Item = (&[u16], bool)> {
-        let near = self.near[..self.n - self.nf].chunks(N);
-        let far = self.far[..self.nf].chunks(N);
-        near.map(|b| (b, false)).chain(far.map(|b| (b, true)))
+        let (near, far): (&[u16], &[u16]) = if self.sorted {
+            (&self.near[..self.n - self.nf], &self.far[..self.nf])
+        } else if self.nf == 0 {
+            (&ORDER[..self.n], &[])
+        } else {
+            (&[], &ORDER[..self.n])
+        };
+        near.chunks(N)
+            .map(|b| (b, false))
+            .chain(far.chunks(N).map(|b| (b, true)))
     }
 
     /// The points `blk` (a block from `blocks`) in lanes; a partial block is
     /// padded with copies of its last point. A full block of consecutive
-    /// points (every block of a link that sees the whole group on one side
-    /// of its far-field sphere; the indices increase, so the last one tells)
-    /// is read straight from the coordinate arrays.
+    /// points (every full block of a link that sees the whole group on one
+    /// side of its far-field sphere) is read straight from the coordinate
+    /// arrays.
     #[inline(always)]
     fn lanes<const N: usize>(&self, blk: &[u16]) -> [V<N>; 3] {
         let cnt = blk.len();
         let first = blk[0] as usize;
         let mut r = [V::<N>::s(0.0); 3];
-        if cnt == N && blk[N - 1] as usize == first + N - 1 {
+        if consecutive::<N>(blk) {
             for (rc, c) in r.iter_mut().zip(&self.xyz) {
                 rc.0.copy_from_slice(&c[first..first + N]);
             }
@@ -609,10 +629,28 @@ impl Group {
     }
 }
 
+/// Whether `blk` (a block from `Group::blocks`) is N consecutive points;
+/// its indices increase, so the last one tells.
+#[inline(always)]
+fn consecutive<const N: usize>(blk: &[u16]) -> bool {
+    blk.len() == N && blk[N - 1] as usize == blk[0] as usize + N - 1
+}
+
 /// Points per group: each link's points are sorted into near and far ones
 /// within a group, so that a block of lanes needs one closed form.
 const GROUP: usize = 256;
 const _: () = assert!(GROUP.is_power_of_two() && GROUP <= 1 << 16);
+
+/// 0, 1, …, GROUP − 1: the list of a group's points in their own order.
+static ORDER: [u16; GROUP] = {
+    let mut o = [0u16; GROUP];
+    let mut i = 0;
+    while i < GROUP {
+        o[i] = i as u16;
+        i += 1;
+    }
+    o
+};
 
 /// The field at `points` (eq. 9). For each group of points the links are
 /// taken in order, and each link's contribution is added to every point's
@@ -648,6 +686,13 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
             for (blk, _) in g.blocks::<N>() {
                 let (v, redo) =
                     field_block::<N, V<N>>(&kl, p, &g.lanes::<N>(blk), None, Some(moments));
+                if consecutive::<N>(blk) && !redo.any() {
+                    let first = blk[0] as usize;
+                    for (a, val) in acc[first..first + N].iter_mut().zip(v.0) {
+                        *a += val;
+                    }
+                    continue;
+                }
                 for (l, &i) in blk.iter().enumerate() {
                     let i = i as usize;
                     let val = if redo.0[l] != 0 {
@@ -1729,7 +1774,8 @@ mod tests {
     }
 
     /// The benchmark scene (benches/conftest.py): a 7-link arm turning about two
-    /// axes, points uniform over its workspace.
+    /// axes, points uniform over its workspace, and the same points moved
+    /// beyond every link's far-field sphere.
     #[test]
     fn lanes_match_scalar_kernel_on_robot_scene() {
         let joints = [
@@ -1767,12 +1813,18 @@ mod tests {
                 ]
             })
             .collect();
+        // The same points 5 m along x: beyond 8 L of every link, so that
+        // every group is wholly in each link's far field (as the near
+        // points are wholly in the long links' near field).
+        let far: Vec<[f64; 3]> = pts.iter().map(|r| [r[0] + 5.0, r[1], r[2]]).collect();
+        assert!(far.iter().all(|r| links.iter().all(|l| far_from(l, r))));
         for lw in [false, true] {
             let p = Params {
                 length_weighted: lw,
                 ..Params::default()
             };
             check_scene(&pts, &links, &p);
+            check_scene(&far, &links, &p);
         }
     }
 
