@@ -275,17 +275,25 @@ pub fn links(rows: &[[[f64; 3]; 4]]) -> Vec<Link> {
     simd::links_chunk(rows, simd::best_isa())
 }
 
-/// From this many links on, a few points (fewer than `SIMD_MIN_POINTS`) are
-/// evaluated with the links in vector lanes (one point against N links);
-/// below it the scalar kernel's link-by-link loop is cheaper.
+/// From this many links on, a few points (fewer than `SIMD_MIN_POINTS`, or
+/// `POINT_LANES_MIN` for [`field_from_rows`]) are evaluated with the links
+/// in vector lanes (one point against N links); below it the scalar
+/// kernel's link-by-link loop is cheaper.
 const LINK_LANES_MIN: usize = 4;
+
+/// From this many points on, [`field_from_rows`] takes the points in vector
+/// lanes (8 or 16 a block); below it one point at a time against the links
+/// in lanes, which set up the links once for every point and fill their
+/// lanes, where a partial block of points would leave half of its lanes
+/// idle (README, Speed).
+const POINT_LANES_MIN: usize = 8;
 
 /// The field at every point of a chain given by the rows (r_a, v_a, r_b,
 /// v_b) of its links: the bits of [`field`] over [`links`]`(rows)`. A
 /// control loop's few points against several links go through link lanes,
 /// which need no `Link` built (`simd::field_rows`).
 pub fn field_from_rows(points: &[[f64; 3]], rows: &[[[f64; 3]; 4]], p: &Params, out: &mut [f64]) {
-    if points.len() < SIMD_MIN_POINTS && rows.len() >= LINK_LANES_MIN {
+    if points.len() < POINT_LANES_MIN && rows.len() >= LINK_LANES_MIN {
         simd::field_rows(points, rows, p, out, simd::best_isa());
         return;
     }

@@ -157,30 +157,10 @@ impl<'a> States<'a> {
     }
 }
 
-/// Points per call of [`batch::field_from_rows`] for a state with fewer than
-/// [`ONE_CALL_POINTS`]: so few points go through its link lanes, which set
-/// up a state's links for less than its point lanes do, and a handful of
-/// points is cheaper in a few such calls than in one call of the point
-/// lanes (README, "Planning"). Any split gives the same bits.
-const POINTS_PER_CALL: usize = 3;
-/// From this many points per state on, one call takes them all: the point
-/// lanes' set-up is then shared by enough points to be the cheaper.
-const ONE_CALL_POINTS: usize = 8;
-
 /// The field of every state at its points, (K·N) state after state.
 pub fn field(s: &States, p: &Params, out: &mut [f64]) -> Result<(), StatesError> {
-    let split = s.points_per_state() < ONE_CALL_POINTS;
     s.each(out, |rows, points, o| {
-        if split {
-            for (pc, oc) in points
-                .chunks(POINTS_PER_CALL)
-                .zip(o.chunks_mut(POINTS_PER_CALL))
-            {
-                batch::field_from_rows(pc, rows, p, oc);
-            }
-        } else {
-            batch::field_from_rows(points, rows, p, o);
-        }
+        batch::field_from_rows(points, rows, p, o)
     })
 }
 

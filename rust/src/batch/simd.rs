@@ -1226,15 +1226,43 @@ pub(crate) fn field_chunk(
 ) {
     assert_eq!(points.len(), out.len());
     let ks: Vec<K> = links.iter().map(|l| K::new(l, p)).collect();
-    // 16 lanes, two zmm registers per value: a block's closed form is one long
-    // dependency chain (square roots, divisions, a logarithm, an arctangent),
-    // and a single block of 8 leaves the core waiting on it; two independent
-    // halves interleaved keep it busy (20,000 × 7 ≈ 9 % faster on one core; 24
-    // or 32 lanes spill registers, and 24 ran 40 % slower). The gradient
-    // lanes, four times wider already, gain nothing from it and stay at 8.
-    on_isa!(isa, field_lanes::<avx512: 16, avx2: 4, generic: 4>(
+    if points.len() >= WIDE_MIN_POINTS {
+        wide_lanes(points, &ks, p, out, isa);
+    } else {
+        narrow_lanes(points, &ks, p, out, isa);
+    }
+}
+
+/// From this many points on, a chunk's blocks are two registers wide
+/// (`wide_lanes`); below it one (`narrow_lanes`), whose partial blocks
+/// (a link's near and far points each end in one) leave fewer lanes idle.
+/// Both give the same bits.
+const WIDE_MIN_POINTS: usize = 32;
+
+/// Two registers per value (16 lanes in zmm, 8 in ymm): a block's closed
+/// form is one long dependency chain (square roots, divisions, a logarithm,
+/// an arctangent) of some thousand instructions, more than the core looks
+/// ahead, and a single register's block leaves it waiting on that chain;
+/// two independent halves interleaved keep it busy. Three registers spill
+/// (README, Speed). The gradient lanes, four times wider already, gain
+/// nothing from it and stay at one register.
+fn wide_lanes(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64], isa: Isa) {
+    on_isa!(isa, field_lanes::<avx512: 16, avx2: 8, generic: 4>(
         points: &[[f64; 3]] = points,
-        ks: &[K] = &ks,
+        ks: &[K] = ks,
+        p: &Params = p,
+        out: &mut [f64] = out,
+    ))
+}
+
+/// One register per value, for a chunk of few points; the baseline code
+/// has one width, `wide_lanes`'.
+fn narrow_lanes(points: &[[f64; 3]], ks: &[K], p: &Params, out: &mut [f64], isa: Isa) {
+    on_isa!(isa, field_lanes::<avx512: 8, avx2: 4, generic: else {
+        wide_lanes(points, ks, p, out, isa)
+    }>(
+        points: &[[f64; 3]] = points,
+        ks: &[K] = ks,
         p: &Params = p,
         out: &mut [f64] = out,
     ))
@@ -1524,7 +1552,7 @@ mod tests {
     }
 
     /// A few points against links in lanes (`batch::field_from_rows`, the
-    /// single call's path) give `field_at`'s bits, whatever the lane width,
+    /// single call's and a small batch's path) give `field_at`'s bits, whatever the lane width,
     /// a link's place in its block or the number of blocks, in every regime
     /// (the lanes the link path leaves to the scalar kernel included).
     #[test]
@@ -1534,7 +1562,9 @@ mod tests {
             let (raw, links) = random_links(&mut rng, 19);
             let rows: Vec<[[f64; 3]; 4]> =
                 raw.iter().map(|&(a, va, b, vb)| [a, va, b, vb]).collect();
-            let n = 1 + rng.pick(3);
+            // 1 to 10: `field_from_rows` takes up to 7 through the link
+            // lanes, 8 or more through the point lanes.
+            let n = 1 + rng.pick(10);
             let pts: Vec<[f64; 3]> = (0..n).map(|_| random_point(&mut rng, &raw)).collect();
             let p = Params {
                 k1: [1.0, 0.0, 0.7][scene % 3],
