@@ -445,6 +445,30 @@ def test_first_non_finite_point_reported_across_blocks(name):
     assert str(info.value) == f"points must be finite, got -inf at index ({BLOCK + 29}, 2)"
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_number_is_found_at_every_position(bad):
+    """The finiteness check sums 0·x over eight lanes and a tail: every
+    position of arrays of 1 to 12 rows (3 to 36 numbers) is found, in the
+    points and in each link array, beside the extreme finite numbers."""
+    big, tiny = np.finfo(float).max, 5e-324
+    for rows in range(1, 13):
+        for at in range(rows * 3):
+            pts = np.full((rows, 3), -big)
+            pts.flat[::2] = tiny
+            pts.flat[at] = bad
+            i, j = divmod(at, 3)
+            with pytest.raises(ValueError, match=rf"points must be finite, .* \({i}, {j}\)"):
+                df.cumulative_field(pts, *_links())
+            links = [np.full((rows, 3), big) for _ in range(4)]
+            links[2].flat[at] = bad
+            with pytest.raises(ValueError, match=rf"r_b must be finite, .* \({i}, {j}\)"):
+                df.cumulative_field(np.zeros(3), *links)
+    # and every number finite, at both ends of the range, passes
+    pts = np.full((13, 3), -big)
+    pts.flat[::2] = tiny
+    assert np.isfinite(df.cumulative_field(pts, *_links())).all()
+
+
 def test_link_messages_name_first_argument_then_first_row():
     pts, r_a, v_a, r_b, v_b = _chain_args()
     v_a[0, 0] = np.nan

@@ -306,10 +306,24 @@ impl From<NonFinite> for PyErr {
     }
 }
 
-/// Whether every number is finite: one branch-free pass.
+/// Whether every number is finite: one branch-free pass. 0·x is ±0 for a
+/// finite x and NaN for ±inf or NaN, and a sum of zeros stays 0, so eight
+/// independent sums of 0·x tell, in a loop the compiler vectorises (a fold
+/// of `is_finite` took about five instructions a number).
 #[inline]
 fn all_finite(xs: &[f64]) -> bool {
-    xs.iter().fold(true, |ok, x| ok & x.is_finite())
+    let mut acc = [0.0f64; 8];
+    let chunks = xs.chunks_exact(8);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += x * 0.0;
+        }
+    }
+    for (a, x) in acc.iter_mut().zip(tail) {
+        *a += x * 0.0;
+    }
+    acc.iter().sum::<f64>() == 0.0
 }
 
 /// The first non-finite number of `rows` (a copy), rows numbered from
