@@ -282,10 +282,9 @@ pub fn links(rows: &[[[f64; 3]; 4]]) -> Vec<Link> {
 const LINK_LANES_MIN: usize = 4;
 
 /// From this many points on, [`field_from_rows`] takes the points in vector
-/// lanes (8 or 16 a block); below it one point at a time against the links
-/// in lanes, which set up the links once for every point and fill their
-/// lanes, where a partial block of points would leave half of its lanes
-/// idle (README, Speed).
+/// lanes; below it one point at a time against the links in lanes, which
+/// set up the links once for all the points and fill their lanes, where a
+/// partial block of points would leave lanes idle (README, Speed).
 const POINT_LANES_MIN: usize = 8;
 
 /// The field at every point of a chain given by the rows (r_a, v_a, r_b,

@@ -1552,9 +1552,10 @@ mod tests {
     }
 
     /// A few points against links in lanes (`batch::field_from_rows`, the
-    /// single call's and a small batch's path) give `field_at`'s bits, whatever the lane width,
-    /// a link's place in its block or the number of blocks, in every regime
-    /// (the lanes the link path leaves to the scalar kernel included).
+    /// path of a single call and of a small batch) give `field_at`'s bits,
+    /// whatever the lane width, a link's place in its block or the number
+    /// of blocks, in every regime (the lanes the link path leaves to the
+    /// scalar kernel included).
     #[test]
     fn link_lanes_match_scalar_kernel_in_every_regime() {
         let mut rng = Rng(0x6a09_e667_f3bc_c908);
