@@ -520,9 +520,6 @@ struct Group {
     near: [u16; GROUP],
     far: [u16; GROUP],
     nf: usize,
-    /// Whether `near` and `far` hold the split (the group has points on
-    /// both sides of the link's far-field sphere).
-    sorted: bool,
 }
 
 impl Group {
@@ -534,7 +531,6 @@ impl Group {
             near: [0; GROUP],
             far: [0; GROUP],
             nf: 0,
-            sorted: false,
         }
     }
 
@@ -562,9 +558,8 @@ impl Group {
         let (n, mid, far2) = (self.n, k.link.geom.mid, k.link.geom.far2);
         let [x, y, z] = &self.xyz;
         let mut nf = 0;
-        if k.link.at_rest {
-            self.is_far[..n].fill(false);
-        } else {
+        // A link at rest has no far field (every point near: nf = 0).
+        if !k.link.at_rest {
             for i in 0..n {
                 let (dx, dy, dz) = (x[i] - mid[0], y[i] - mid[1], z[i] - mid[2]);
                 let far = dx * dx + dy * dy + dz * dz >= far2;
@@ -573,8 +568,7 @@ impl Group {
             }
         }
         self.nf = nf;
-        self.sorted = 0 < nf && nf < n;
-        if !self.sorted {
+        if nf == 0 || nf == n {
             return;
         }
         let mut nf = 0;
@@ -591,12 +585,12 @@ impl Group {
     /// with whether it is far.
     #[inline(always)]
     fn blocks<const N: usize>(&self) -> impl Iterator<Item = (&[u16], bool)> {
-        let (near, far): (&[u16], &[u16]) = if self.sorted {
-            (&self.near[..self.n - self.nf], &self.far[..self.nf])
-        } else if self.nf == 0 {
+        let (near, far): (&[u16], &[u16]) = if self.nf == 0 {
             (&ORDER[..self.n], &[])
-        } else {
+        } else if self.nf == self.n {
             (&[], &ORDER[..self.n])
+        } else {
+            (&self.near[..self.n - self.nf], &self.far[..self.nf])
         };
         near.chunks(N)
             .map(|b| (b, false))
