@@ -702,20 +702,6 @@ fn field_lanes<const N: usize>(points: &[[f64; 3]], ks: &[K], p: &Params, out: &
     }
 }
 
-/// Row j (0 r_a, 1 v_a, 2 r_b, 3 v_b) of a block of at most N links, one
-/// link per lane; a partial block is padded with copies of its last link.
-#[inline(always)]
-fn gather_rows<const N: usize>(blk: &[[[f64; 3]; 4]], j: usize) -> [V<N>; 3] {
-    let mut r = [V::<N>::s(0.0); 3];
-    for l in 0..N {
-        let q = &blk[l.min(blk.len() - 1)][j];
-        r[0].0[l] = q[0];
-        r[1].0[l] = q[1];
-        r[2].0[l] = q[2];
-    }
-    r
-}
-
 /// Up to N links in lanes (the last one repeated past the block's end):
 /// their ends and end velocities, and their `Setup`.
 struct LinkBlock<const N: usize> {
@@ -726,7 +712,14 @@ struct LinkBlock<const N: usize> {
 impl<const N: usize> LinkBlock<N> {
     #[inline(always)]
     fn new(blk: &[[[f64; 3]; 4]]) -> LinkBlock<N> {
-        let ends = std::array::from_fn(|j| gather_rows::<N>(blk, j));
+        // Each lane's row looked up once (a partial block repeats its last
+        // link), then transposed: indexing `blk` per number checked its
+        // bounds 48 times a block of four, a twentieth of a state's time.
+        let last = blk.len() - 1;
+        let lane: [&[[f64; 3]; 4]; N] = std::array::from_fn(|l| &blk[l.min(last)]);
+        let ends = std::array::from_fn(|j| {
+            std::array::from_fn(|c| V(std::array::from_fn(|l| lane[l][j][c])))
+        });
         let [ra, va, rb, vb] = ends;
         LinkBlock {
             ends,
