@@ -73,6 +73,34 @@ def test_each_state_is_its_own_single_call(name, shared, weighting):
             assert_bits(b[k], sb)
 
 
+@pytest.mark.parametrize("shared", [False, True], ids=["per-state points", "shared points"])
+@pytest.mark.parametrize(
+    "K, L, N", [(1, 7, 3), (3, 1, 1), (5, 4, 7), (9, 7, 2), (13, 9, 5), (8, 3, 8)]
+)
+def test_states_in_lanes_whatever_the_counts(shared, K, L, N):
+    """The values of up to 8 states at a time are taken one state per lane
+    for fewer than 8 points a state: each state must still be its own
+    single call, for partly filled blocks of lanes, any number of links,
+    the base link at rest at one end, points next to, on and far from the
+    links."""
+    r_a, v_a, r_b, v_b = chains(K, L, seed=K * 100 + L * 10 + N)
+    v_a[:, 0] = 0.0  # the base link: its first end at rest, as a robot's
+    rng = np.random.default_rng(5)
+    points = rng.normal(scale=0.8, size=(N, 3) if shared else (K, N, 3))
+    flat = points.reshape(-1, 3)
+    flat[0] = r_b[0, 0]  # at the moving end of state 0's base link
+    if len(flat) > 1:
+        flat[1] = r_a[-1, -1] + 1e-9  # next to the last state's last link
+    if len(flat) > 2:
+        flat[2] = [40.0, -30.0, 10.0]  # in every link's far field
+    links = (r_a, v_a, r_b, v_b)
+    out = _core.cumulative_field_states(points, *links, **PARAMS)
+    assert out.shape == (K, N)
+    for k in range(K):
+        assert_bits(out[k], per_state(df.cumulative_field, points, links, k, **PARAMS))
+    assert np.isinf(out[0, 0])
+
+
 def test_a_big_batch_is_bit_identical_whatever_the_thread_count():
     """10,000 states x 7 links x 3 points (over the threading threshold) with
     one rayon thread and with the default pool, and against single calls."""

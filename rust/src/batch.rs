@@ -299,6 +299,41 @@ pub fn field_from_rows(points: &[[f64; 3]], rows: &[[[f64; 3]; 4]], p: &Params, 
     field(points, &links(rows), p, out);
 }
 
+/// States [`field_of_states`] takes at a time: a multiple of every lane
+/// width (4 and 8) that divides the state batch's tasks.
+pub const STATES_IN_LANES: usize = 8;
+
+/// The field of `states` states (`rows` holds each state's link rows in
+/// turn, `points` each state's points, or, `shared`, the points of all) at
+/// their points, `out` each state's values in turn: the bits of
+/// [`field_from_rows`] for each state. Fewer than 8 points a state
+/// (`POINT_LANES_MIN`) are taken one state per lane, link by link
+/// (`simd::field_states`); more, state by state, the points in lanes.
+pub fn field_of_states(
+    states: usize,
+    rows: &[[[f64; 3]; 4]],
+    points: &[[f64; 3]],
+    shared: bool,
+    p: &Params,
+    out: &mut [f64],
+) {
+    assert!(states > 0 && rows.len().is_multiple_of(states) && out.len().is_multiple_of(states));
+    let (links, n) = (rows.len() / states, out.len() / states);
+    assert_eq!(points.len(), if shared { n } else { out.len() });
+    if links > 0 && states > 1 && n < POINT_LANES_MIN {
+        simd::field_states(rows, links, points, shared, p, out, simd::best_isa());
+        return;
+    }
+    for (k, o) in out.chunks_mut(n.max(1)).enumerate() {
+        let x = if shared {
+            points
+        } else {
+            &points[k * n..(k + 1) * n]
+        };
+        field_from_rows(x, &rows[k * links..(k + 1) * links], p, o);
+    }
+}
+
 /// [`field_from_rows`] through the link lanes of one instruction set,
 /// whatever the numbers of points and links; `None` if this CPU lacks it.
 /// For tests: every choice must give the bits of [`field_at`].

@@ -5,13 +5,17 @@
 //! batch holds the K·L link rows (r_a, v_a, r_b, v_b), state after state,
 //! and either N points shared by every state or N points per state.
 //!
-//! Each state is evaluated by the function a single call of the binding
-//! uses ([`batch::field_from_rows`] for the values, [`batch::field_gradient`]
-//! and [`batch::danger_vector`] over [`batch::links`] for the gradient and
-//! the danger vector), on its own rows and points, so a state's result has
-//! the bits of a separate call for it. States go to threads in fixed groups,
-//! and a state's result does not depend on its group or thread: the whole
-//! batch is bit-identical whatever the thread count.
+//! The values of up to eight consecutive states are evaluated together
+//! ([`batch::field_of_states`]): with fewer than eight points a state, one
+//! state per vector lane, link by link, so that a block of lanes holds one
+//! link of the robot (where one state's links in lanes would mix the base
+//! link, at rest at one end, with the others, and near links with far
+//! ones); with more, state by state as a single call does. The gradient and
+//! the danger vector are evaluated state by state ([`batch::field_gradient`]
+//! and [`batch::danger_vector`] over [`batch::links`]). Either way a state's
+//! result has the bits of a separate call for it. States go to threads in
+//! fixed groups, and a state's result does not depend on its group or
+//! thread: the whole batch is bit-identical whatever the thread count.
 
 use rayon::prelude::*;
 
@@ -24,6 +28,7 @@ pub type LinkRow = [[f64; 3]; 4];
 /// States per task: a state's work is small (a planner's few points against
 /// a robot's few links, well under a microsecond), so a task takes many.
 const STATES_PER_TASK: usize = 64;
+const _: () = assert!(STATES_PER_TASK.is_multiple_of(batch::STATES_IN_LANES));
 /// Below this many point-link pairs in the whole batch, the calling thread
 /// does it alone (threading costs more than it saves; the same threshold as
 /// `batch`'s point batches).
@@ -107,22 +112,33 @@ impl<'a> States<'a> {
     }
 
     /// State k's link rows and points.
-    #[inline]
+    #[cfg(test)]
     fn state(&self, k: usize) -> (&'a [LinkRow], &'a [[f64; 3]]) {
-        let rows = &self.rows[k * self.links..(k + 1) * self.links];
-        let points = match self.points {
-            StatePoints::Shared(p) => p,
-            StatePoints::PerState { points, n } => &points[k * n..(k + 1) * n],
-        };
+        let (rows, points, _) = self.group(k, 1);
         (rows, points)
     }
 
-    /// Runs `f(rows, points, out)` for every state, `out` being the state's
-    /// N entries of `out` (K·N, state after state).
+    /// The link rows and points of the g states from state k on, and
+    /// whether the points are shared (else each state's n in turn).
+    #[inline]
+    fn group(&self, k: usize, g: usize) -> (&'a [LinkRow], &'a [[f64; 3]], bool) {
+        let rows = &self.rows[k * self.links..(k + g) * self.links];
+        match self.points {
+            StatePoints::Shared(p) => (rows, p, true),
+            StatePoints::PerState { points, n } => (rows, &points[k * n..(k + g) * n], false),
+        }
+    }
+
+    /// Runs `f(rows, points, shared, out)` for every group of up to `g`
+    /// consecutive states (see `group`), `out` being the group's entries of
+    /// `out` (K·N, state after state). Groups are cut from fixed tasks of
+    /// `STATES_PER_TASK` states, so a state's group does not depend on the
+    /// thread count.
     fn each<O: Send>(
         &self,
         out: &mut [O],
-        f: impl Fn(&[LinkRow], &[[f64; 3]], &mut [O]) + Sync + Send,
+        g: usize,
+        f: impl Fn(&[LinkRow], &[[f64; 3]], bool, &mut [O]) + Sync + Send,
     ) -> Result<(), StatesError> {
         self.check()?;
         let n = self.points_per_state();
@@ -137,21 +153,19 @@ impl<'a> States<'a> {
         if n == 0 {
             return Ok(());
         }
+        let task = |first: usize, out: &mut [O]| {
+            for (i, o) in out.chunks_mut(n * g).enumerate() {
+                let (rows, points, shared) = self.group(first + i * g, o.len() / n);
+                f(rows, points, shared, o);
+            }
+        };
         let work = self.len().saturating_mul(self.links.max(1));
         if work < PARALLEL_WORK {
-            for (k, o) in out.chunks_mut(n).enumerate() {
-                let (rows, points) = self.state(k);
-                f(rows, points, o);
-            }
+            task(0, out);
         } else {
             out.par_chunks_mut(n * STATES_PER_TASK)
                 .enumerate()
-                .for_each(|(task, group)| {
-                    for (i, o) in group.chunks_mut(n).enumerate() {
-                        let (rows, points) = self.state(task * STATES_PER_TASK + i);
-                        f(rows, points, o);
-                    }
-                });
+                .for_each(|(t, o)| task(t * STATES_PER_TASK, o));
         }
         Ok(())
     }
@@ -159,8 +173,9 @@ impl<'a> States<'a> {
 
 /// The field of every state at its points, (K·N) state after state.
 pub fn field(s: &States, p: &Params, out: &mut [f64]) -> Result<(), StatesError> {
-    s.each(out, |rows, points, o| {
-        batch::field_from_rows(points, rows, p, o)
+    let n = s.points_per_state();
+    s.each(out, batch::STATES_IN_LANES, |rows, points, shared, o| {
+        batch::field_of_states(o.len() / n, rows, points, shared, p, o)
     })
 }
 
@@ -171,7 +186,7 @@ pub fn field_gradient(
     p: &Params,
     out: &mut [(f64, [f64; 3])],
 ) -> Result<(), StatesError> {
-    s.each(out, |rows, points, o| {
+    s.each(out, 1, |rows, points, _, o| {
         batch::field_gradient(points, &batch::links(rows), p, o)
     })
 }
@@ -179,7 +194,7 @@ pub fn field_gradient(
 /// The danger vector of eq. (10), as [`batch::danger_vector`] gives it for
 /// each state.
 pub fn danger_vector(s: &States, p: &Params, out: &mut [[f64; 3]]) -> Result<(), StatesError> {
-    s.each(out, |rows, points, o| {
+    s.each(out, 1, |rows, points, _, o| {
         batch::danger_vector(points, &batch::links(rows), p, o)
     })
 }

@@ -1056,15 +1056,62 @@ fn field_block<const N: usize, T: Lane<N>>(
     (val, redo.or(val.kept().not()))
 }
 
+/// The field of the links of `rows`, one per lane (the last one repeated
+/// past the block's end), at `n` points of each lane: `point(l, i)` is lane
+/// l's i-th point, and lane l's value there goes to `add(l, i, value)`, the
+/// lanes of a point in order. A lane `field_block` cannot take goes to the
+/// scalar kernel, so each value has the bits of `kernel::link_field`. The
+/// far field's speed moments (`kernel::speed_moments` in lanes) and each
+/// lane's `Link` for the scalar kernel are computed on first need, once
+/// for the block.
+#[inline(always)]
+fn block_at_points<'p, const N: usize>(
+    rows: &[[[f64; 3]; 4]],
+    p: &Params,
+    n: usize,
+    point: impl Fn(usize, usize) -> &'p [f64; 3],
+    mut add: impl FnMut(usize, usize, f64),
+) {
+    let b = LinkBlock::<N>::new(rows);
+    let k = KL::new(&b, p);
+    let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
+    let mut moments = [V::s(0.0); FAR_TERMS + 1];
+    let mut have = M::none();
+    let last = rows.len() - 1;
+    for i in 0..n {
+        let r = [0, 1, 2].map(|c| V(std::array::from_fn(|l| point(l.min(last), i)[c])));
+        let far = if k.kinds.all_at_rest {
+            M::none()
+        } else {
+            far_lanes(&k, &from_mid(&k, &r))
+        };
+        // Here, not in a closure for `field_block` to call: a closure is
+        // compiled without this function's target features, and one this
+        // large is not inlined (README, the state batch).
+        let need = far.and(have.not());
+        if need.any() {
+            have = have.or(block_moments(&b, rows, need, &mut moments));
+        }
+        let (v, redo) = field_block::<N, V<N>>(&k, p, &r, Some(far), Some(|_| moments));
+        for (l, row) in rows.iter().enumerate() {
+            add(
+                l,
+                i,
+                if redo.0[l] != 0 {
+                    let link = scalar[l].get_or_insert_with(|| b.link(l, row));
+                    scalar_field(link, point(l, i), p)
+                } else {
+                    v.0[l]
+                },
+            );
+        }
+    }
+}
+
 /// The field at a few points against links given as rows (r_a, v_a, r_b,
 /// v_b), N links at a time in lanes, without building the `Link`s: a
-/// control loop's single call. The far field is taken in the lanes too,
-/// with the links' speed moments (`kernel::speed_moments` in lanes, once a
-/// block, on first need: a state batch's every state is a new block). Each
-/// point's sum runs over the links in order, and
-/// a lane `field_block` cannot take goes to the scalar kernel (its link
-/// built once, on first need), so every value has the bits of
-/// `batch::field_at`.
+/// control loop's single call. Each point's sum runs over the links in
+/// order, so every value has the bits of `batch::field_at`.
 #[inline(always)]
 fn field_rows_lanes<const N: usize>(
     points: &[[f64; 3]],
@@ -1074,34 +1121,43 @@ fn field_rows_lanes<const N: usize>(
 ) {
     out.fill(0.0);
     for blk in rows.chunks(N) {
-        let b = LinkBlock::<N>::new(blk);
-        let k = KL::new(&b, p);
-        let mut scalar: [Option<Link>; N] = std::array::from_fn(|_| None);
-        let mut moments = [V::s(0.0); FAR_TERMS + 1];
-        let mut have = M::none();
-        for (o, r) in out.iter_mut().zip(points) {
-            let rl = [V::s(r[0]), V::s(r[1]), V::s(r[2])];
-            let far = if k.kinds.all_at_rest {
-                M::none()
-            } else {
-                far_lanes(&k, &from_mid(&k, &rl))
-            };
-            // Here, not in a closure for `field_block` to call: a closure is
-            // compiled without this function's target features, and one
-            // this large is not inlined (README, the state batch).
-            let need = far.and(have.not());
-            if need.any() {
-                have = have.or(block_moments(&b, blk, need, &mut moments));
-            }
-            let (v, redo) = field_block::<N, V<N>>(&k, p, &rl, Some(far), Some(|_| moments));
-            for (l, row) in blk.iter().enumerate() {
-                *o += if redo.0[l] != 0 {
-                    let link = scalar[l].get_or_insert_with(|| b.link(l, row));
-                    scalar_field(link, r, p)
-                } else {
-                    v.0[l]
-                };
-            }
+        block_at_points::<N>(
+            blk,
+            p,
+            points.len(),
+            |_, i| &points[i],
+            |_, i, x| out[i] += x,
+        );
+    }
+}
+
+/// The field of N states at a time, one state per lane: link l of each
+/// state in lanes, then each point i of each state in lanes. A state's
+/// sums run over its links in order, so every value has the bits of
+/// `batch::field_at` for its state; a block of lanes holds one link of the
+/// robot (the base link at rest at one end, the hand's short link that
+/// most points see from its far field), where one state's links in lanes
+/// mix them.
+#[inline(always)]
+fn field_states_lanes<const N: usize>(
+    rows: &[[[f64; 3]; 4]],
+    links: usize,
+    points: &[[f64; 3]],
+    shared: bool,
+    p: &Params,
+    out: &mut [f64],
+) {
+    let states = rows.len() / links;
+    let n = out.len() / states;
+    out.fill(0.0);
+    for first in (0..states).step_by(N) {
+        let g = N.min(states - first);
+        let out = &mut out[first * n..(first + g) * n];
+        let point = |q: usize, i: usize| &points[if shared { i } else { (first + q) * n + i }];
+        for l in 0..links {
+            let blk: [[[f64; 3]; 4]; N] =
+                std::array::from_fn(|q| rows[(first + q.min(g - 1)) * links + l]);
+            block_at_points::<N>(&blk[..g], p, n, point, |q, i, x| out[q * n + i] += x);
         }
     }
 }
@@ -1153,6 +1209,31 @@ pub(crate) fn field_rows(
     on_isa!(isa, field_rows_lanes::<avx512: 8, avx2: 4, generic: 4>(
         points: &[[f64; 3]] = points,
         rows: &[[[f64; 3]; 4]] = rows,
+        p: &Params = p,
+        out: &mut [f64] = out,
+    ))
+}
+
+/// The field of a group of states at their points (see
+/// `field_states_lanes`): `rows` holds each state's `links` rows, state
+/// after state, `points` each state's points (or, `shared`, the points of
+/// all), `out` each state's values.
+pub(crate) fn field_states(
+    rows: &[[[f64; 3]; 4]],
+    links: usize,
+    points: &[[f64; 3]],
+    shared: bool,
+    p: &Params,
+    out: &mut [f64],
+    isa: Isa,
+) {
+    assert!(links > 0 && rows.len().is_multiple_of(links));
+    assert_eq!(out.len() % (rows.len() / links), 0);
+    on_isa!(isa, field_states_lanes::<avx512: 8, avx2: 4, generic: 4>(
+        rows: &[[[f64; 3]; 4]] = rows,
+        links: usize = links,
+        points: &[[f64; 3]] = points,
+        shared: bool = shared,
         p: &Params = p,
         out: &mut [f64] = out,
     ))
@@ -1578,6 +1659,75 @@ mod tests {
             let mut got = vec![0.0; n];
             batch::field_from_rows(&pts, &rows, &p, &mut got);
             assert_eq!(bits(&got), bits(&want), "batch::field_from_rows");
+        }
+    }
+
+    /// States one per lane (`field_states`, a state batch's path for fewer
+    /// than 8 points a state) give `field_at`'s bits for each state's points
+    /// against its own links, whatever the lane width, the number of states
+    /// (a last block of lanes partly filled included), the number of links
+    /// and points, shared or per-state points, in every regime (lanes whose
+    /// states' links differ in kind, and the lanes left to the kernel).
+    #[test]
+    fn state_lanes_match_scalar_kernel_in_every_regime() {
+        let mut rng = Rng(0x3c6e_f372_fe94_f82b);
+        for scene in 0..500 {
+            let states = 1 + rng.pick(11);
+            let n_links = 1 + rng.pick(9);
+            let n = 1 + rng.pick(7);
+            let shared = scene % 2 == 0;
+            let raw: Vec<Vec<LinkRow>> = (0..states)
+                .map(|_| (0..n_links).map(|_| random_link(&mut rng)).collect())
+                .collect();
+            let rows: Vec<[[f64; 3]; 4]> = raw
+                .iter()
+                .flatten()
+                .map(|&(a, va, b, vb)| [a, va, b, vb])
+                .collect();
+            let pts: Vec<[f64; 3]> = (0..if shared { n } else { states * n })
+                .map(|j| {
+                    let k = if shared { rng.pick(states) } else { j / n };
+                    random_point(&mut rng, &raw[k])
+                })
+                .collect();
+            let p = Params {
+                k1: [1.0, 0.0, 0.7][scene % 3],
+                k2: [1.0, 2.0, 0.0, 1.3][scene % 4],
+                gamma: 1.0 + (scene % 5) as f64 * 0.4,
+                length_weighted: scene % 7 == 1,
+            };
+            let want: Vec<f64> = (0..states * n)
+                .map(|j| {
+                    let links: Vec<Link> = raw[j / n]
+                        .iter()
+                        .map(|&(a, va, b, vb)| Link::new(a, va, b, vb))
+                        .collect();
+                    batch::field_at(&pts[if shared { j % n } else { j }], &links, &p)
+                })
+                .collect();
+            for isa in isas() {
+                if !batch::isa_available(isa) {
+                    continue;
+                }
+                let mut got = vec![0.0; states * n];
+                super::field_states(&rows, n_links, &pts, shared, &p, &mut got, isa);
+                for (j, (g, w)) in got.iter().zip(&want).enumerate() {
+                    assert_eq!(
+                        g.to_bits(),
+                        w.to_bits(),
+                        "{isa:?}: scene {scene}, state {}, point {}: state lanes {g:e}, scalar {w:e}",
+                        j / n,
+                        j % n
+                    );
+                }
+            }
+            let mut got = vec![0.0; states * n];
+            batch::field_of_states(states, &rows, &pts, shared, &p, &mut got);
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "batch::field_of_states, scene {scene}"
+            );
         }
     }
 
