@@ -28,6 +28,7 @@ pub type LinkRow = [[f64; 3]; 4];
 /// States per task: a state's work is small (a planner's few points against
 /// a robot's few links, well under a microsecond), so a task takes many.
 const STATES_PER_TASK: usize = 64;
+// A task's states split into whole groups of states in lanes.
 const _: () = assert!(STATES_PER_TASK.is_multiple_of(batch::STATES_IN_LANES));
 /// Below this many point-link pairs in the whole batch, the calling thread
 /// does it alone (threading costs more than it saves; the same threshold as
