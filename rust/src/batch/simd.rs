@@ -1721,6 +1721,18 @@ mod tests {
                     );
                 }
             }
+            // Every width, whatever this CPU runs: 8 is AVX-512's.
+            for (width, f) in [
+                (
+                    2,
+                    super::field_states_lanes::<2> as fn(_, _, _, _, _, &mut [f64]),
+                ),
+                (8, super::field_states_lanes::<8>),
+            ] {
+                let mut got = vec![0.0; states * n];
+                f(&rows, n_links, &pts, shared, &p, &mut got);
+                assert_eq!(bits(&got), bits(&want), "{width} lanes, scene {scene}");
+            }
             let mut got = vec![0.0; states * n];
             batch::field_of_states(states, &rows, &pts, shared, &p, &mut got);
             assert_eq!(
